@@ -1,0 +1,20 @@
+# Two commands on a fresh machine: `make run` and `make test`.
+# After the first `make setup`, plain `cargo run --release -- …` and `cargo test --release` work too.
+
+CARGO ?= cargo
+
+.PHONY: setup run test bench
+
+setup:
+	@scripts/setup-mujoco.sh
+
+# The main job (for now: the environment check; the ablations once the trainer lands).
+run: setup
+	$(CARGO) run --release -- check
+
+# The whole test suite, optimized (learning tests train networks).
+test: setup
+	$(CARGO) test --release
+
+bench: setup
+	$(CARGO) run --release -- bench physics

@@ -1,0 +1,161 @@
+//! `modskill bench`: throughput measured on this machine, in one run, as ratios.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+use crate::envs::{A1Config, A1Context, A1Env, A1EnvError, A1VecEnv, VecEnv, NUM_JOINTS};
+
+/// One row of the physics table.
+#[derive(Debug, Clone)]
+pub struct PhysicsRow {
+    pub num_envs: usize,
+    /// Physics alone (PD law + mj_step × decimation) on one thread, policy-steps/s.
+    pub physics_1_thread: f64,
+    /// Physics alone on every thread.
+    pub physics_all_threads: f64,
+    /// The whole vectorized env (physics, observations, rewards, contacts, resets) on every
+    /// thread, with random actions.
+    pub vec_env: f64,
+    pub threads: usize,
+}
+
+impl PhysicsRow {
+    pub fn vec_env_over_physics(&self) -> f64 {
+        self.vec_env / self.physics_all_threads
+    }
+}
+
+/// Random actions in [−1, 1], the same sequence for every measurement.
+fn random_actions(num_envs: usize, steps: usize, seed: u64) -> Vec<Vec<f32>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..steps)
+        .map(|_| {
+            (0..num_envs * NUM_JOINTS)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect()
+        })
+        .collect()
+}
+
+fn physics_only(env: &mut A1VecEnv, actions: &[Vec<f32>], parallel: bool) -> f64 {
+    env.reset();
+    let start = Instant::now();
+    for step_actions in actions {
+        let simulate = |i: usize, e: &mut A1Env, ctx: &A1Context| {
+            let action: [f32; 12] = std::array::from_fn(|j| step_actions[i * NUM_JOINTS + j]);
+            e.simulate(ctx, &action);
+        };
+        if parallel {
+            env.par_for_each_env(simulate);
+        } else {
+            env.for_each_env(simulate);
+        }
+    }
+    (env.num_envs() * actions.len()) as f64 / start.elapsed().as_secs_f64()
+}
+
+fn vec_env_steps(env: &mut A1VecEnv, actions: &[Vec<f32>]) -> f64 {
+    env.reset();
+    let start = Instant::now();
+    for step_actions in actions {
+        env.step(step_actions)
+            .expect("actions have the env's shape");
+    }
+    (env.num_envs() * actions.len()) as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Measures physics alone (1 thread, all threads) and the vectorized env for each env count.
+pub fn physics(
+    config: &A1Config,
+    env_counts: &[usize],
+    steps: usize,
+) -> Result<Vec<PhysicsRow>, A1EnvError> {
+    let warmup = (steps / 10).max(5);
+    env_counts
+        .iter()
+        .map(|&num_envs| {
+            let config = A1Config {
+                num_envs,
+                ..config.clone()
+            };
+            let mut env = A1VecEnv::new(&config, 0)?;
+            let actions = random_actions(num_envs, steps, 1);
+            vec_env_steps(&mut env, &actions[..warmup]);
+            let physics_1_thread = physics_only(&mut env, &actions, false);
+            let physics_all_threads = physics_only(&mut env, &actions, true);
+            let vec_env = vec_env_steps(&mut env, &actions);
+            Ok(PhysicsRow {
+                num_envs,
+                physics_1_thread,
+                physics_all_threads,
+                vec_env,
+                threads: env.threads(),
+            })
+        })
+        .collect()
+}
+
+/// The machine a measurement ran on: core count and CPU model.
+pub fn machine_description() -> String {
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    format!("{cores} cores, {cpu}")
+}
+
+/// Today's date (UTC) as YYYY-MM-DD.
+pub fn today() -> String {
+    let days = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() / 86_400) as i64;
+    // Civil-from-days (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
+}
+
+/// The physics table in markdown, with the machine, date and command.
+pub fn physics_markdown(rows: &[PhysicsRow], command: &str, steps: usize) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "## Physics throughput (policy steps/s; 1 policy step = 4 MuJoCo steps + PD)\n"
+    );
+    let _ = writeln!(md, "- command: `{command}`");
+    let _ = writeln!(
+        md,
+        "- machine: {}; date: {}",
+        machine_description(),
+        today()
+    );
+    let _ = writeln!(md, "- {steps} policy steps per measurement, random actions in [-1, 1], all measurements in this one run\n");
+    let _ = writeln!(md, "| envs | physics, 1 thread | physics, {} threads | vec env, {} threads | vec env / physics |", rows[0].threads, rows[0].threads);
+    let _ = writeln!(md, "|---:|---:|---:|---:|---:|");
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {} | {:.0} | {:.0} | {:.0} | {:.1}% |",
+            r.num_envs,
+            r.physics_1_thread,
+            r.physics_all_threads,
+            r.vec_env,
+            100.0 * r.vec_env_over_physics()
+        );
+    }
+    md
+}

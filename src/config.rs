@@ -1,0 +1,138 @@
+//! The run configuration: one TOML file, every hyperparameter visible, the paper's values as
+//! defaults. Unknown keys are errors that name the key; invalid values name the field.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+use crate::envs::{A1Config, PointMassConfig};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("config file {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("config field `{field}` {problem}")]
+    Invalid { field: String, problem: String },
+}
+
+/// `Ok` when `ok`, else an error naming `field` and what it must be.
+pub fn check(ok: bool, field: &str, problem: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            field: field.to_string(),
+            problem: problem.to_string(),
+        })
+    }
+}
+
+/// A whole run's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Seed of every random stream of the run (envs, networks, skills).
+    pub seed: u64,
+    /// The MuJoCo A1 environment.
+    pub env: A1Config,
+    /// The point-mass environment (algorithm tests).
+    pub point_mass: PointMassConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            env: A1Config::default(),
+            point_mass: PointMassConfig::default(),
+        }
+    }
+}
+
+impl Config {
+    /// Parses and validates a config from TOML text; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &Path) -> Result<Self, ConfigError> {
+        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: origin.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate()?;
+        self.point_mass.validate()
+    }
+
+    /// The fully resolved config as TOML, to be written next to a run's results.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a Config always serializes")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Config, ConfigError> {
+        Config::from_toml(text, Path::new("test.toml"))
+    }
+
+    #[test]
+    fn empty_file_gives_the_paper_defaults() {
+        let config = parse("").unwrap();
+        assert_eq!(config, Config::default());
+        assert_eq!(config.env.num_envs, 4096);
+        assert_eq!(config.env.max_episode_steps(), 1000);
+        assert!((config.env.policy_dt() - 0.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unknown_field_is_named() {
+        let err = parse("[env]\nnum_env = 4\n").unwrap_err().to_string();
+        assert!(err.contains("num_env"), "{err}");
+        assert!(err.contains("test.toml"), "{err}");
+    }
+
+    #[test]
+    fn negative_env_count_is_named() {
+        let err = parse("[env]\nnum_envs = -4\n").unwrap_err().to_string();
+        assert!(err.contains("num_envs"), "{err}");
+    }
+
+    #[test]
+    fn zero_envs_is_named() {
+        let err = parse("[env]\nnum_envs = 0\n").unwrap_err().to_string();
+        assert!(err.contains("env.num_envs"), "{err}");
+    }
+
+    #[test]
+    fn inverted_randomization_range_is_named() {
+        let err = parse("[env.randomization.friction]\nenabled = true\nrange = [1.0, 0.5]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("env.randomization.friction.range"), "{err}");
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let mut config = Config::default();
+        config.env.randomization.push.enabled = true;
+        config.env.model = Some(PathBuf::from("scene.xml"));
+        let again = parse(&config.to_toml()).unwrap();
+        assert_eq!(again, config);
+    }
+}

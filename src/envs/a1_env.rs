@@ -1,0 +1,513 @@
+//! One simulated A1: PD control at every physics substep, the paper's observations (Eqs. 1–2)
+//! and the regularization terms of Table I. `A1VecEnv` runs many of these in parallel.
+
+use mujoco_rs::mujoco_c::mjtWarning;
+use mujoco_rs::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::a1_model::{A1Model, GeomRole, TRUNK_BIT};
+use super::config::A1Config;
+use super::randomization::{sample_episode, uniform, EpisodeParams, MAX_ACTION_DELAY};
+
+pub const NUM_JOINTS: usize = 12;
+pub const MOTION_OBS: usize = 33;
+pub const POLICY_OBS: usize = MOTION_OBS + NUM_JOINTS;
+
+/// Columns of the reward-term buffer, unweighted (paper Table I).
+pub const REWARD_TERMS: [&str; 6] = [
+    "lin_vel_z",
+    "ang_vel_xy",
+    "torque",
+    "joint_acc",
+    "action_rate",
+    "collision",
+];
+
+/// What the environments share: the model with its addresses, and the settings.
+#[derive(Debug)]
+pub struct A1Context {
+    pub a1: A1Model,
+    pub config: A1Config,
+}
+
+/// One env's rows of the step buffers.
+pub struct StepRow<'a> {
+    pub obs_policy: &'a mut [f32],
+    pub obs_motion: &'a mut [f32],
+    pub final_obs_policy: &'a mut [f32],
+    pub final_obs_motion: &'a mut [f32],
+    pub reward_terms: &'a mut [f32],
+    pub terminated: &'a mut bool,
+    pub truncated: &'a mut bool,
+    pub diverged: &'a mut bool,
+}
+
+/// Contacts between the robot and the ground at one instant.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GroundContacts {
+    /// Bit b set: penalized body b (trunk 0, thighs 1–4, calves 5–8) touches the ground.
+    pub penalized_bodies: u16,
+    /// Which feet (FR, FL, RR, RL) touch the ground.
+    pub feet: [bool; 4],
+}
+
+impl GroundContacts {
+    pub fn trunk(&self) -> bool {
+        self.penalized_bodies & (1 << TRUNK_BIT) != 0
+    }
+
+    /// n_collision of Table I.
+    pub fn collisions(&self) -> u32 {
+        self.penalized_bodies.count_ones()
+    }
+}
+
+/// The robot's state in the quantities the observations and rewards are made of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseState {
+    pub position: [f64; 3],
+    /// Orientation quaternion (w, x, y, z), body to world.
+    pub orientation: [f64; 4],
+    /// Linear velocity in the body frame.
+    pub lin_vel: [f64; 3],
+    /// Angular velocity in the body frame.
+    pub ang_vel: [f64; 3],
+    /// The unit gravity direction in the body frame.
+    pub gravity: [f64; 3],
+}
+
+/// The inputs of the regularization terms for one policy step.
+pub struct RegularizationInputs<'a> {
+    pub base: &'a BaseState,
+    pub torque: &'a [f64; 12],
+    pub joint_vel: &'a [f64; 12],
+    pub prev_joint_vel: &'a [f64; 12],
+    pub action: &'a [f32; 12],
+    pub prev_action: &'a [f32; 12],
+    pub collisions: u32,
+    pub dt: f64,
+}
+
+/// Paper Table I, unweighted, in the order of `REWARD_TERMS`.
+pub fn regularization_terms(x: &RegularizationInputs) -> [f32; 6] {
+    let sum_sq = |it: &mut dyn Iterator<Item = f64>| it.map(|v| v * v).sum::<f64>();
+    let lin_vel_z = x.base.lin_vel[2].powi(2);
+    let ang_vel_xy = x.base.ang_vel[0].powi(2) + x.base.ang_vel[1].powi(2);
+    let torque = sum_sq(&mut x.torque.iter().copied());
+    let joint_acc = sum_sq(
+        &mut x
+            .joint_vel
+            .iter()
+            .zip(x.prev_joint_vel)
+            .map(|(v, v0)| (v - v0) / x.dt),
+    );
+    let action_rate = sum_sq(
+        &mut x
+            .action
+            .iter()
+            .zip(x.prev_action)
+            .map(|(a, a0)| (a - a0) as f64),
+    );
+    [
+        lin_vel_z,
+        ang_vel_xy,
+        torque,
+        joint_acc,
+        action_rate,
+        x.collisions as f64,
+    ]
+    .map(|v| v as f32)
+}
+
+/// R(q)ᵀ v: a world-frame vector in the body frame of orientation q = (w, x, y, z).
+pub fn rotate_into_body(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    let (w, u) = (q[0], [q[1], q[2], q[3]]);
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let uv = cross(u, v);
+    let uuv = cross(u, uv);
+    std::array::from_fn(|i| v[i] - 2.0 * w * uv[i] + 2.0 * uuv[i])
+}
+
+/// Warnings after which MuJoCo's state can no longer be trusted.
+const DIVERGENCE_WARNINGS: [mjtWarning; 4] = [
+    mjtWarning::mjWARN_BADQPOS,
+    mjtWarning::mjWARN_BADQVEL,
+    mjtWarning::mjWARN_BADQACC,
+    mjtWarning::mjWARN_BADCTRL,
+];
+
+pub struct A1Env {
+    data: MjData<Box<MjModel>>,
+    rng: ChaCha8Rng,
+    episode: EpisodeParams,
+    /// a_{t−1}: the policy's latest (clipped) action, part of o^p.
+    last_action: [f32; 12],
+    /// The last MAX_ACTION_DELAY + 1 actions, newest at `queue_head`.
+    action_queue: [[f32; 12]; MAX_ACTION_DELAY + 1],
+    queue_head: usize,
+    prev_joint_vel: [f64; 12],
+    last_torque: [f64; 12],
+    steps: usize,
+    divergence_warnings: i32,
+    divergences: u64,
+}
+
+impl A1Env {
+    /// Env `index` of a run seeded with `seed`: its own random stream, whatever the thread count.
+    pub fn new(ctx: &A1Context, seed: u64, index: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(index);
+        let data = MjData::new(Box::new(ctx.a1.model.clone()));
+        let mut env = Self {
+            data,
+            rng,
+            episode: EpisodeParams::default(),
+            last_action: [0.0; 12],
+            action_queue: [[0.0; 12]; MAX_ACTION_DELAY + 1],
+            queue_head: 0,
+            prev_joint_vel: [0.0; 12],
+            last_torque: [0.0; 12],
+            steps: 0,
+            divergence_warnings: 0,
+            divergences: 0,
+        };
+        env.reset(ctx);
+        env
+    }
+
+    pub fn data(&self) -> &MjData<Box<MjModel>> {
+        &self.data
+    }
+
+    pub fn divergences(&self) -> u64 {
+        self.divergences
+    }
+
+    pub fn episode_params(&self) -> &EpisodeParams {
+        &self.episode
+    }
+
+    /// Starts a new episode: randomization draws, then the nominal pose with reset noise.
+    pub fn reset(&mut self, ctx: &A1Context) {
+        let (a1, config) = (&ctx.a1, &ctx.config);
+        self.data.reset();
+        // SAFETY: randomization writes values of existing model entries; no size changes.
+        let model = unsafe { self.data.model_mut() };
+        self.episode = sample_episode(&config.randomization, a1, model, &mut self.rng);
+
+        let reset = &config.reset;
+        let rng = &mut self.rng;
+        let qpos = self.data.qpos_mut();
+        let base = a1.free_qpos_adr;
+        qpos[base..base + 7].copy_from_slice(&[0.0, 0.0, reset.base_height, 1.0, 0.0, 0.0, 0.0]);
+        for j in 0..NUM_JOINTS {
+            let noise = uniform(rng, -reset.joint_angle_noise, reset.joint_angle_noise);
+            let [lo, hi] = a1.joint_range[j];
+            qpos[a1.joint_qpos_adr[j]] = (config.default_joint_angles[j] + noise).clamp(lo, hi);
+        }
+        let qvel = self.data.qvel_mut();
+        let base = a1.free_dof_adr;
+        for i in 0..6 {
+            let n = if i < 3 {
+                reset.base_lin_vel_noise
+            } else {
+                reset.base_ang_vel_noise
+            };
+            qvel[base + i] = uniform(rng, -n, n);
+        }
+        self.data.forward();
+
+        self.last_action = [0.0; 12];
+        self.action_queue = [[0.0; 12]; MAX_ACTION_DELAY + 1];
+        self.prev_joint_vel = self.joint_vel(a1);
+        self.last_torque = [0.0; 12];
+        self.steps = 0;
+        self.divergence_warnings = self.divergence_warning_count();
+    }
+
+    /// Overwrites the base's pose and velocity (world-frame linear, body-frame angular
+    /// velocity, as MuJoCo's free joint stores them) and recomputes the derived quantities.
+    pub fn set_base(
+        &mut self,
+        a1: &A1Model,
+        position: [f64; 3],
+        orientation: [f64; 4],
+        lin_vel_world: [f64; 3],
+        ang_vel_body: [f64; 3],
+    ) {
+        let (p, v) = (a1.free_qpos_adr, a1.free_dof_adr);
+        self.data.qpos_mut()[p..p + 3].copy_from_slice(&position);
+        self.data.qpos_mut()[p + 3..p + 7].copy_from_slice(&orientation);
+        self.data.qvel_mut()[v..v + 3].copy_from_slice(&lin_vel_world);
+        self.data.qvel_mut()[v + 3..v + 6].copy_from_slice(&ang_vel_body);
+        self.data.forward();
+    }
+
+    pub fn base_state(&self, a1: &A1Model) -> BaseState {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        let (p, v) = (a1.free_qpos_adr, a1.free_dof_adr);
+        let position = [qpos[p], qpos[p + 1], qpos[p + 2]];
+        let orientation = [qpos[p + 3], qpos[p + 4], qpos[p + 5], qpos[p + 6]];
+        BaseState {
+            position,
+            orientation,
+            lin_vel: rotate_into_body(orientation, [qvel[v], qvel[v + 1], qvel[v + 2]]),
+            ang_vel: [qvel[v + 3], qvel[v + 4], qvel[v + 5]],
+            gravity: rotate_into_body(orientation, [0.0, 0.0, -1.0]),
+        }
+    }
+
+    pub fn joint_pos(&self, a1: &A1Model) -> [f64; 12] {
+        a1.joint_qpos_adr.map(|i| self.data.qpos()[i])
+    }
+
+    pub fn joint_vel(&self, a1: &A1Model) -> [f64; 12] {
+        a1.joint_dof_adr.map(|i| self.data.qvel()[i])
+    }
+
+    pub fn ground_contacts(&self, a1: &A1Model) -> GroundContacts {
+        let mut contacts = GroundContacts::default();
+        for c in self.data.contact() {
+            let roles = [
+                a1.geom_role[c.geom1 as usize],
+                a1.geom_role[c.geom2 as usize],
+            ];
+            let robot = match roles {
+                [GeomRole::Ground, other] | [other, GeomRole::Ground] => other,
+                _ => continue,
+            };
+            match robot {
+                GeomRole::Penalized { body_bit } => contacts.penalized_bodies |= 1 << body_bit,
+                GeomRole::Foot { leg } => contacts.feet[leg as usize] = true,
+                GeomRole::Ground | GeomRole::Other => {}
+            }
+        }
+        contacts
+    }
+
+    /// o^m (Eq. 1) into `out` (33 values): v, ω, g (body frame), θ − θ_default, θ̇.
+    pub fn write_motion_obs(&self, ctx: &A1Context, out: &mut [f32]) {
+        let base = self.base_state(&ctx.a1);
+        let (q, qd) = (self.joint_pos(&ctx.a1), self.joint_vel(&ctx.a1));
+        let values = base
+            .lin_vel
+            .iter()
+            .chain(&base.ang_vel)
+            .chain(&base.gravity)
+            .copied();
+        let joints = q
+            .iter()
+            .zip(&ctx.config.default_joint_angles)
+            .map(|(q, q0)| q - q0);
+        for (o, v) in out
+            .iter_mut()
+            .zip(values.chain(joints).chain(qd.iter().copied()))
+        {
+            *o = v as f32;
+        }
+    }
+
+    /// o^p (Eq. 2): o^m followed by the previous action.
+    fn write_policy_obs(&self, motion: &[f32], out: &mut [f32]) {
+        out[..MOTION_OBS].copy_from_slice(motion);
+        out[MOTION_OBS..].copy_from_slice(&self.last_action);
+    }
+
+    fn write_reset_obs(&mut self, ctx: &A1Context, row: &mut StepRow) {
+        self.write_motion_obs(ctx, row.obs_motion);
+        self.write_policy_obs(row.obs_motion, row.obs_policy);
+    }
+
+    /// Writes the first observation of the current episode into the `obs_*` rows.
+    pub fn observe(&self, ctx: &A1Context, obs_policy: &mut [f32], obs_motion: &mut [f32]) {
+        self.write_motion_obs(ctx, obs_motion);
+        self.write_policy_obs(obs_motion, obs_policy);
+    }
+
+    fn divergence_warning_count(&self) -> i32 {
+        let warnings = self.data.warning();
+        DIVERGENCE_WARNINGS
+            .iter()
+            .map(|&w| warnings[w as usize].number)
+            .sum()
+    }
+
+    fn state_is_finite(&self) -> bool {
+        self.data
+            .qpos()
+            .iter()
+            .chain(self.data.qvel())
+            .all(|v| v.is_finite())
+    }
+
+    /// One policy step: `decimation` physics steps under the PD law, then observations,
+    /// reward terms, termination, and the automatic reset of a finished episode.
+    pub fn step(&mut self, ctx: &A1Context, action: &[f32], mut row: StepRow) {
+        let (a1, config) = (&ctx.a1, &ctx.config);
+        if !action.iter().all(|a| a.is_finite()) {
+            return self.recover_from_divergence(ctx, &mut row);
+        }
+        let clip = config.action_clip as f32;
+        let action: [f32; 12] = std::array::from_fn(|j| action[j].clamp(-clip, clip));
+        self.queue_head = (self.queue_head + 1) % self.action_queue.len();
+        self.action_queue[self.queue_head] = action;
+        let delayed = (self.queue_head + self.action_queue.len() - self.episode.action_delay)
+            % self.action_queue.len();
+        let applied = self.action_queue[delayed];
+        self.simulate(ctx, &applied);
+        self.steps += 1;
+        self.push_if_due(ctx);
+
+        if !self.state_is_finite() || self.divergence_warning_count() != self.divergence_warnings {
+            return self.recover_from_divergence(ctx, &mut row);
+        }
+
+        self.write_motion_obs(ctx, row.final_obs_motion);
+        self.last_action = action;
+        self.write_policy_obs(row.final_obs_motion, row.final_obs_policy);
+        let base = self.base_state(a1);
+        let joint_vel = self.joint_vel(a1);
+        let contacts = self.ground_contacts(a1);
+        let terms = regularization_terms(&RegularizationInputs {
+            base: &base,
+            torque: &self.last_torque,
+            joint_vel: &joint_vel,
+            prev_joint_vel: &self.prev_joint_vel,
+            action: &action,
+            prev_action: &self.action_queue
+                [(self.queue_head + self.action_queue.len() - 1) % self.action_queue.len()],
+            collisions: contacts.collisions(),
+            dt: config.policy_dt(),
+        });
+        row.reward_terms.copy_from_slice(&terms);
+        self.prev_joint_vel = joint_vel;
+
+        *row.terminated = contacts.trunk();
+        *row.truncated = !*row.terminated && self.steps >= config.max_episode_steps();
+        *row.diverged = false;
+        if *row.terminated || *row.truncated {
+            self.reset(ctx);
+            self.write_reset_obs(ctx, &mut row);
+        } else {
+            row.obs_motion.copy_from_slice(row.final_obs_motion);
+            row.obs_policy.copy_from_slice(row.final_obs_policy);
+        }
+    }
+
+    /// The physics of one policy step: `decimation` MuJoCo steps, each under the PD law toward
+    /// q* = q_default + action_scale · a. This alone is what `bench physics` calls the floor.
+    pub fn simulate(&mut self, ctx: &A1Context, action: &[f32; 12]) {
+        let (a1, config) = (&ctx.a1, &ctx.config);
+        let target: [f64; 12] = std::array::from_fn(|j| {
+            config.default_joint_angles[j] + config.action_scale * action[j] as f64
+        });
+        for _ in 0..config.decimation {
+            let (q, qd) = (self.joint_pos(a1), self.joint_vel(a1));
+            let ctrl = self.data.ctrl_mut();
+            for j in 0..NUM_JOINTS {
+                // τ = Kp (q* − q) − Kd q̇, scaled by the motor's strength, clipped to the limit.
+                let tau = self.episode.motor_strength[j]
+                    * (config.kp * (target[j] - q[j]) - config.kd * qd[j]);
+                let tau = tau.clamp(-config.torque_limit, config.torque_limit);
+                ctrl[a1.joint_ctrl_adr[j]] = tau;
+                self.last_torque[j] = tau;
+            }
+            self.data.step();
+        }
+    }
+
+    /// Random pushes (legged_gym): every interval, the base's horizontal velocity is redrawn.
+    fn push_if_due(&mut self, ctx: &A1Context) {
+        let push = &ctx.config.randomization.push;
+        let interval = (push.interval_s / ctx.config.policy_dt()).round().max(1.0) as usize;
+        if push.enabled && self.steps % interval == 0 {
+            let v = ctx.a1.free_dof_adr;
+            for axis in 0..2 {
+                self.data.qvel_mut()[v + axis] =
+                    uniform(&mut self.rng, -push.max_velocity, push.max_velocity);
+            }
+        }
+    }
+
+    /// A non-finite state or action: reset, report a terminated and diverged step with zero
+    /// rewards, and give the new episode's observation as both the final and the next one.
+    fn recover_from_divergence(&mut self, ctx: &A1Context, row: &mut StepRow) {
+        self.divergences += 1;
+        self.reset(ctx);
+        self.write_reset_obs(ctx, row);
+        row.final_obs_motion.copy_from_slice(row.obs_motion);
+        row.final_obs_policy.copy_from_slice(row.obs_policy);
+        row.reward_terms.fill(0.0);
+        *row.terminated = true;
+        *row.truncated = false;
+        *row.diverged = true;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_into_body_frame_matches_a_hand_example() {
+        // Yaw of +90° about z: the world x axis is the body's −y axis.
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let v = rotate_into_body([h, 0.0, 0.0, h], [1.0, 0.0, 0.0]);
+        assert!(
+            (v[0]).abs() < 1e-12 && (v[1] + 1.0).abs() < 1e-12 && v[2].abs() < 1e-12,
+            "{v:?}"
+        );
+        // Roll of 180° about x: gravity points up in the body frame.
+        let g = rotate_into_body([0.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0]);
+        assert!((g[2] - 1.0).abs() < 1e-12, "{g:?}");
+    }
+
+    #[test]
+    fn regularization_terms_match_a_hand_computation() {
+        let base = BaseState {
+            position: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            lin_vel: [0.3, -0.2, 0.5],
+            ang_vel: [1.0, -2.0, 3.0],
+            gravity: [0.0, 0.0, -1.0],
+        };
+        let mut torque = [0.0; 12];
+        torque[0] = 3.0;
+        torque[5] = -4.0;
+        let mut joint_vel = [0.0; 12];
+        joint_vel[1] = 0.2;
+        let prev_joint_vel = [0.1; 12];
+        let mut action = [0.0f32; 12];
+        action[2] = 1.0;
+        let mut prev_action = [0.0f32; 12];
+        prev_action[2] = -0.5;
+        prev_action[3] = 0.5;
+        let terms = regularization_terms(&RegularizationInputs {
+            base: &base,
+            torque: &torque,
+            joint_vel: &joint_vel,
+            prev_joint_vel: &prev_joint_vel,
+            action: &action,
+            prev_action: &prev_action,
+            collisions: 2,
+            dt: 0.02,
+        });
+        // v_z² = 0.25; ω_x² + ω_y² = 1 + 4; Σ τ² = 9 + 16;
+        // Σ q̈²: one joint (0.2 − 0.1)/0.02 = 5, eleven joints (0 − 0.1)/0.02 = −5 → 12 · 25 = 300;
+        // Σ Δa²: 1.5² + 0.5² = 2.5; collisions 2.
+        let expected = [0.25, 5.0, 25.0, 300.0, 2.5, 2.0];
+        for (got, want) in terms.iter().zip(expected) {
+            assert!(
+                (got - want).abs() < 1e-4 * want.max(1.0),
+                "{terms:?} vs {expected:?}"
+            );
+        }
+    }
+}

@@ -1,0 +1,212 @@
+//! N A1 envs stepped in parallel (rayon), one MjData (and one model copy) each.
+
+use rayon::prelude::*;
+
+use super::a1_env::{A1Context, A1Env, StepRow, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
+use super::a1_model::{A1Model, ModelError};
+use super::config::A1Config;
+use super::layout::ObsLayout;
+use super::vec_env::{EnvError, StepBuffers, VecEnv};
+use crate::config::ConfigError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum A1EnvError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("cannot start {threads} worker threads: {message}")]
+    Threads { threads: usize, message: String },
+}
+
+pub struct A1VecEnv {
+    ctx: A1Context,
+    envs: Vec<A1Env>,
+    buffers: StepBuffers,
+    layout: ObsLayout,
+    pool: rayon::ThreadPool,
+}
+
+impl A1VecEnv {
+    pub fn new(config: &A1Config, seed: u64) -> Result<Self, A1EnvError> {
+        config.validate()?;
+        let a1 = A1Model::load(config.model.as_deref(), config.sim_dt)?;
+        let ctx = A1Context {
+            a1,
+            config: config.clone(),
+        };
+        let threads = config.num_threads;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| A1EnvError::Threads {
+                threads,
+                message: e.to_string(),
+            })?;
+        let envs = pool.install(|| {
+            (0..config.num_envs as u64)
+                .into_par_iter()
+                .map(|i| A1Env::new(&ctx, seed, i))
+                .collect()
+        });
+        let buffers = StepBuffers::new(config.num_envs, POLICY_OBS, MOTION_OBS, REWARD_TERMS.len());
+        let mut env = Self {
+            ctx,
+            envs,
+            buffers,
+            layout: ObsLayout::a1_motion(),
+            pool,
+        };
+        env.write_current_obs();
+        Ok(env)
+    }
+
+    pub fn context(&self) -> &A1Context {
+        &self.ctx
+    }
+
+    pub fn env(&self, i: usize) -> &A1Env {
+        &self.envs[i]
+    }
+
+    /// Mutable access to one env and the shared context, e.g. to craft a state in a test
+    /// (`A1Env::set_base`); call `refresh_obs` afterwards.
+    pub fn env_mut(&mut self, i: usize) -> (&mut A1Env, &A1Context) {
+        (&mut self.envs[i], &self.ctx)
+    }
+
+    /// Recomputes the `obs_*` buffers from the envs' current states.
+    pub fn refresh_obs(&mut self) -> &StepBuffers {
+        self.write_current_obs();
+        &self.buffers
+    }
+
+    /// Runs `f(i, env_i, context)` on every env, in parallel on the env's thread pool.
+    pub fn par_for_each_env(&mut self, f: impl Fn(usize, &mut A1Env, &A1Context) + Sync) {
+        let ctx = &self.ctx;
+        let envs = &mut self.envs;
+        self.pool.install(|| {
+            envs.par_iter_mut()
+                .enumerate()
+                .for_each(|(i, e)| f(i, e, ctx))
+        });
+    }
+
+    /// Runs `f(i, env_i, context)` on every env, one after the other on this thread.
+    pub fn for_each_env(&mut self, mut f: impl FnMut(usize, &mut A1Env, &A1Context)) {
+        for (i, e) in self.envs.iter_mut().enumerate() {
+            f(i, e, &self.ctx);
+        }
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    fn write_current_obs(&mut self) {
+        let ctx = &self.ctx;
+        let b = &mut self.buffers;
+        for (i, env) in self.envs.iter().enumerate() {
+            let (p, m) = (
+                i * POLICY_OBS..(i + 1) * POLICY_OBS,
+                i * MOTION_OBS..(i + 1) * MOTION_OBS,
+            );
+            env.observe(
+                ctx,
+                &mut b.obs_policy[p.clone()],
+                &mut b.obs_motion[m.clone()],
+            );
+            b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
+            b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
+        }
+    }
+}
+
+impl VecEnv for A1VecEnv {
+    fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    fn motion_layout(&self) -> &ObsLayout {
+        &self.layout
+    }
+
+    fn policy_obs_size(&self) -> usize {
+        POLICY_OBS
+    }
+
+    fn action_size(&self) -> usize {
+        NUM_JOINTS
+    }
+
+    fn reward_terms(&self) -> &[&'static str] {
+        &REWARD_TERMS
+    }
+
+    fn step_dt(&self) -> f64 {
+        self.ctx.config.policy_dt()
+    }
+
+    fn reset(&mut self) -> &StepBuffers {
+        let ctx = &self.ctx;
+        self.pool
+            .install(|| self.envs.par_iter_mut().for_each(|env| env.reset(ctx)));
+        let b = &mut self.buffers;
+        b.reward_terms.fill(0.0);
+        for flags in [&mut b.terminated, &mut b.truncated, &mut b.diverged] {
+            flags.fill(false);
+        }
+        self.refresh_obs()
+    }
+
+    fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError> {
+        self.check_actions(actions)?;
+        let ctx = &self.ctx;
+        let b = &mut self.buffers;
+        let rows = (
+            self.envs.par_iter_mut(),
+            actions.par_chunks(NUM_JOINTS),
+            b.obs_policy.par_chunks_mut(POLICY_OBS),
+            b.obs_motion.par_chunks_mut(MOTION_OBS),
+            b.final_obs_policy.par_chunks_mut(POLICY_OBS),
+            b.final_obs_motion.par_chunks_mut(MOTION_OBS),
+            b.reward_terms.par_chunks_mut(REWARD_TERMS.len()),
+            b.terminated.par_iter_mut(),
+            b.truncated.par_iter_mut(),
+            b.diverged.par_iter_mut(),
+        );
+        self.pool.install(|| {
+            rows.into_par_iter().for_each(
+                |(
+                    env,
+                    action,
+                    obs_policy,
+                    obs_motion,
+                    final_obs_policy,
+                    final_obs_motion,
+                    reward_terms,
+                    terminated,
+                    truncated,
+                    diverged,
+                )| {
+                    let row = StepRow {
+                        obs_policy,
+                        obs_motion,
+                        final_obs_policy,
+                        final_obs_motion,
+                        reward_terms,
+                        terminated,
+                        truncated,
+                        diverged,
+                    };
+                    env.step(ctx, action, row);
+                },
+            )
+        });
+        Ok(&self.buffers)
+    }
+
+    fn divergence_resets(&self) -> u64 {
+        self.envs.iter().map(A1Env::divergences).sum()
+    }
+}

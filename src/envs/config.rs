@@ -1,0 +1,428 @@
+//! Settings of the environments. Defaults are the paper's (Section III) and legged_gym's A1
+//! values from ../shared/a1-spec.md; every field is one TOML key of the `[env]`,
+//! `[env.reset]`, `[env.rewards]`, `[env.randomization]` and `[point_mass]` tables.
+
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+use crate::config::{check, ConfigError};
+
+/// The MuJoCo A1 environment (`[env]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct A1Config {
+    /// Parallel environments N (paper: 4096).
+    pub num_envs: usize,
+    /// Worker threads that step the envs; 0 = one per core.
+    pub num_threads: usize,
+    /// MJCF file to load instead of the built-in A1 model; it must have the same joint and
+    /// body names (FR_hip_joint … RL_calf_joint, trunk, XX_thigh, XX_calf) and torque motors.
+    pub model: Option<PathBuf>,
+    /// Physics timestep in seconds (paper: 200 Hz).
+    pub sim_dt: f64,
+    /// Physics steps per policy step (paper: 4, so the policy runs at 50 Hz).
+    pub decimation: usize,
+    /// Episode length in seconds before truncation (20 s = 1000 policy steps).
+    pub episode_length_s: f64,
+    /// q* = q_default + action_scale · a.
+    pub action_scale: f64,
+    /// Actions are clipped to ±action_clip before use (rsl_rl's convention: 100).
+    pub action_clip: f64,
+    /// PD stiffness Kp in N·m/rad (paper: 20).
+    pub kp: f64,
+    /// PD damping Kd in N·m·s/rad (paper: 0.5).
+    pub kd: f64,
+    /// Motor torque limit in N·m (A1: 33.5).
+    pub torque_limit: f64,
+    /// Reference pose q_default in rad, order FR, FL, RR, RL × (hip, thigh, calf).
+    pub default_joint_angles: [f64; 12],
+    /// Where episodes start.
+    pub reset: ResetConfig,
+    /// Weights of the regularization reward r^R (paper Table I).
+    pub rewards: RegularizationConfig,
+    /// Domain randomization (paper Section V-C), each term switchable.
+    pub randomization: RandomizationConfig,
+}
+
+impl Default for A1Config {
+    fn default() -> Self {
+        Self {
+            num_envs: 4096,
+            num_threads: 0,
+            model: None,
+            sim_dt: 0.005,
+            decimation: 4,
+            episode_length_s: 20.0,
+            action_scale: 0.25,
+            action_clip: 100.0,
+            kp: 20.0,
+            kd: 0.5,
+            torque_limit: 33.5,
+            default_joint_angles: [
+                -0.1, 0.8, -1.5, // FR
+                0.1, 0.8, -1.5, // FL
+                -0.1, 1.0, -1.5, // RR
+                0.1, 1.0, -1.5, // RL
+            ],
+            reset: ResetConfig::default(),
+            rewards: RegularizationConfig::default(),
+            randomization: RandomizationConfig::default(),
+        }
+    }
+}
+
+impl A1Config {
+    pub fn policy_dt(&self) -> f64 {
+        self.sim_dt * self.decimation as f64
+    }
+
+    /// Policy steps per episode (20 s at 50 Hz = 1000).
+    pub fn max_episode_steps(&self) -> usize {
+        (self.episode_length_s / self.policy_dt()).round() as usize
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(self.num_envs > 0, "env.num_envs", "must be at least 1")?;
+        check(
+            self.sim_dt > 0.0 && self.sim_dt.is_finite(),
+            "env.sim_dt",
+            "must be a positive number of seconds",
+        )?;
+        check(self.decimation > 0, "env.decimation", "must be at least 1")?;
+        check(
+            self.max_episode_steps() > 0,
+            "env.episode_length_s",
+            "must be at least one policy step long",
+        )?;
+        check(
+            self.action_scale > 0.0,
+            "env.action_scale",
+            "must be positive",
+        )?;
+        check(
+            self.action_clip > 0.0,
+            "env.action_clip",
+            "must be positive",
+        )?;
+        check(
+            self.kp >= 0.0 && self.kd >= 0.0,
+            "env.kp / env.kd",
+            "PD gains must be non-negative",
+        )?;
+        check(
+            self.torque_limit > 0.0,
+            "env.torque_limit",
+            "must be positive",
+        )?;
+        check(
+            self.default_joint_angles.iter().all(|q| q.is_finite()),
+            "env.default_joint_angles",
+            "must be 12 finite angles in rad",
+        )?;
+        self.reset.validate()?;
+        self.randomization.validate()
+    }
+}
+
+/// Initial state of each episode (`[env.reset]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResetConfig {
+    /// Trunk height at the start of an episode in m (legged_gym: 0.42, a short drop).
+    pub base_height: f64,
+    /// Joint angles start at q_default + U(−n, n) rad (clipped to the joint range).
+    pub joint_angle_noise: f64,
+    /// Base linear velocity starts at U(−n, n) m/s on each axis.
+    pub base_lin_vel_noise: f64,
+    /// Base angular velocity starts at U(−n, n) rad/s on each axis.
+    pub base_ang_vel_noise: f64,
+}
+
+impl Default for ResetConfig {
+    fn default() -> Self {
+        Self {
+            base_height: 0.42,
+            joint_angle_noise: 0.1,
+            base_lin_vel_noise: 0.2,
+            base_ang_vel_noise: 0.2,
+        }
+    }
+}
+
+impl ResetConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.base_height > 0.0,
+            "env.reset.base_height",
+            "must be positive (m)",
+        )?;
+        for (value, field) in [
+            (self.joint_angle_noise, "env.reset.joint_angle_noise"),
+            (self.base_lin_vel_noise, "env.reset.base_lin_vel_noise"),
+            (self.base_ang_vel_noise, "env.reset.base_ang_vel_noise"),
+        ] {
+            check(
+                value >= 0.0 && value.is_finite(),
+                field,
+                "must be a non-negative number",
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Weights of the regularization terms (paper Table I), `[env.rewards]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RegularizationConfig {
+    /// Weight of v_z² (body frame).
+    pub lin_vel_z: f64,
+    /// Weight of ω_x² + ω_y² (body frame).
+    pub ang_vel_xy: f64,
+    /// Weight of Σ τ².
+    pub torque: f64,
+    /// Weight of Σ q̈² (q̈ by finite difference over the policy step, as legged_gym).
+    pub joint_acc: f64,
+    /// Weight of Σ (a_t − a_{t−1})².
+    pub action_rate: f64,
+    /// Weight of the number of trunk/thigh/calf bodies touching the ground.
+    pub collision: f64,
+    /// Multiply every weighted term by the policy dt (0.02 s), as legged_gym does. The paper
+    /// does not say; on by default because Table I's weights are legged_gym's, which assume it.
+    pub scale_by_dt: bool,
+}
+
+impl Default for RegularizationConfig {
+    fn default() -> Self {
+        Self {
+            lin_vel_z: -2.0,
+            ang_vel_xy: -0.05,
+            torque: -1e-5,
+            joint_acc: -2.5e-7,
+            action_rate: -0.01,
+            collision: -1.0,
+            scale_by_dt: true,
+        }
+    }
+}
+
+impl RegularizationConfig {
+    /// The weights in the column order of `A1Env::REWARD_TERMS`.
+    pub fn weights(&self) -> [f64; 6] {
+        [
+            self.lin_vel_z,
+            self.ang_vel_xy,
+            self.torque,
+            self.joint_acc,
+            self.action_rate,
+            self.collision,
+        ]
+    }
+}
+
+/// A term of domain randomization: off, or a uniform draw from `range` at every episode start.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Randomized {
+    pub enabled: bool,
+    pub range: [f64; 2],
+}
+
+impl Randomized {
+    const fn off(lo: f64, hi: f64) -> Self {
+        Self {
+            enabled: false,
+            range: [lo, hi],
+        }
+    }
+
+    fn validate(&self, field: &str, lowest: f64) -> Result<(), ConfigError> {
+        let [lo, hi] = self.range;
+        check(
+            lo.is_finite() && hi.is_finite() && lo <= hi,
+            &format!("{field}.range"),
+            "must be [low, high] with low <= high",
+        )?;
+        check(
+            lo >= lowest,
+            &format!("{field}.range"),
+            &format!("must not go below {lowest}"),
+        )
+    }
+}
+
+/// Domain randomization (`[env.randomization]`), defaults off with legged_gym's ranges.
+///
+/// Friction, restitution and masses live in MuJoCo's model, so every env owns its own copy of
+/// the model (an A1 model is a few tens of kB, small beside its MjData); MuJoCo has no
+/// per-contact override hook that is thread-safe (mjcb_contactfilter is process-global).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RandomizationConfig {
+    /// Sliding friction of every geom (so of every robot–ground contact).
+    pub friction: Randomized,
+    /// Contact damping ratio (MuJoCo's solref[1]): MuJoCo has no coefficient of restitution;
+    /// a damping ratio below 1 makes contacts bounce, 1 is critically damped.
+    pub restitution: Randomized,
+    /// Mass added to the trunk in kg.
+    pub added_base_mass: Randomized,
+    /// Scale of every leg link's mass and inertia.
+    pub link_mass_scale: Randomized,
+    /// Action delay in whole policy steps, drawn from {low, …, high}.
+    pub action_delay_steps: Randomized,
+    /// Scale of every motor's torque (one draw per motor).
+    pub motor_strength: Randomized,
+    /// Random base-velocity pushes.
+    pub push: PushConfig,
+}
+
+impl Default for RandomizationConfig {
+    fn default() -> Self {
+        Self {
+            friction: Randomized::off(0.5, 1.25),
+            restitution: Randomized::off(0.5, 1.0),
+            added_base_mass: Randomized::off(-1.0, 1.0),
+            link_mass_scale: Randomized::off(0.9, 1.1),
+            action_delay_steps: Randomized::off(0.0, 1.0),
+            motor_strength: Randomized::off(0.9, 1.1),
+            push: PushConfig::default(),
+        }
+    }
+}
+
+impl RandomizationConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        let p = "env.randomization";
+        self.friction.validate(&format!("{p}.friction"), 0.0)?;
+        self.restitution
+            .validate(&format!("{p}.restitution"), 0.0)?;
+        self.added_base_mass
+            .validate(&format!("{p}.added_base_mass"), -4.0)?;
+        self.link_mass_scale
+            .validate(&format!("{p}.link_mass_scale"), 0.0)?;
+        self.action_delay_steps
+            .validate(&format!("{p}.action_delay_steps"), 0.0)?;
+        check(
+            self.action_delay_steps
+                .range
+                .iter()
+                .all(|d| d.fract() == 0.0 && *d <= 10.0),
+            &format!("{p}.action_delay_steps.range"),
+            "must hold whole numbers of policy steps between 0 and 10",
+        )?;
+        self.motor_strength
+            .validate(&format!("{p}.motor_strength"), 0.0)?;
+        self.push.validate()
+    }
+
+    /// Whether any term changes MuJoCo's model (and so needs the per-env copy to be written).
+    pub fn changes_model(&self) -> bool {
+        self.friction.enabled
+            || self.restitution.enabled
+            || self.added_base_mass.enabled
+            || self.link_mass_scale.enabled
+    }
+}
+
+/// Random pushes: every `interval_s`, the base's horizontal velocity is set to U(−v, v) per axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PushConfig {
+    pub enabled: bool,
+    /// Seconds between pushes (legged_gym: 15).
+    pub interval_s: f64,
+    /// Largest horizontal velocity a push sets, in m/s (legged_gym: 1.0).
+    pub max_velocity: f64,
+}
+
+impl Default for PushConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            interval_s: 15.0,
+            max_velocity: 1.0,
+        }
+    }
+}
+
+impl PushConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.interval_s > 0.0,
+            "env.randomization.push.interval_s",
+            "must be positive (s)",
+        )?;
+        check(
+            self.max_velocity >= 0.0,
+            "env.randomization.push.max_velocity",
+            "must be non-negative (m/s)",
+        )
+    }
+}
+
+/// The 2-D point-mass environment for fast algorithm tests (`[point_mass]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PointMassConfig {
+    pub num_envs: usize,
+    /// Seconds per step.
+    pub dt: f64,
+    /// Steps per episode.
+    pub episode_steps: usize,
+    /// Mass in kg; the action is a force in N, clipped to ±max_force per axis.
+    pub mass: f64,
+    pub max_force: f64,
+    /// Linear drag coefficient in N·s/m.
+    pub drag: f64,
+    /// The position is confined to [−arena, arena]² m (the walls stop the velocity).
+    pub arena: f64,
+    /// Reward −|p − goal| each step, with a goal drawn per episode in [−goal_range, goal_range]²
+    /// and given to the policy; without it the env has no extrinsic reward.
+    pub goal_reward: bool,
+    pub goal_range: f64,
+}
+
+impl Default for PointMassConfig {
+    fn default() -> Self {
+        Self {
+            num_envs: 64,
+            dt: 0.1,
+            episode_steps: 50,
+            mass: 1.0,
+            max_force: 1.0,
+            drag: 0.5,
+            arena: 2.0,
+            goal_reward: false,
+            goal_range: 1.5,
+        }
+    }
+}
+
+impl PointMassConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.num_envs > 0,
+            "point_mass.num_envs",
+            "must be at least 1",
+        )?;
+        check(self.dt > 0.0, "point_mass.dt", "must be positive (s)")?;
+        check(
+            self.episode_steps > 0,
+            "point_mass.episode_steps",
+            "must be at least 1",
+        )?;
+        check(self.mass > 0.0, "point_mass.mass", "must be positive (kg)")?;
+        check(
+            self.max_force > 0.0,
+            "point_mass.max_force",
+            "must be positive (N)",
+        )?;
+        check(self.drag >= 0.0, "point_mass.drag", "must be non-negative")?;
+        check(self.arena > 0.0, "point_mass.arena", "must be positive (m)")?;
+        check(
+            self.goal_range >= 0.0 && self.goal_range <= self.arena,
+            "point_mass.goal_range",
+            "must lie in [0, arena]",
+        )
+    }
+}

@@ -1,0 +1,276 @@
+//! A 2-D point mass behind the same `VecEnv` trait: seconds of compute where the A1 needs
+//! minutes, for testing the algorithms (PPO on a goal task, skills that separate).
+//!
+//! State p, v ∈ R²; action F ∈ [−F_max, F_max]²; v ← v + dt (F − c v)/m, p ← p + dt v, with walls
+//! at ±arena. o^m = [p, v]; o^p = o^m, plus g − p when the goal reward is on.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::config::PointMassConfig;
+use super::layout::ObsLayout;
+use super::randomization::uniform;
+use super::vec_env::{EnvError, StepBuffers, VecEnv};
+use crate::config::ConfigError;
+
+const MOTION_OBS: usize = 4;
+/// Spread of the start position around the origin, in m.
+const START_NOISE: f64 = 0.05;
+
+#[derive(Debug, Clone, Copy)]
+struct Body {
+    p: [f64; 2],
+    v: [f64; 2],
+    goal: [f64; 2],
+    steps: usize,
+}
+
+pub struct PointMassVecEnv {
+    config: PointMassConfig,
+    bodies: Vec<Body>,
+    rngs: Vec<ChaCha8Rng>,
+    buffers: StepBuffers,
+    layout: ObsLayout,
+}
+
+impl PointMassVecEnv {
+    pub fn new(config: &PointMassConfig, seed: u64) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let n = config.num_envs;
+        let rngs = (0..n as u64)
+            .map(|i| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(i);
+                rng
+            })
+            .collect();
+        let policy_obs = MOTION_OBS + if config.goal_reward { 2 } else { 0 };
+        let reward_terms = usize::from(config.goal_reward);
+        let empty = Body {
+            p: [0.0; 2],
+            v: [0.0; 2],
+            goal: [0.0; 2],
+            steps: 0,
+        };
+        let mut env = Self {
+            config: config.clone(),
+            bodies: vec![empty; n],
+            rngs,
+            buffers: StepBuffers::new(n, policy_obs, MOTION_OBS, reward_terms),
+            layout: ObsLayout::from_lengths(&[("position", 2), ("velocity", 2)]),
+        };
+        env.reset();
+        Ok(env)
+    }
+
+    /// Positions of all envs, N × 2.
+    pub fn positions(&self) -> Vec<[f64; 2]> {
+        self.bodies.iter().map(|b| b.p).collect()
+    }
+
+    fn reset_body(&mut self, i: usize) {
+        reset_body(&mut self.bodies[i], &mut self.rngs[i], &self.config);
+    }
+
+    fn rows(&self, i: usize) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+        let np = self.policy_obs_size();
+        (i * np..(i + 1) * np, i * MOTION_OBS..(i + 1) * MOTION_OBS)
+    }
+}
+
+/// A new episode: near the origin, at rest, with a fresh goal.
+fn reset_body(body: &mut Body, rng: &mut ChaCha8Rng, config: &PointMassConfig) {
+    let r = config.goal_range;
+    *body = Body {
+        p: [
+            uniform(rng, -START_NOISE, START_NOISE),
+            uniform(rng, -START_NOISE, START_NOISE),
+        ],
+        v: [0.0; 2],
+        goal: [uniform(rng, -r, r), uniform(rng, -r, r)],
+        steps: 0,
+    };
+}
+
+impl Body {
+    fn write_obs(&self, with_goal: bool, policy: &mut [f32], motion: &mut [f32]) {
+        let b = self;
+        let m = [b.p[0], b.p[1], b.v[0], b.v[1]];
+        for (o, v) in motion.iter_mut().zip(m) {
+            *o = v as f32;
+        }
+        policy[..MOTION_OBS].copy_from_slice(motion);
+        if with_goal {
+            policy[4] = (b.goal[0] - b.p[0]) as f32;
+            policy[5] = (b.goal[1] - b.p[1]) as f32;
+        }
+    }
+}
+
+impl VecEnv for PointMassVecEnv {
+    fn num_envs(&self) -> usize {
+        self.bodies.len()
+    }
+
+    fn motion_layout(&self) -> &ObsLayout {
+        &self.layout
+    }
+
+    fn policy_obs_size(&self) -> usize {
+        self.buffers.obs_policy.len() / self.bodies.len()
+    }
+
+    fn action_size(&self) -> usize {
+        2
+    }
+
+    fn reward_terms(&self) -> &[&'static str] {
+        if self.config.goal_reward {
+            &["goal_distance"]
+        } else {
+            &[]
+        }
+    }
+
+    fn step_dt(&self) -> f64 {
+        self.config.dt
+    }
+
+    fn reset(&mut self) -> &StepBuffers {
+        for i in 0..self.bodies.len() {
+            self.reset_body(i);
+            let (p, m) = self.rows(i);
+            let b = &mut self.buffers;
+            self.bodies[i].write_obs(
+                self.config.goal_reward,
+                &mut b.obs_policy[p.clone()],
+                &mut b.obs_motion[m.clone()],
+            );
+            b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
+            b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
+        }
+        let b = &mut self.buffers;
+        b.reward_terms.fill(0.0);
+        b.terminated.fill(false);
+        b.truncated.fill(false);
+        b.diverged.fill(false);
+        &self.buffers
+    }
+
+    fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError> {
+        self.check_actions(actions)?;
+        for i in 0..self.bodies.len() {
+            let (p_rows, m_rows) = self.rows(i);
+            let (c, b) = (&self.config, &mut self.buffers);
+            let force = [actions[2 * i], actions[2 * i + 1]];
+            b.diverged[i] = !force.iter().all(|f| f.is_finite());
+            if b.diverged[i] {
+                reset_body(&mut self.bodies[i], &mut self.rngs[i], c);
+            } else {
+                let body = &mut self.bodies[i];
+                for axis in 0..2 {
+                    let f = (force[axis] as f64).clamp(-c.max_force, c.max_force);
+                    body.v[axis] += c.dt * (f - c.drag * body.v[axis]) / c.mass;
+                    body.p[axis] += c.dt * body.v[axis];
+                    if body.p[axis].abs() > c.arena {
+                        body.p[axis] = body.p[axis].clamp(-c.arena, c.arena);
+                        body.v[axis] = 0.0;
+                    }
+                }
+                body.steps += 1;
+            }
+            let body = self.bodies[i];
+            body.write_obs(
+                c.goal_reward,
+                &mut b.final_obs_policy[p_rows.clone()],
+                &mut b.final_obs_motion[m_rows.clone()],
+            );
+            if c.goal_reward {
+                let distance = ((body.goal[0] - body.p[0]).powi(2)
+                    + (body.goal[1] - body.p[1]).powi(2))
+                .sqrt();
+                b.reward_terms[i] = if b.diverged[i] { 0.0 } else { -distance as f32 };
+            }
+            b.terminated[i] = b.diverged[i];
+            b.truncated[i] = !b.diverged[i] && body.steps >= c.episode_steps;
+            if b.truncated[i] {
+                reset_body(&mut self.bodies[i], &mut self.rngs[i], c);
+                self.bodies[i].write_obs(
+                    c.goal_reward,
+                    &mut b.obs_policy[p_rows],
+                    &mut b.obs_motion[m_rows],
+                );
+            } else {
+                b.obs_policy[p_rows.clone()].copy_from_slice(&b.final_obs_policy[p_rows]);
+                b.obs_motion[m_rows.clone()].copy_from_slice(&b.final_obs_motion[m_rows]);
+            }
+        }
+        Ok(&self.buffers)
+    }
+
+    fn divergence_resets(&self) -> u64 {
+        0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env(goal_reward: bool) -> PointMassVecEnv {
+        let config = PointMassConfig {
+            num_envs: 3,
+            goal_reward,
+            ..Default::default()
+        };
+        PointMassVecEnv::new(&config, 7).unwrap()
+    }
+
+    #[test]
+    fn a_constant_force_accelerates_then_the_wall_stops_it() {
+        let mut env = env(false);
+        let start = env.positions()[0];
+        let step = env.step(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+        // v = dt · F / m = 0.1 m/s after the first step.
+        assert!((step.obs_motion[2] - 0.1).abs() < 1e-6);
+        assert!((env.positions()[0][0] - start[0] - 0.01).abs() < 1e-9);
+        for _ in 0..45 {
+            env.step(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+        }
+        assert_eq!(
+            env.positions()[0][0],
+            2.0,
+            "the wall at +arena holds the mass"
+        );
+        assert!(
+            env.positions()[1][0].abs() < START_NOISE,
+            "env 1 got no force"
+        );
+    }
+
+    #[test]
+    fn episodes_truncate_on_time_and_restart() {
+        let mut env = env(true);
+        assert_eq!(env.policy_obs_size(), 6);
+        for t in 1..=50 {
+            let step = env.step(&[0.5; 6]).unwrap();
+            assert_eq!(step.truncated[0], t == 50, "step {t}");
+            assert!(!step.terminated[0]);
+            assert!(step.reward_terms[0] <= 0.0);
+        }
+        assert!(
+            env.positions()[0][0].abs() < START_NOISE,
+            "reset to the start"
+        );
+    }
+
+    #[test]
+    fn a_nan_action_resets_only_that_env() {
+        let mut env = env(false);
+        env.step(&[1.0; 6]).unwrap();
+        let step = env.step(&[f32::NAN, 0.0, 1.0, 1.0, 1.0, 1.0]).unwrap();
+        assert_eq!(step.diverged, vec![true, false, false]);
+        assert!(step.obs_motion.iter().all(|v| v.is_finite()));
+        assert!(step.obs_motion[6] > 0.0, "env 1 keeps moving");
+    }
+}

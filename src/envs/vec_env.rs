@@ -1,0 +1,103 @@
+//! The vectorized-environment interface the trainer sees. It never touches MuJoCo.
+
+use super::layout::ObsLayout;
+
+/// Everything one `step` produces for all N envs, as flat row-major `f32` buffers.
+///
+/// An env that finished (terminated or truncated) this step has already been reset: its row of
+/// `obs_*` is the first observation of the new episode, and its row of `final_obs_*` is the
+/// observation the action led to (what GAE bootstraps from on a time-out, and what the
+/// discriminators score). For an env that did not finish, the two rows are equal.
+#[derive(Debug, Clone)]
+pub struct StepBuffers {
+    /// N × policy_obs_size: o^p after the step (after the automatic reset of finished envs).
+    pub obs_policy: Vec<f32>,
+    /// N × motion_obs_size: o^m after the step (after the automatic reset of finished envs).
+    pub obs_motion: Vec<f32>,
+    /// N × policy_obs_size: o^p reached by the action, before any reset.
+    pub final_obs_policy: Vec<f32>,
+    /// N × motion_obs_size: o^m reached by the action, before any reset.
+    pub final_obs_motion: Vec<f32>,
+    /// N × reward_terms().len(): each reward term, unweighted, for this step.
+    pub reward_terms: Vec<f32>,
+    /// The episode ended in a failure state (a fall): no bootstrapping.
+    pub terminated: Vec<bool>,
+    /// The episode hit its time limit: bootstrap with the value of `final_obs_*`.
+    pub truncated: Vec<bool>,
+    /// The physics went non-finite (or the action was): the env was reset and its rewards
+    /// zeroed. Always reported together with `terminated`.
+    pub diverged: Vec<bool>,
+}
+
+impl StepBuffers {
+    pub fn new(num_envs: usize, policy_obs: usize, motion_obs: usize, reward_terms: usize) -> Self {
+        Self {
+            obs_policy: vec![0.0; num_envs * policy_obs],
+            obs_motion: vec![0.0; num_envs * motion_obs],
+            final_obs_policy: vec![0.0; num_envs * policy_obs],
+            final_obs_motion: vec![0.0; num_envs * motion_obs],
+            reward_terms: vec![0.0; num_envs * reward_terms],
+            terminated: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+            diverged: vec![false; num_envs],
+        }
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.terminated.len()
+    }
+
+    /// Whether env `i`'s episode ended this step, for any reason.
+    pub fn done(&self, i: usize) -> bool {
+        self.terminated[i] || self.truncated[i]
+    }
+}
+
+/// Errors a vectorized environment reports to its caller.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error("actions buffer has {got} values, expected num_envs × action_size = {num_envs} × {action_size}")]
+    ActionShape {
+        got: usize,
+        num_envs: usize,
+        action_size: usize,
+    },
+}
+
+/// N environments stepped together.
+pub trait VecEnv: Send {
+    fn num_envs(&self) -> usize;
+    /// Named slices of the motion observation o^m (what the discriminators see).
+    fn motion_layout(&self) -> &ObsLayout;
+    /// Size of the policy observation o^p.
+    fn policy_obs_size(&self) -> usize;
+    fn action_size(&self) -> usize;
+    /// Names of the per-step reward terms, in the column order of `StepBuffers::reward_terms`.
+    fn reward_terms(&self) -> &[&'static str];
+    /// Seconds of simulated time per `step`.
+    fn step_dt(&self) -> f64;
+    /// Resets every env; returns the buffers with the first observations in `obs_*`
+    /// (and zero rewards, no dones).
+    fn reset(&mut self) -> &StepBuffers;
+    /// Applies one action per env (N × action_size, row-major), advances every env by one
+    /// policy step and resets the finished ones.
+    fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError>;
+    /// Number of envs reset because they diverged, since construction.
+    fn divergence_resets(&self) -> u64;
+
+    fn motion_obs_size(&self) -> usize {
+        self.motion_layout().len()
+    }
+
+    fn check_actions(&self, actions: &[f32]) -> Result<(), EnvError> {
+        let (num_envs, action_size) = (self.num_envs(), self.action_size());
+        if actions.len() != num_envs * action_size {
+            return Err(EnvError::ActionShape {
+                got: actions.len(),
+                num_envs,
+                action_size,
+            });
+        }
+        Ok(())
+    }
+}

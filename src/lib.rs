@@ -1,0 +1,6 @@
+//! modskill: MOD-Skill (multi-discriminator DIAYN + Orthogonal Mixture-of-Experts policy,
+//! trained with PPO) for the Unitree A1 in MuJoCo.
+
+pub mod bench;
+pub mod config;
+pub mod envs;

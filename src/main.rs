@@ -1,0 +1,206 @@
+//! The `modskill` command line.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+use modskill::bench;
+use modskill::config::Config;
+use modskill::envs::{A1VecEnv, VecEnv, REWARD_TERMS};
+
+#[derive(Parser)]
+#[command(
+    name = "modskill",
+    version,
+    about = "MOD-Skill: diverse locomotion skills for the Unitree A1, discovered without rewards"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Options every command that builds the A1 env shares.
+#[derive(clap::Args, Clone)]
+struct EnvArgs {
+    /// TOML run config (defaults: the paper's settings).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// MJCF model to use instead of the built-in A1 (same joint and body names).
+    #[arg(long)]
+    model: Option<PathBuf>,
+}
+
+impl EnvArgs {
+    fn load(&self) -> Result<Config> {
+        let mut config = match &self.config {
+            Some(path) => Config::from_file(path)?,
+            None => Config::default(),
+        };
+        if let Some(model) = &self.model {
+            config.env.model = Some(model.clone());
+        }
+        Ok(config)
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Loads the model and checks the env: the robot stands under zero action, and random
+    /// actions run whole episodes without divergence.
+    Check {
+        #[command(flatten)]
+        env: EnvArgs,
+        /// Parallel envs to check with.
+        #[arg(long, default_value_t = 16)]
+        envs: usize,
+    },
+    /// Measures throughput and writes the table to results/bench.md.
+    Bench {
+        #[command(subcommand)]
+        what: BenchWhat,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchWhat {
+    /// Physics alone (1 thread, all threads) vs the vectorized env with random actions.
+    Physics {
+        #[command(flatten)]
+        env: EnvArgs,
+        /// Env counts to measure, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [64, 256])]
+        envs: Vec<usize>,
+        /// Policy steps per measurement.
+        #[arg(long, default_value_t = 250)]
+        steps: usize,
+        /// Where to write the markdown table.
+        #[arg(long, default_value = "results/bench.md")]
+        out: PathBuf,
+    },
+}
+
+fn main() {
+    if let Err(err) = run(Cli::parse()) {
+        eprintln!("error: {err:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Check { env, envs } => check(&env.load()?, envs),
+        Command::Bench {
+            what:
+                BenchWhat::Physics {
+                    env,
+                    envs,
+                    steps,
+                    out,
+                },
+        } => bench_physics(&env.load()?, &envs, steps, &out),
+    }
+}
+
+fn check(config: &Config, num_envs: usize) -> Result<()> {
+    if num_envs == 0 {
+        bail!("--envs must be at least 1");
+    }
+    let mut standing = config.env.clone();
+    standing.num_envs = num_envs;
+    standing.reset.joint_angle_noise = 0.0;
+    standing.reset.base_lin_vel_noise = 0.0;
+    standing.reset.base_ang_vel_noise = 0.0;
+    let mut env = A1VecEnv::new(&standing, config.seed)?;
+    let a1 = &env.context().a1;
+    let total_mass: f64 = a1.model.body_mass().iter().sum();
+    println!(
+        "model: {} ({} bodies, {:.3} kg, {} actuators)",
+        a1.origin,
+        a1.model.nbody(),
+        total_mass,
+        a1.model.nu()
+    );
+    println!(
+        "physics dt {} s × {} = policy dt {} s; episode {} steps",
+        standing.sim_dt,
+        standing.decimation,
+        standing.policy_dt(),
+        standing.max_episode_steps()
+    );
+
+    let steps = (5.0 / standing.policy_dt()).round() as usize;
+    let zeros = vec![0.0; num_envs * env.action_size()];
+    let (mut min_height, mut max_gz, mut falls) = (f64::INFINITY, f64::NEG_INFINITY, 0);
+    for _ in 0..steps {
+        let step = env.step(&zeros)?;
+        falls += step.terminated.iter().filter(|&&t| t).count();
+        for i in 0..num_envs {
+            let base = env.env(i).base_state(&env.context().a1);
+            min_height = min_height.min(base.position[2]);
+            max_gz = max_gz.max(base.gravity[2]);
+        }
+    }
+    let stands = falls == 0 && min_height > 0.2 && max_gz < -0.9;
+    println!(
+        "zero action, 5 s, {num_envs} envs: lowest trunk {min_height:.3} m, least upright g_z {max_gz:.3}, falls {falls} → {}",
+        if stands { "stands" } else { "DOES NOT STAND" }
+    );
+
+    let mut random = config.env.clone();
+    random.num_envs = num_envs;
+    let mut env = A1VecEnv::new(&random, config.seed)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
+    let (mut terminated, mut truncated) = (0, 0);
+    let mut term_sums = [0.0f64; REWARD_TERMS.len()];
+    let steps = random.max_episode_steps();
+    for _ in 0..steps {
+        let actions: Vec<f32> = (0..num_envs * env.action_size())
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let step = env.step(&actions)?;
+        terminated += step.terminated.iter().filter(|&&t| t).count();
+        truncated += step.truncated.iter().filter(|&&t| t).count();
+        for row in step.reward_terms.chunks(REWARD_TERMS.len()) {
+            for (sum, v) in term_sums.iter_mut().zip(row) {
+                *sum += *v as f64;
+            }
+        }
+    }
+    println!(
+        "random actions in [-1, 1], {} s, {num_envs} envs: {terminated} falls, {truncated} time-outs, {} divergence resets",
+        random.episode_length_s,
+        env.divergence_resets()
+    );
+    let per_step = (steps * num_envs) as f64;
+    let means: Vec<String> = REWARD_TERMS
+        .iter()
+        .zip(term_sums)
+        .map(|(n, s)| format!("{n} {:.4}", s / per_step))
+        .collect();
+    println!(
+        "mean unweighted reward terms per step: {}",
+        means.join(", ")
+    );
+    if !stands {
+        bail!("the robot does not stand under zero action: check the model and the PD gains");
+    }
+    Ok(())
+}
+
+fn bench_physics(config: &Config, env_counts: &[usize], steps: usize, out: &Path) -> Result<()> {
+    if env_counts.is_empty() || env_counts.contains(&0) || steps == 0 {
+        bail!("--envs needs positive env counts and --steps a positive number");
+    }
+    let rows = bench::physics(&config.env, env_counts, steps)?;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let md = bench::physics_markdown(&rows, &command, steps);
+    print!("{md}");
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(out, md).with_context(|| format!("cannot write {}", out.display()))?;
+    println!("\nwritten to {}", out.display());
+    Ok(())
+}
+
+use rand::{Rng, SeedableRng};

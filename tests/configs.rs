@@ -1,0 +1,28 @@
+//! Every shipped config parses and validates.
+
+use modskill::config::Config;
+use std::path::Path;
+
+#[test]
+fn shipped_configs_load() {
+    for name in ["smoke", "quick", "paper"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("configs")
+            .join(format!("{name}.toml"));
+        let config = Config::from_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(config.env.num_envs > 0);
+    }
+    let paper =
+        Config::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml"))
+            .unwrap();
+    assert_eq!(paper.env.num_envs, 4096);
+    assert!(paper.env.randomization.push.enabled);
+}
+
+#[test]
+fn a_missing_config_file_is_named() {
+    let err = Config::from_file(Path::new("configs/nope.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("configs/nope.toml"), "{err}");
+}
