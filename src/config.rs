@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-use crate::envs::{A1Config, PointMassConfig};
+use crate::envs::{A1Config, ObsLayout, PointMassConfig};
+use crate::models::DiscriminatorSpec;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -41,6 +42,8 @@ pub struct Config {
     pub env: A1Config,
     /// The point-mass environment (algorithm tests).
     pub point_mass: PointMassConfig,
+    /// Which o^m slices each discriminator sees (paper Section V-A).
+    pub discriminator: DiscriminatorSpec,
 }
 
 impl Default for Config {
@@ -49,6 +52,7 @@ impl Default for Config {
             seed: 1,
             env: A1Config::default(),
             point_mass: PointMassConfig::default(),
+            discriminator: DiscriminatorSpec::default(),
         }
     }
 }
@@ -74,7 +78,10 @@ impl Config {
 
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate()?;
-        self.point_mass.validate()
+        self.point_mass.validate()?;
+        self.discriminator
+            .resolve(&ObsLayout::a1_motion())
+            .map(|_| ())
     }
 
     /// The fully resolved config as TOML, to be written next to a run's results.
@@ -125,6 +132,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("env.randomization.friction.range"), "{err}");
+    }
+
+    #[test]
+    fn discriminator_sets_come_from_a_config_line() {
+        let config = parse("[discriminator]\npreset = \"sd2\"\n").unwrap();
+        assert_eq!(
+            config
+                .discriminator
+                .resolve(&ObsLayout::a1_motion())
+                .unwrap(),
+            vec![(0..9).collect::<Vec<_>>()]
+        );
+        let custom = "[discriminator]\npreset = \"custom\"\ngroups = [[\"lin_vel\"], [\"joint_vel\", \"gravity\"]]\n";
+        let config = parse(custom).unwrap();
+        assert_eq!(
+            config
+                .discriminator
+                .resolve(&ObsLayout::a1_motion())
+                .unwrap()
+                .len(),
+            2
+        );
+        let err = parse("[discriminator]\npreset = \"sd9\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("discriminator.preset") && err.contains("sd9"),
+            "{err}"
+        );
+        let err = parse(
+            "[discriminator]\npreset = \"custom\"\ngroups = [[\"lin_vel\"], [\"lin_vel\"]]\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("discriminator.groups[1]"), "{err}");
     }
 
     #[test]

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use modskill::bench;
 use modskill::config::Config;
-use modskill::envs::{A1VecEnv, VecEnv, REWARD_TERMS};
+use modskill::envs::{A1VecEnv, ObsLayout, VecEnv, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
+use modskill::models::{params_markdown, ActorCriticConfig};
 
 #[derive(Parser)]
 #[command(
@@ -54,10 +55,25 @@ enum Command {
         #[arg(long, default_value_t = 16)]
         envs: usize,
     },
+    /// Prints facts about the project's pieces.
+    Info {
+        #[command(subcommand)]
+        what: InfoWhat,
+    },
     /// Measures throughput and writes the table to results/bench.md.
     Bench {
         #[command(subcommand)]
         what: BenchWhat,
+    },
+}
+
+#[derive(Subcommand)]
+enum InfoWhat {
+    /// Parameter counts of the MLP, MoE and OMoE policies and of the discriminator sets.
+    Models {
+        /// N_k, the number of skills (paper: 100).
+        #[arg(long, default_value_t = 100)]
+        skills: usize,
     },
 }
 
@@ -89,6 +105,9 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { env, envs } => check(&env.load()?, envs),
+        Command::Info {
+            what: InfoWhat::Models { skills },
+        } => info_models(skills),
         Command::Bench {
             what:
                 BenchWhat::Physics {
@@ -184,6 +203,18 @@ fn check(config: &Config, num_envs: usize) -> Result<()> {
     if !stands {
         bail!("the robot does not stand under zero action: check the model and the PD gains");
     }
+    Ok(())
+}
+
+fn info_models(n_skills: usize) -> Result<()> {
+    if n_skills == 0 {
+        bail!("--skills must be at least 1");
+    }
+    let policy = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS);
+    print!(
+        "{}",
+        params_markdown(&policy, &ObsLayout::a1_motion(), &[256, 256, 128])
+    );
     Ok(())
 }
 

@@ -427,7 +427,7 @@ impl A1Env {
     fn push_if_due(&mut self, ctx: &A1Context) {
         let push = &ctx.config.randomization.push;
         let interval = (push.interval_s / ctx.config.policy_dt()).round().max(1.0) as usize;
-        if push.enabled && self.steps % interval == 0 {
+        if push.enabled && self.steps.is_multiple_of(interval) {
             let v = ctx.a1.free_dof_adr;
             for axis in 0..2 {
                 self.data.qvel_mut()[v + axis] =

@@ -168,8 +168,8 @@ impl VecEnv for PointMassVecEnv {
                 reset_body(&mut self.bodies[i], &mut self.rngs[i], c);
             } else {
                 let body = &mut self.bodies[i];
-                for axis in 0..2 {
-                    let f = (force[axis] as f64).clamp(-c.max_force, c.max_force);
+                for (axis, force) in force.iter().enumerate() {
+                    let f = (*force as f64).clamp(-c.max_force, c.max_force);
                     body.v[axis] += c.dt * (f - c.drag * body.v[axis]) / c.mass;
                     body.p[axis] += c.dt * body.v[axis];
                     if body.p[axis].abs() > c.arena {

@@ -1,0 +1,20 @@
+//! burn modules, written once for every backend: MLP, MoE / OMoE (Gram–Schmidt), the
+//! actor-critic, and discriminator sets over named observation slices.
+
+mod actor_critic;
+mod discriminator;
+mod discriminator_spec;
+mod gaussian;
+mod gram_schmidt;
+mod mlp;
+mod moe;
+mod params;
+
+pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
+pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
+pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
+pub use gaussian::{gaussian_entropy, gaussian_log_prob, sample_gaussian};
+pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
+pub use mlp::{Activation, Mlp, MlpConfig};
+pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
+pub use params::{params_markdown, policy_params, PolicyParams};
