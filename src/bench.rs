@@ -60,18 +60,13 @@ fn vec_env_steps(env: &mut A1VecEnv, actions: &[Vec<f32>]) -> f64 {
     env.reset();
     let start = Instant::now();
     for step_actions in actions {
-        env.step(step_actions)
-            .expect("actions have the env's shape");
+        env.step(step_actions).expect("actions have the env's shape");
     }
     (env.num_envs() * actions.len()) as f64 / start.elapsed().as_secs_f64()
 }
 
 /// Measures physics alone (1 thread, all threads) and the vectorized env for each env count.
-pub fn physics(
-    config: &A1Config,
-    env_counts: &[usize],
-    steps: usize,
-) -> Result<Vec<PhysicsRow>, A1EnvError> {
+pub fn physics(config: &A1Config, env_counts: &[usize], steps: usize) -> Result<Vec<PhysicsRow>, A1EnvError> {
     let warmup = (steps / 10).max(5);
     env_counts
         .iter()
@@ -137,14 +132,16 @@ pub fn physics_markdown(rows: &[PhysicsRow], command: &str, steps: usize) -> Str
         "## Physics throughput (policy steps/s; 1 policy step = 4 MuJoCo steps + PD)\n"
     );
     let _ = writeln!(md, "- command: `{command}`");
+    let _ = writeln!(md, "- machine: {}; date: {}", machine_description(), today());
     let _ = writeln!(
         md,
-        "- machine: {}; date: {}",
-        machine_description(),
-        today()
+        "- {steps} policy steps per measurement, random actions in [-1, 1], all measurements in this one run\n"
     );
-    let _ = writeln!(md, "- {steps} policy steps per measurement, random actions in [-1, 1], all measurements in this one run\n");
-    let _ = writeln!(md, "| envs | physics, 1 thread | physics, {} threads | vec env, {} threads | vec env / physics |", rows[0].threads, rows[0].threads);
+    let _ = writeln!(
+        md,
+        "| envs | physics, 1 thread | physics, {} threads | vec env, {} threads | vec env / physics |",
+        rows[0].threads, rows[0].threads
+    );
     let _ = writeln!(md, "|---:|---:|---:|---:|---:|");
     for r in rows {
         let _ = writeln!(

@@ -4,16 +4,14 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-use crate::envs::{A1Config, ObsLayout, PointMassConfig};
+use crate::algo::{PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
+use crate::envs::{A1Config, PointMassConfig};
 use crate::models::DiscriminatorSpec;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("cannot read config file {path}: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Read { path: PathBuf, source: std::io::Error },
     #[error("config file {path}: {message}")]
     Parse { path: PathBuf, message: String },
     #[error("config field `{field}` {problem}")]
@@ -42,7 +40,15 @@ pub struct Config {
     pub env: A1Config,
     /// The point-mass environment (algorithm tests).
     pub point_mass: PointMassConfig,
-    /// Which o^m slices each discriminator sees (paper Section V-A).
+    /// The outer loop: iterations, steps per env, checkpoints, backend.
+    pub train: TrainConfig,
+    /// PPO's hyperparameters.
+    pub ppo: PpoConfig,
+    /// The actor-critic architecture.
+    pub policy: PolicyConfig,
+    /// The skill prior and the reward mix.
+    pub skills: SkillsConfig,
+    /// Which o^m slices each discriminator sees (paper Section V-A), and their training.
     pub discriminator: DiscriminatorSpec,
 }
 
@@ -52,6 +58,10 @@ impl Default for Config {
             seed: 1,
             env: A1Config::default(),
             point_mass: PointMassConfig::default(),
+            train: TrainConfig::default(),
+            ppo: PpoConfig::default(),
+            policy: PolicyConfig::default(),
+            skills: SkillsConfig::default(),
             discriminator: DiscriminatorSpec::default(),
         }
     }
@@ -79,9 +89,13 @@ impl Config {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate()?;
         self.point_mass.validate()?;
-        self.discriminator
-            .resolve(&ObsLayout::a1_motion())
-            .map(|_| ())
+        self.train.validate()?;
+        self.ppo.validate()?;
+        self.policy.validate()?;
+        self.skills.validate()?;
+        // The groups are checked against the env's observation layout when a trainer is built.
+        self.discriminator.resolved_groups()?;
+        self.discriminator.validate_training()
     }
 
     /// The fully resolved config as TOML, to be written next to a run's results.
@@ -93,6 +107,7 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envs::ObsLayout;
 
     fn parse(text: &str) -> Result<Config, ConfigError> {
         Config::from_toml(text, Path::new("test.toml"))
@@ -127,6 +142,20 @@ mod tests {
     }
 
     #[test]
+    fn zero_skills_is_named() {
+        let err = parse("[skills]\ncount = 0\n").unwrap_err().to_string();
+        assert!(err.contains("skills.count"), "{err}");
+    }
+
+    #[test]
+    fn unknown_policy_and_backend_names_are_named() {
+        let err = parse("[policy]\narch = \"transformer\"\n").unwrap_err().to_string();
+        assert!(err.contains("transformer") && err.contains("arch"), "{err}");
+        let err = parse("[train]\ndevice = \"tpu\"\n").unwrap_err().to_string();
+        assert!(err.contains("tpu") && err.contains("device"), "{err}");
+    }
+
+    #[test]
     fn inverted_randomization_range_is_named() {
         let err = parse("[env.randomization.friction]\nenabled = true\nrange = [1.0, 0.5]\n")
             .unwrap_err()
@@ -138,34 +167,21 @@ mod tests {
     fn discriminator_sets_come_from_a_config_line() {
         let config = parse("[discriminator]\npreset = \"sd2\"\n").unwrap();
         assert_eq!(
-            config
-                .discriminator
-                .resolve(&ObsLayout::a1_motion())
-                .unwrap(),
+            config.discriminator.resolve(&ObsLayout::a1_motion()).unwrap(),
             vec![(0..9).collect::<Vec<_>>()]
         );
         let custom = "[discriminator]\npreset = \"custom\"\ngroups = [[\"lin_vel\"], [\"joint_vel\", \"gravity\"]]\n";
         let config = parse(custom).unwrap();
-        assert_eq!(
-            config
-                .discriminator
-                .resolve(&ObsLayout::a1_motion())
-                .unwrap()
-                .len(),
-            2
-        );
-        let err = parse("[discriminator]\npreset = \"sd9\"\n")
+        assert_eq!(config.discriminator.resolve(&ObsLayout::a1_motion()).unwrap().len(), 2);
+        let err = parse("[discriminator]\npreset = \"sd9\"\n").unwrap_err().to_string();
+        assert!(err.contains("discriminator.preset") && err.contains("sd9"), "{err}");
+        let overlapping =
+            parse("[discriminator]\npreset = \"custom\"\ngroups = [[\"lin_vel\"], [\"lin_vel\"]]\n").unwrap();
+        let err = overlapping
+            .discriminator
+            .resolve(&ObsLayout::a1_motion())
             .unwrap_err()
             .to_string();
-        assert!(
-            err.contains("discriminator.preset") && err.contains("sd9"),
-            "{err}"
-        );
-        let err = parse(
-            "[discriminator]\npreset = \"custom\"\ngroups = [[\"lin_vel\"], [\"lin_vel\"]]\n",
-        )
-        .unwrap_err()
-        .to_string();
         assert!(err.contains("discriminator.groups[1]"), "{err}");
     }
 

@@ -1,7 +1,9 @@
 //! modskill: MOD-Skill (multi-discriminator DIAYN + Orthogonal Mixture-of-Experts policy,
 //! trained with PPO) for the Unitree A1 in MuJoCo.
 
+pub mod algo;
 pub mod bench;
 pub mod config;
 pub mod envs;
 pub mod models;
+pub mod run;

@@ -4,10 +4,15 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
+use modskill::algo::{ArchName, DeviceKind, RunDir};
 use modskill::bench;
 use modskill::config::Config;
 use modskill::envs::{A1VecEnv, ObsLayout, VecEnv, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
+use modskill::models::DiscriminatorSpec;
 use modskill::models::{params_markdown, ActorCriticConfig};
+use modskill::run::train_a1;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -55,6 +60,9 @@ enum Command {
         #[arg(long, default_value_t = 16)]
         envs: usize,
     },
+    /// Trains a skill-conditioned policy (paper Algorithm 1) and writes the resolved config,
+    /// the metrics log and checkpoints to the run folder.
+    Train(TrainArgs),
     /// Prints facts about the project's pieces.
     Info {
         #[command(subcommand)]
@@ -65,6 +73,32 @@ enum Command {
         #[command(subcommand)]
         what: BenchWhat,
     },
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    #[command(flatten)]
+    env: EnvArgs,
+    /// Discriminator preset: sd1, sd2, sd3 or md (overrides the config).
+    #[arg(long)]
+    discriminator: Option<String>,
+    /// Policy architecture (overrides the config).
+    #[arg(long, value_enum)]
+    policy: Option<ArchName>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Training iterations (overrides the config).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// burn backend (overrides the config).
+    #[arg(long, value_enum)]
+    device: Option<DeviceKind>,
+    /// Run folder (default: runs/<policy>-<discriminator>-seed<seed>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in this folder from its checkpoint, with its config.
+    #[arg(long, conflicts_with = "out")]
+    resume: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -105,17 +139,12 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { env, envs } => check(&env.load()?, envs),
+        Command::Train(args) => train(args),
         Command::Info {
             what: InfoWhat::Models { skills },
         } => info_models(skills),
         Command::Bench {
-            what:
-                BenchWhat::Physics {
-                    env,
-                    envs,
-                    steps,
-                    out,
-                },
+            what: BenchWhat::Physics { env, envs, steps, out },
         } => bench_physics(&env.load()?, &envs, steps, &out),
     }
 }
@@ -196,14 +225,71 @@ fn check(config: &Config, num_envs: usize) -> Result<()> {
         .zip(term_sums)
         .map(|(n, s)| format!("{n} {:.4}", s / per_step))
         .collect();
-    println!(
-        "mean unweighted reward terms per step: {}",
-        means.join(", ")
-    );
+    println!("mean unweighted reward terms per step: {}", means.join(", "));
     if !stands {
         bail!("the robot does not stand under zero action: check the model and the PD gains");
     }
     Ok(())
+}
+
+fn train(args: TrainArgs) -> Result<()> {
+    let mut config = match (&args.resume, &args.env.config) {
+        (Some(dir), None) => Config::from_file(&RunDir::new(dir).config())?,
+        _ => args.env.load()?,
+    };
+    if let Some(model) = &args.env.model {
+        config.env.model = Some(model.clone());
+    }
+    if let Some(preset) = &args.discriminator {
+        config.discriminator = DiscriminatorSpec::preset(preset)?;
+    }
+    if let Some(arch) = args.policy {
+        config.policy.arch = arch;
+    }
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    if let Some(iterations) = args.iterations {
+        config.train.iterations = iterations;
+    }
+    if let Some(device) = args.device {
+        config.train.device = device;
+    }
+    config.validate()?;
+    let dir = args.resume.or(args.out).unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "runs/{}-{}-seed{}",
+            config.policy.arch.name(),
+            config.discriminator.preset,
+            config.seed
+        ))
+    });
+    let stop = stop_on_signal()?;
+    train_a1(&config, &dir, &stop, &dir.display().to_string())?;
+    if stop.load(Ordering::SeqCst) {
+        println!(
+            "interrupted: checkpoint written; continue with `modskill train --resume {}`",
+            dir.display()
+        );
+    } else {
+        println!("done: {}", dir.display());
+    }
+    Ok(())
+}
+
+/// SIGINT / SIGTERM finish the current iteration, write a checkpoint and exit 0; a second
+/// signal exits at once.
+fn stop_on_signal() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\nstopping after this iteration (signal again to quit at once)");
+    })
+    .context("cannot install the SIGINT/SIGTERM handler")?;
+    Ok(stop)
 }
 
 fn info_models(n_skills: usize) -> Result<()> {

@@ -1,9 +1,7 @@
 //! The MuJoCo A1 environment: it stands, it falls, it observes what the paper says, it is
 //! deterministic, and bad numbers never leave it.
 
-use modskill::envs::{
-    A1Config, A1VecEnv, ResetConfig, VecEnv, A1_MJCF, MOTION_OBS, POLICY_OBS, REWARD_TERMS,
-};
+use modskill::envs::{A1Config, A1VecEnv, ResetConfig, VecEnv, A1_MJCF, MOTION_OBS, POLICY_OBS, REWARD_TERMS};
 
 fn quiet_config(num_envs: usize) -> A1Config {
     A1Config {
@@ -117,13 +115,7 @@ fn observation_slices_hold_what_they_claim() {
     // Pitched nose-down by 30°: gravity tips toward the body's +x.
     let (s, c) = (15f64.to_radians().sin(), 15f64.to_radians().cos());
     let (e, ctx) = env.env_mut(0);
-    e.set_base(
-        &ctx.a1,
-        [0.0, 0.0, 0.4],
-        [c, 0.0, s, 0.0],
-        [0.0; 3],
-        [0.0; 3],
-    );
+    e.set_base(&ctx.a1, [0.0, 0.0, 0.4], [c, 0.0, s, 0.0], [0.0; 3], [0.0; 3]);
     let obs = env.refresh_obs().obs_motion.clone();
     let g = &obs[layout.range("gravity").unwrap()];
     assert!(
@@ -171,13 +163,7 @@ fn a_robot_on_its_back_collides_and_terminates() {
     let mut env = A1VecEnv::new(&quiet_config(1), 1).unwrap();
     let (e, ctx) = env.env_mut(0);
     // Upside down (180° about x), trunk resting on the floor.
-    e.set_base(
-        &ctx.a1,
-        [0.0, 0.0, 0.05],
-        [0.0, 1.0, 0.0, 0.0],
-        [0.0; 3],
-        [0.0; 3],
-    );
+    e.set_base(&ctx.a1, [0.0, 0.0, 0.05], [0.0, 1.0, 0.0, 0.0], [0.0; 3], [0.0; 3]);
     let contacts = env.env(0).ground_contacts(&env.context().a1);
     assert!(contacts.trunk(), "the trunk touches the floor");
     assert!(contacts.collisions() >= 1);
@@ -236,11 +222,7 @@ fn same_seed_same_trajectory_whatever_the_thread_count() {
     let two_threads = trajectory(&config, 5, 40);
     assert_eq!(one_thread, two_threads);
     assert_eq!(trajectory(&config, 5, 40), two_threads, "same seed again");
-    assert_ne!(
-        trajectory(&config, 6, 40),
-        two_threads,
-        "another seed differs"
-    );
+    assert_ne!(trajectory(&config, 6, 40), two_threads, "another seed differs");
 }
 
 #[test]
@@ -255,11 +237,7 @@ fn a_nan_action_resets_only_that_env() {
     let step = env.step(&actions).unwrap();
     assert_eq!(step.diverged, vec![false, true, false]);
     assert_eq!(step.terminated, vec![false, true, false]);
-    assert!(step
-        .obs_policy
-        .iter()
-        .chain(&step.reward_terms)
-        .all(|v| v.is_finite()));
+    assert!(step.obs_policy.iter().chain(&step.reward_terms).all(|v| v.is_finite()));
     assert!(step.reward_terms[6..12].iter().all(|&r| r == 0.0));
     assert_eq!(env.divergence_resets(), 1);
     let after = env.env(2).base_state(&env.context().a1);
@@ -280,10 +258,7 @@ fn exploding_physics_is_reset_and_counted() {
     );
     let step = env.step(&[0.0; 24]).unwrap();
     assert_eq!(step.diverged, vec![false, true]);
-    assert!(step
-        .obs_motion
-        .iter()
-        .all(|v| v.is_finite() && v.abs() < 100.0));
+    assert!(step.obs_motion.iter().all(|v| v.is_finite() && v.abs() < 100.0));
     assert_eq!(env.divergence_resets(), 1);
 }
 
@@ -312,10 +287,7 @@ fn randomization_draws_stay_in_range_and_differ_across_envs() {
         assert!((-1.0..=1.0).contains(&added), "added mass {added}");
         trunk_masses.push(model.body_mass()[trunk]);
         let params = env.env(i).episode_params();
-        assert!(params
-            .motor_strength
-            .iter()
-            .all(|s| (0.9..=1.1).contains(s)));
+        assert!(params.motor_strength.iter().all(|s| (0.9..=1.1).contains(s)));
         delays.insert(params.action_delay);
     }
     trunk_masses.dedup();
@@ -335,10 +307,7 @@ fn a_one_step_action_delay_applies_the_previous_action() {
     let a = [0.5f32; 12];
     let first = env.step(&a).unwrap().obs_motion.clone();
     let zero_first = reference.step(&[0.0; 12]).unwrap().obs_motion.clone();
-    assert_eq!(
-        first, zero_first,
-        "the first step runs the queued zero action"
-    );
+    assert_eq!(first, zero_first, "the first step runs the queued zero action");
     let second = env.step(&[0.0; 12]).unwrap().obs_motion.clone();
     let a_second = reference.step(&a).unwrap().obs_motion.clone();
     assert_eq!(second, a_second, "the second step runs the first action");

@@ -12,9 +12,7 @@ fn shipped_configs_load() {
         let config = Config::from_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(config.env.num_envs > 0);
     }
-    let paper =
-        Config::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml"))
-            .unwrap();
+    let paper = Config::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml")).unwrap();
     assert_eq!(paper.env.num_envs, 4096);
     assert!(paper.env.randomization.push.enabled);
 }

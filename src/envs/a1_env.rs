@@ -5,6 +5,7 @@ use mujoco_rs::mujoco_c::mjtWarning;
 use mujoco_rs::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use super::a1_model::{A1Model, GeomRole, TRUNK_BIT};
 use super::config::A1Config;
@@ -95,20 +96,8 @@ pub fn regularization_terms(x: &RegularizationInputs) -> [f32; 6] {
     let lin_vel_z = x.base.lin_vel[2].powi(2);
     let ang_vel_xy = x.base.ang_vel[0].powi(2) + x.base.ang_vel[1].powi(2);
     let torque = sum_sq(&mut x.torque.iter().copied());
-    let joint_acc = sum_sq(
-        &mut x
-            .joint_vel
-            .iter()
-            .zip(x.prev_joint_vel)
-            .map(|(v, v0)| (v - v0) / x.dt),
-    );
-    let action_rate = sum_sq(
-        &mut x
-            .action
-            .iter()
-            .zip(x.prev_action)
-            .map(|(a, a0)| (a - a0) as f64),
-    );
+    let joint_acc = sum_sq(&mut x.joint_vel.iter().zip(x.prev_joint_vel).map(|(v, v0)| (v - v0) / x.dt));
+    let action_rate = sum_sq(&mut x.action.iter().zip(x.prev_action).map(|(a, a0)| (a - a0) as f64));
     [
         lin_vel_z,
         ang_vel_xy,
@@ -142,6 +131,29 @@ const DIVERGENCE_WARNINGS: [mjtWarning; 4] = [
     mjtWarning::mjWARN_BADQACC,
     mjtWarning::mjWARN_BADCTRL,
 ];
+
+/// Everything that makes an env continue exactly where it was: MuJoCo's integration state,
+/// this episode's randomized model values, and the env's own bookkeeping.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct A1EnvSnapshot {
+    physics: Vec<f64>,
+    geom_friction: Vec<[f64; 3]>,
+    geom_solref: Vec<[f64; 2]>,
+    body_mass: Vec<f64>,
+    body_inertia: Vec<[f64; 3]>,
+    rng: ChaCha8Rng,
+    episode: EpisodeParams,
+    last_action: [f32; 12],
+    action_queue: Vec<[f32; 12]>,
+    queue_head: usize,
+    prev_joint_vel: [f64; 12],
+    last_torque: [f64; 12],
+    steps: usize,
+    divergences: u64,
+}
+
+/// MuJoCo's full integration state (qpos, qvel, act, warm start, controls, applied forces, time).
+const PHYSICS_STATE: u32 = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
 
 pub struct A1Env {
     data: MjData<Box<MjModel>>,
@@ -180,6 +192,62 @@ impl A1Env {
         };
         env.reset(ctx);
         env
+    }
+
+    pub fn snapshot(&self) -> A1EnvSnapshot {
+        let model = self.data.model();
+        A1EnvSnapshot {
+            physics: self.data.state(PHYSICS_STATE).into_vec(),
+            geom_friction: model.geom_friction().to_vec(),
+            geom_solref: model.geom_solref().to_vec(),
+            body_mass: model.body_mass().to_vec(),
+            body_inertia: model.body_inertia().to_vec(),
+            rng: self.rng.clone(),
+            episode: self.episode,
+            last_action: self.last_action,
+            action_queue: self.action_queue.to_vec(),
+            queue_head: self.queue_head,
+            prev_joint_vel: self.prev_joint_vel,
+            last_torque: self.last_torque,
+            steps: self.steps,
+            divergences: self.divergences,
+        }
+    }
+
+    /// Puts the env back into the state `snapshot` was taken in (from an env of the same model).
+    pub fn restore(&mut self, snapshot: &A1EnvSnapshot) -> Result<(), String> {
+        {
+            // SAFETY: only values of existing entries change, from a snapshot of the same model.
+            let model = unsafe { self.data.model_mut() };
+            let sizes = (model.geom_friction().len(), model.body_mass().len());
+            if sizes != (snapshot.geom_friction.len(), snapshot.body_mass.len())
+                || snapshot.geom_solref.len() != sizes.0
+                || snapshot.body_inertia.len() != sizes.1
+                || snapshot.action_queue.len() != self.action_queue.len()
+            {
+                return Err("the snapshot comes from a different model".into());
+            }
+            model.geom_friction_mut().copy_from_slice(&snapshot.geom_friction);
+            model.geom_solref_mut().copy_from_slice(&snapshot.geom_solref);
+            model.body_mass_mut().copy_from_slice(&snapshot.body_mass);
+            model.body_inertia_mut().copy_from_slice(&snapshot.body_inertia);
+        }
+        self.data
+            .set_state(&snapshot.physics, PHYSICS_STATE)
+            .map_err(|e| format!("MuJoCo state: {e}"))?;
+        self.data.forward();
+        self.rng = snapshot.rng.clone();
+        self.episode = snapshot.episode;
+        self.last_action = snapshot.last_action;
+        self.action_queue.copy_from_slice(&snapshot.action_queue);
+        self.queue_head = snapshot.queue_head;
+        self.prev_joint_vel = snapshot.prev_joint_vel;
+        self.last_torque = snapshot.last_torque;
+        self.steps = snapshot.steps;
+        self.divergences = snapshot.divergences;
+        // MuJoCo's warning counters are not state: count from where this data's stand.
+        self.divergence_warnings = self.divergence_warning_count();
+        Ok(())
     }
 
     pub fn data(&self) -> &MjData<Box<MjModel>> {
@@ -275,10 +343,7 @@ impl A1Env {
     pub fn ground_contacts(&self, a1: &A1Model) -> GroundContacts {
         let mut contacts = GroundContacts::default();
         for c in self.data.contact() {
-            let roles = [
-                a1.geom_role[c.geom1 as usize],
-                a1.geom_role[c.geom2 as usize],
-            ];
+            let roles = [a1.geom_role[c.geom1 as usize], a1.geom_role[c.geom2 as usize]];
             let robot = match roles {
                 [GeomRole::Ground, other] | [other, GeomRole::Ground] => other,
                 _ => continue,
@@ -296,20 +361,9 @@ impl A1Env {
     pub fn write_motion_obs(&self, ctx: &A1Context, out: &mut [f32]) {
         let base = self.base_state(&ctx.a1);
         let (q, qd) = (self.joint_pos(&ctx.a1), self.joint_vel(&ctx.a1));
-        let values = base
-            .lin_vel
-            .iter()
-            .chain(&base.ang_vel)
-            .chain(&base.gravity)
-            .copied();
-        let joints = q
-            .iter()
-            .zip(&ctx.config.default_joint_angles)
-            .map(|(q, q0)| q - q0);
-        for (o, v) in out
-            .iter_mut()
-            .zip(values.chain(joints).chain(qd.iter().copied()))
-        {
+        let values = base.lin_vel.iter().chain(&base.ang_vel).chain(&base.gravity).copied();
+        let joints = q.iter().zip(&ctx.config.default_joint_angles).map(|(q, q0)| q - q0);
+        for (o, v) in out.iter_mut().zip(values.chain(joints).chain(qd.iter().copied())) {
             *o = v as f32;
         }
     }
@@ -333,18 +387,11 @@ impl A1Env {
 
     fn divergence_warning_count(&self) -> i32 {
         let warnings = self.data.warning();
-        DIVERGENCE_WARNINGS
-            .iter()
-            .map(|&w| warnings[w as usize].number)
-            .sum()
+        DIVERGENCE_WARNINGS.iter().map(|&w| warnings[w as usize].number).sum()
     }
 
     fn state_is_finite(&self) -> bool {
-        self.data
-            .qpos()
-            .iter()
-            .chain(self.data.qvel())
-            .all(|v| v.is_finite())
+        self.data.qpos().iter().chain(self.data.qvel()).all(|v| v.is_finite())
     }
 
     /// One policy step: `decimation` physics steps under the PD law, then observations,
@@ -358,8 +405,7 @@ impl A1Env {
         let action: [f32; 12] = std::array::from_fn(|j| action[j].clamp(-clip, clip));
         self.queue_head = (self.queue_head + 1) % self.action_queue.len();
         self.action_queue[self.queue_head] = action;
-        let delayed = (self.queue_head + self.action_queue.len() - self.episode.action_delay)
-            % self.action_queue.len();
+        let delayed = (self.queue_head + self.action_queue.len() - self.episode.action_delay) % self.action_queue.len();
         let applied = self.action_queue[delayed];
         self.simulate(ctx, &applied);
         self.steps += 1;
@@ -381,8 +427,7 @@ impl A1Env {
             joint_vel: &joint_vel,
             prev_joint_vel: &self.prev_joint_vel,
             action: &action,
-            prev_action: &self.action_queue
-                [(self.queue_head + self.action_queue.len() - 1) % self.action_queue.len()],
+            prev_action: &self.action_queue[(self.queue_head + self.action_queue.len() - 1) % self.action_queue.len()],
             collisions: contacts.collisions(),
             dt: config.policy_dt(),
         });
@@ -405,16 +450,14 @@ impl A1Env {
     /// q* = q_default + action_scale · a. This alone is what `bench physics` calls the floor.
     pub fn simulate(&mut self, ctx: &A1Context, action: &[f32; 12]) {
         let (a1, config) = (&ctx.a1, &ctx.config);
-        let target: [f64; 12] = std::array::from_fn(|j| {
-            config.default_joint_angles[j] + config.action_scale * action[j] as f64
-        });
+        let target: [f64; 12] =
+            std::array::from_fn(|j| config.default_joint_angles[j] + config.action_scale * action[j] as f64);
         for _ in 0..config.decimation {
             let (q, qd) = (self.joint_pos(a1), self.joint_vel(a1));
             let ctrl = self.data.ctrl_mut();
             for j in 0..NUM_JOINTS {
                 // τ = Kp (q* − q) − Kd q̇, scaled by the motor's strength, clipped to the limit.
-                let tau = self.episode.motor_strength[j]
-                    * (config.kp * (target[j] - q[j]) - config.kd * qd[j]);
+                let tau = self.episode.motor_strength[j] * (config.kp * (target[j] - q[j]) - config.kd * qd[j]);
                 let tau = tau.clamp(-config.torque_limit, config.torque_limit);
                 ctrl[a1.joint_ctrl_adr[j]] = tau;
                 self.last_torque[j] = tau;
@@ -430,8 +473,7 @@ impl A1Env {
         if push.enabled && self.steps.is_multiple_of(interval) {
             let v = ctx.a1.free_dof_adr;
             for axis in 0..2 {
-                self.data.qvel_mut()[v + axis] =
-                    uniform(&mut self.rng, -push.max_velocity, push.max_velocity);
+                self.data.qvel_mut()[v + axis] = uniform(&mut self.rng, -push.max_velocity, push.max_velocity);
             }
         }
     }
@@ -504,10 +546,7 @@ mod tests {
         // Σ Δa²: 1.5² + 0.5² = 2.5; collisions 2.
         let expected = [0.25, 5.0, 25.0, 300.0, 2.5, 2.0];
         for (got, want) in terms.iter().zip(expected) {
-            assert!(
-                (got - want).abs() < 1e-4 * want.max(1.0),
-                "{terms:?} vs {expected:?}"
-            );
+            assert!((got - want).abs() < 1e-4 * want.max(1.0), "{terms:?} vs {expected:?}");
         }
     }
 }

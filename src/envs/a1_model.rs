@@ -67,10 +67,7 @@ impl A1Model {
     pub fn load(path: Option<&Path>, sim_dt: f64) -> Result<Self, ModelError> {
         route_mujoco_messages();
         let (model, origin) = match path {
-            None => (
-                MjModel::from_xml_string(A1_MJCF),
-                "the built-in A1 model".to_string(),
-            ),
+            None => (MjModel::from_xml_string(A1_MJCF), "the built-in A1 model".to_string()),
             Some(p) => (MjModel::from_xml(p), format!("model file {}", p.display())),
         };
         let mut model = model.map_err(|e| ModelError::Load {
@@ -94,10 +91,7 @@ impl A1Model {
 
         let trunk_body = body(&model, "trunk")?;
         let free_joint = (0..model.njnt() as usize)
-            .find(|&j| {
-                model.jnt_type()[j] == mjtJoint::mjJNT_FREE
-                    && model.jnt_bodyid()[j] as usize == trunk_body
-            })
+            .find(|&j| model.jnt_type()[j] == mjtJoint::mjJNT_FREE && model.jnt_bodyid()[j] as usize == trunk_body)
             .ok_or_else(|| structure("the body `trunk` has no free joint".into()))?;
         let free_qpos_adr = model.jnt_qposadr()[free_joint] as usize;
         let free_dof_adr = model.jnt_dofadr()[free_joint] as usize;
@@ -128,10 +122,7 @@ impl A1Model {
             }
         }
         if let Some(i) = joint_ctrl_adr.iter().position(|&a| a == usize::MAX) {
-            return Err(structure(format!(
-                "no actuator drives joint `{}`",
-                names[i]
-            )));
+            return Err(structure(format!("no actuator drives joint `{}`", names[i])));
         }
         Self::make_torque_motors(&mut model, &joint_ctrl_adr);
 
@@ -145,9 +136,7 @@ impl A1Model {
             if b == trunk_body {
                 return Some(TRUNK_BIT);
             }
-            let leg = |set: &[usize], offset: u8| {
-                set.iter().position(|&x| x == b).map(|i| offset + i as u8)
-            };
+            let leg = |set: &[usize], offset: u8| set.iter().position(|&x| x == b).map(|i| offset + i as u8);
             leg(&thighs, 1).or_else(|| leg(&calves, 5))
         };
         let is_sphere = |g: usize| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE;
@@ -156,9 +145,7 @@ impl A1Model {
                 let b = model.geom_bodyid()[g] as usize;
                 if b == 0 {
                     GeomRole::Ground
-                } else if let Some(leg) =
-                    calves.iter().position(|&c| c == b).filter(|_| is_sphere(g))
-                {
+                } else if let Some(leg) = calves.iter().position(|&c| c == b).filter(|_| is_sphere(g)) {
                     GeomRole::Foot { leg: leg as u8 }
                 } else {
                     body_bit(b).map_or(GeomRole::Other, |body_bit| GeomRole::Penalized { body_bit })
@@ -212,11 +199,11 @@ impl A1Model {
 
 /// MuJoCo's warnings (an unstable simulation, say) are what each env's divergence guard
 /// catches and counts; written to MUJOCO_LOG.TXT in the working directory they would only be
-/// noise. Every other message goes to stderr.
+/// noise, and its info messages (compile times) too. Errors go to stderr.
 fn route_mujoco_messages() {
     static ROUTED: Once = Once::new();
     fn handle(message: &MjLogMessage) {
-        if message.level() != MjtLogLevel::mjLOG_WARNING {
+        if message.level() == MjtLogLevel::mjLOG_ERROR {
             eprintln!("MuJoCo: {}", message.subject());
         }
     }
@@ -268,7 +255,11 @@ mod tests {
         let dir = std::env::temp_dir().join("modskill-model-test");
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("box.xml");
-        std::fs::write(&path, "<mujoco><worldbody><body name='trunk'><freejoint/><geom size='0.1'/></body></worldbody></mujoco>").unwrap();
+        std::fs::write(
+            &path,
+            "<mujoco><worldbody><body name='trunk'><freejoint/><geom size='0.1'/></body></worldbody></mujoco>",
+        )
+        .unwrap();
         let err = A1Model::load(Some(&path), 0.005).unwrap_err().to_string();
         assert!(err.contains("FR_hip_joint"), "{err}");
         assert!(err.contains("box.xml"), "{err}");

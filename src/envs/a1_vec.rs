@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::a1_env::{A1Context, A1Env, StepRow, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
+use super::a1_env::{A1Context, A1Env, A1EnvSnapshot, StepRow, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
 use super::a1_model::{A1Model, ModelError};
 use super::config::A1Config;
 use super::layout::ObsLayout;
@@ -85,11 +85,8 @@ impl A1VecEnv {
     pub fn par_for_each_env(&mut self, f: impl Fn(usize, &mut A1Env, &A1Context) + Sync) {
         let ctx = &self.ctx;
         let envs = &mut self.envs;
-        self.pool.install(|| {
-            envs.par_iter_mut()
-                .enumerate()
-                .for_each(|(i, e)| f(i, e, ctx))
-        });
+        self.pool
+            .install(|| envs.par_iter_mut().enumerate().for_each(|(i, e)| f(i, e, ctx)));
     }
 
     /// Runs `f(i, env_i, context)` on every env, one after the other on this thread.
@@ -111,11 +108,7 @@ impl A1VecEnv {
                 i * POLICY_OBS..(i + 1) * POLICY_OBS,
                 i * MOTION_OBS..(i + 1) * MOTION_OBS,
             );
-            env.observe(
-                ctx,
-                &mut b.obs_policy[p.clone()],
-                &mut b.obs_motion[m.clone()],
-            );
+            env.observe(ctx, &mut b.obs_policy[p.clone()], &mut b.obs_motion[m.clone()]);
             b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
             b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
         }
@@ -208,5 +201,27 @@ impl VecEnv for A1VecEnv {
 
     fn divergence_resets(&self) -> u64 {
         self.envs.iter().map(A1Env::divergences).sum()
+    }
+
+    fn snapshot(&self) -> Vec<u8> {
+        let snapshots: Vec<A1EnvSnapshot> = self.envs.iter().map(A1Env::snapshot).collect();
+        bincode::serialize(&snapshots).expect("env snapshots serialize")
+    }
+
+    fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
+        let snapshots: Vec<A1EnvSnapshot> =
+            bincode::deserialize(snapshot).map_err(|e| EnvError::Snapshot(format!("unreadable A1 snapshot: {e}")))?;
+        if snapshots.len() != self.envs.len() {
+            return Err(EnvError::Snapshot(format!(
+                "the snapshot holds {} envs, this env has {}",
+                snapshots.len(),
+                self.envs.len()
+            )));
+        }
+        for (i, (env, s)) in self.envs.iter_mut().zip(&snapshots).enumerate() {
+            env.restore(s)
+                .map_err(|e| EnvError::Snapshot(format!("env {i}: {e}")))?;
+        }
+        Ok(self.refresh_obs())
     }
 }

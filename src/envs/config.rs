@@ -94,26 +94,14 @@ impl A1Config {
             "env.episode_length_s",
             "must be at least one policy step long",
         )?;
-        check(
-            self.action_scale > 0.0,
-            "env.action_scale",
-            "must be positive",
-        )?;
-        check(
-            self.action_clip > 0.0,
-            "env.action_clip",
-            "must be positive",
-        )?;
+        check(self.action_scale > 0.0, "env.action_scale", "must be positive")?;
+        check(self.action_clip > 0.0, "env.action_clip", "must be positive")?;
         check(
             self.kp >= 0.0 && self.kd >= 0.0,
             "env.kp / env.kd",
             "PD gains must be non-negative",
         )?;
-        check(
-            self.torque_limit > 0.0,
-            "env.torque_limit",
-            "must be positive",
-        )?;
+        check(self.torque_limit > 0.0, "env.torque_limit", "must be positive")?;
         check(
             self.default_joint_angles.iter().all(|q| q.is_finite()),
             "env.default_joint_angles",
@@ -151,11 +139,7 @@ impl Default for ResetConfig {
 
 impl ResetConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        check(
-            self.base_height > 0.0,
-            "env.reset.base_height",
-            "must be positive (m)",
-        )?;
+        check(self.base_height > 0.0, "env.reset.base_height", "must be positive (m)")?;
         for (value, field) in [
             (self.joint_angle_noise, "env.reset.joint_angle_noise"),
             (self.base_lin_vel_noise, "env.reset.base_lin_vel_noise"),
@@ -294,12 +278,9 @@ impl RandomizationConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let p = "env.randomization";
         self.friction.validate(&format!("{p}.friction"), 0.0)?;
-        self.restitution
-            .validate(&format!("{p}.restitution"), 0.0)?;
-        self.added_base_mass
-            .validate(&format!("{p}.added_base_mass"), -4.0)?;
-        self.link_mass_scale
-            .validate(&format!("{p}.link_mass_scale"), 0.0)?;
+        self.restitution.validate(&format!("{p}.restitution"), 0.0)?;
+        self.added_base_mass.validate(&format!("{p}.added_base_mass"), -4.0)?;
+        self.link_mass_scale.validate(&format!("{p}.link_mass_scale"), 0.0)?;
         self.action_delay_steps
             .validate(&format!("{p}.action_delay_steps"), 0.0)?;
         check(
@@ -310,8 +291,7 @@ impl RandomizationConfig {
             &format!("{p}.action_delay_steps.range"),
             "must hold whole numbers of policy steps between 0 and 10",
         )?;
-        self.motor_strength
-            .validate(&format!("{p}.motor_strength"), 0.0)?;
+        self.motor_strength.validate(&format!("{p}.motor_strength"), 0.0)?;
         self.push.validate()
     }
 
@@ -400,23 +380,11 @@ impl Default for PointMassConfig {
 
 impl PointMassConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check(
-            self.num_envs > 0,
-            "point_mass.num_envs",
-            "must be at least 1",
-        )?;
+        check(self.num_envs > 0, "point_mass.num_envs", "must be at least 1")?;
         check(self.dt > 0.0, "point_mass.dt", "must be positive (s)")?;
-        check(
-            self.episode_steps > 0,
-            "point_mass.episode_steps",
-            "must be at least 1",
-        )?;
+        check(self.episode_steps > 0, "point_mass.episode_steps", "must be at least 1")?;
         check(self.mass > 0.0, "point_mass.mass", "must be positive (kg)")?;
-        check(
-            self.max_force > 0.0,
-            "point_mass.max_force",
-            "must be positive (N)",
-        )?;
+        check(self.max_force > 0.0, "point_mass.max_force", "must be positive (N)")?;
         check(self.drag >= 0.0, "point_mass.drag", "must be non-negative")?;
         check(self.arena > 0.0, "point_mass.arena", "must be positive (m)")?;
         check(

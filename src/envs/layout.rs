@@ -63,10 +63,7 @@ impl ObsLayout {
 
     /// The index range of the slice called `name`, if there is one.
     pub fn range(&self, name: &str) -> Option<Range<usize>> {
-        self.slices
-            .iter()
-            .find(|s| s.name == name)
-            .map(|s| s.range.clone())
+        self.slices.iter().find(|s| s.name == name).map(|s| s.range.clone())
     }
 }
 

@@ -11,14 +11,13 @@ mod randomization;
 mod vec_env;
 
 pub use a1_env::{
-    regularization_terms, rotate_into_body, A1Context, A1Env, BaseState, GroundContacts,
+    regularization_terms, rotate_into_body, A1Context, A1Env, A1EnvSnapshot, BaseState, GroundContacts,
     RegularizationInputs, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS,
 };
 pub use a1_model::{joint_names, A1Model, GeomRole, ModelError, A1_MJCF, LEGS};
 pub use a1_vec::{A1EnvError, A1VecEnv};
 pub use config::{
-    A1Config, PointMassConfig, PushConfig, RandomizationConfig, Randomized, RegularizationConfig,
-    ResetConfig,
+    A1Config, PointMassConfig, PushConfig, RandomizationConfig, Randomized, RegularizationConfig, ResetConfig,
 };
 pub use layout::{ObsLayout, ObsSlice};
 pub use point_mass::PointMassVecEnv;

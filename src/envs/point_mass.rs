@@ -6,6 +6,7 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use super::config::PointMassConfig;
 use super::layout::ObsLayout;
@@ -17,7 +18,7 @@ const MOTION_OBS: usize = 4;
 /// Spread of the start position around the origin, in m.
 const START_NOISE: f64 = 0.05;
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 struct Body {
     p: [f64; 2],
     v: [f64; 2],
@@ -186,20 +187,14 @@ impl VecEnv for PointMassVecEnv {
                 &mut b.final_obs_motion[m_rows.clone()],
             );
             if c.goal_reward {
-                let distance = ((body.goal[0] - body.p[0]).powi(2)
-                    + (body.goal[1] - body.p[1]).powi(2))
-                .sqrt();
+                let distance = ((body.goal[0] - body.p[0]).powi(2) + (body.goal[1] - body.p[1]).powi(2)).sqrt();
                 b.reward_terms[i] = if b.diverged[i] { 0.0 } else { -distance as f32 };
             }
             b.terminated[i] = b.diverged[i];
             b.truncated[i] = !b.diverged[i] && body.steps >= c.episode_steps;
             if b.truncated[i] {
                 reset_body(&mut self.bodies[i], &mut self.rngs[i], c);
-                self.bodies[i].write_obs(
-                    c.goal_reward,
-                    &mut b.obs_policy[p_rows],
-                    &mut b.obs_motion[m_rows],
-                );
+                self.bodies[i].write_obs(c.goal_reward, &mut b.obs_policy[p_rows], &mut b.obs_motion[m_rows]);
             } else {
                 b.obs_policy[p_rows.clone()].copy_from_slice(&b.final_obs_policy[p_rows]);
                 b.obs_motion[m_rows.clone()].copy_from_slice(&b.final_obs_motion[m_rows]);
@@ -210,6 +205,29 @@ impl VecEnv for PointMassVecEnv {
 
     fn divergence_resets(&self) -> u64 {
         0
+    }
+
+    fn snapshot(&self) -> Vec<u8> {
+        bincode::serialize(&(&self.bodies, &self.rngs)).expect("point-mass state serializes")
+    }
+
+    fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
+        let (bodies, rngs): (Vec<Body>, Vec<ChaCha8Rng>) = bincode::deserialize(snapshot)
+            .map_err(|e| EnvError::Snapshot(format!("unreadable point-mass snapshot: {e}")))?;
+        if bodies.len() != self.bodies.len() {
+            return Err(EnvError::Snapshot(format!(
+                "the snapshot holds {} envs, this env has {}",
+                bodies.len(),
+                self.bodies.len()
+            )));
+        }
+        (self.bodies, self.rngs) = (bodies, rngs);
+        for i in 0..self.bodies.len() {
+            let (p, m) = self.rows(i);
+            let b = &mut self.buffers;
+            self.bodies[i].write_obs(self.config.goal_reward, &mut b.obs_policy[p], &mut b.obs_motion[m]);
+        }
+        Ok(&self.buffers)
     }
 }
 
@@ -237,15 +255,8 @@ mod tests {
         for _ in 0..45 {
             env.step(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
         }
-        assert_eq!(
-            env.positions()[0][0],
-            2.0,
-            "the wall at +arena holds the mass"
-        );
-        assert!(
-            env.positions()[1][0].abs() < START_NOISE,
-            "env 1 got no force"
-        );
+        assert_eq!(env.positions()[0][0], 2.0, "the wall at +arena holds the mass");
+        assert!(env.positions()[1][0].abs() < START_NOISE, "env 1 got no force");
     }
 
     #[test]
@@ -258,10 +269,7 @@ mod tests {
             assert!(!step.terminated[0]);
             assert!(step.reward_terms[0] <= 0.0);
         }
-        assert!(
-            env.positions()[0][0].abs() < START_NOISE,
-            "reset to the start"
-        );
+        assert!(env.positions()[0][0].abs() < START_NOISE, "reset to the start");
     }
 
     #[test]

@@ -2,6 +2,7 @@
 
 use mujoco_rs::prelude::*;
 use rand::Rng;
+use serde::{Deserialize, Serialize};
 
 use super::a1_model::A1Model;
 use super::config::{RandomizationConfig, Randomized};
@@ -10,7 +11,7 @@ use super::config::{RandomizationConfig, Randomized};
 pub const MAX_ACTION_DELAY: usize = 10;
 
 /// The per-episode draws that live outside MuJoCo's model.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeParams {
     /// The action applied at step t is the one the policy chose at step t − action_delay.
     pub action_delay: usize,
@@ -33,8 +34,7 @@ pub fn uniform(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
 }
 
 fn draw(term: &Randomized, rng: &mut impl Rng) -> Option<f64> {
-    term.enabled
-        .then(|| uniform(rng, term.range[0], term.range[1]))
+    term.enabled.then(|| uniform(rng, term.range[0], term.range[1]))
 }
 
 /// Draws this episode's parameters. Model-level terms are written into `model` (this env's own
@@ -52,11 +52,7 @@ pub fn sample_episode(
         }
     }
     if let Some(damping_ratio) = draw(&config.restitution, rng) {
-        for (solref, nominal) in model
-            .geom_solref_mut()
-            .iter_mut()
-            .zip(nominal.geom_solref())
-        {
+        for (solref, nominal) in model.geom_solref_mut().iter_mut().zip(nominal.geom_solref()) {
             *solref = [nominal[0], damping_ratio];
         }
     }
@@ -65,11 +61,7 @@ pub fn sample_episode(
     }
     if config.link_mass_scale.enabled {
         for &b in &a1.leg_bodies {
-            let scale = uniform(
-                rng,
-                config.link_mass_scale.range[0],
-                config.link_mass_scale.range[1],
-            );
+            let scale = uniform(rng, config.link_mass_scale.range[0], config.link_mass_scale.range[1]);
             model.body_mass_mut()[b] = nominal.body_mass()[b] * scale;
             model.body_inertia_mut()[b] = nominal.body_inertia()[b].map(|i| i * scale);
         }
@@ -83,13 +75,7 @@ pub fn sample_episode(
         None => 0,
     };
     let motor_strength = match config.motor_strength.enabled {
-        true => std::array::from_fn(|_| {
-            uniform(
-                rng,
-                config.motor_strength.range[0],
-                config.motor_strength.range[1],
-            )
-        }),
+        true => std::array::from_fn(|_| uniform(rng, config.motor_strength.range[0], config.motor_strength.range[1])),
         false => [1.0; 12],
     };
     EpisodeParams {

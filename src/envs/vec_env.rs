@@ -62,6 +62,8 @@ pub enum EnvError {
         num_envs: usize,
         action_size: usize,
     },
+    #[error("cannot restore the environments: {0}")]
+    Snapshot(String),
 }
 
 /// N environments stepped together.
@@ -84,6 +86,11 @@ pub trait VecEnv: Send {
     fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError>;
     /// Number of envs reset because they diverged, since construction.
     fn divergence_resets(&self) -> u64;
+    /// The complete state of every env, to continue exactly from it later.
+    fn snapshot(&self) -> Vec<u8>;
+    /// Restores a `snapshot` of a vectorized env of the same kind and size; returns the
+    /// buffers with the restored observations in `obs_*`.
+    fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError>;
 
     fn motion_obs_size(&self) -> usize {
         self.motion_layout().len()

@@ -175,20 +175,9 @@ mod tests {
     use super::*;
     use crate::models::moe::MoeFeatures;
 
-    fn input(
-        device: &Device,
-        batch: usize,
-        d_obs: usize,
-        skills: &[usize],
-        n_skills: usize,
-        seed: u64,
-    ) -> Tensor<2> {
+    fn input(device: &Device, batch: usize, d_obs: usize, skills: &[usize], n_skills: usize, seed: u64) -> Tensor<2> {
         device.seed(seed);
-        let obs = Tensor::<2>::random(
-            [batch, d_obs],
-            burn::tensor::Distribution::Normal(0.0, 1.0),
-            device,
-        );
+        let obs = Tensor::<2>::random([batch, d_obs], burn::tensor::Distribution::Normal(0.0, 1.0), device);
         let ids: Vec<i64> = skills.iter().map(|&k| k as i64).collect();
         let one_hot = Tensor::<1, Int>::from_data(TensorData::new(ids, [batch]), device)
             .one_hot::<2>(n_skills)
@@ -207,10 +196,7 @@ mod tests {
             assert_eq!(model.value(x).dims(), [5], "{arch:?}");
             assert_eq!(model.std().dims(), [12]);
             let std = model.std().into_data().try_into_vec::<f32>().unwrap();
-            assert!(
-                std.iter().all(|s| (s - 1.0).abs() < 1e-6),
-                "initial std 1.0"
-            );
+            assert!(std.iter().all(|s| (s - 1.0).abs() < 1e-6), "initial std 1.0");
         }
     }
 
@@ -228,15 +214,9 @@ mod tests {
                 .float();
             Tensor::cat(vec![obs.clone(), one_hot], 1)
         };
-        let (a0, a5) = (
-            model.action_mean(with_skill(0)),
-            model.action_mean(with_skill(5)),
-        );
+        let (a0, a5) = (model.action_mean(with_skill(0)), model.action_mean(with_skill(5)));
         let diff = (a0 - a5).abs().max().into_scalar::<f32>();
-        assert!(
-            diff > 1e-4,
-            "the action does not depend on the skill: {diff}"
-        );
+        assert!(diff > 1e-4, "the action does not depend on the skill: {diff}");
         let PolicyTrunk::Moe(moe) = &model.actor else {
             panic!("OMoE is a Moe trunk")
         };
@@ -245,25 +225,16 @@ mod tests {
         let diff = (w0.clone() - w5).abs().max().into_scalar::<f32>();
         assert!(diff > 1e-4, "α does not depend on the skill: {diff}");
         let total = w0.sum().into_scalar::<f32>();
-        assert!(
-            (total - 1.0).abs() < 1e-5,
-            "softmax weights sum to 1, got {total}"
-        );
+        assert!((total - 1.0).abs() < 1e-5, "softmax weights sum to 1, got {total}");
     }
 
     #[test]
     fn omoe_features_are_orthogonal_and_moe_features_are_not() {
         let device = Device::flex();
         let gram_offdiag = |arch: PolicyArch| {
-            let model = ActorCriticConfig::new(45, 8, 12)
-                .with_arch(arch)
-                .init(&device);
-            let PolicyTrunk::Moe(moe) = &model.actor else {
-                panic!()
-            };
-            let v = moe
-                .features(input(&device, 4, 45, &[1, 2, 3, 4], 8, 3))
-                .features;
+            let model = ActorCriticConfig::new(45, 8, 12).with_arch(arch).init(&device);
+            let PolicyTrunk::Moe(moe) = &model.actor else { panic!() };
+            let v = moe.features(input(&device, 4, 45, &[1, 2, 3, 4], 8, 3)).features;
             let norms = v.clone().square().sum_dim(2).sqrt(); // [B, E, 1]
             let unit = v / norms;
             let gram = unit.clone().matmul(unit.swap_dims(1, 2)); // [B, E, E]
@@ -282,20 +253,10 @@ mod tests {
             .with_weighting(ExpertWeighting::SkillLinear)
             .with_tanh_mixture(true)
             .init(&device);
-        let PolicyTrunk::Moe(moe) = &model.actor else {
-            panic!()
-        };
-        let w = |seed| {
-            moe.features(input(&device, 2, 45, &[3, 3], 8, seed))
-                .weights
-        };
+        let PolicyTrunk::Moe(moe) = &model.actor else { panic!() };
+        let w = |seed| moe.features(input(&device, 2, 45, &[3, 3], 8, seed)).weights;
         let diff = (w(1) - w(2)).abs().max().into_scalar::<f32>();
         assert!(diff < 1e-6, "α = W one_hot(k) ignores o^p: {diff}");
-        assert_eq!(
-            model
-                .action_mean(input(&device, 2, 45, &[3, 4], 8, 1))
-                .dims(),
-            [2, 12]
-        );
+        assert_eq!(model.action_mean(input(&device, 2, 45, &[3, 4], 8, 1)).dims(), [2, 12]);
     }
 }

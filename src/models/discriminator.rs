@@ -42,8 +42,7 @@ impl Columns {
             Columns::Range(start, end) => obs.slice(s![.., *start..*end]),
             Columns::List(list) => {
                 let ids: Vec<i64> = list.iter().map(|&c| c as i64).collect();
-                let ids =
-                    Tensor::<1, Int>::from_data(TensorData::new(ids, [list.len()]), &obs.device());
+                let ids = Tensor::<1, Int>::from_data(TensorData::new(ids, [list.len()]), &obs.device());
                 obs.select(1, ids)
             }
         }
@@ -75,11 +74,7 @@ impl Verdict {
     pub fn accuracy(&self, skills: &Tensor<1, Int>) -> f32 {
         let [batch, _] = self.logits.dims();
         let predicted = self.logits.clone().argmax(1).reshape([batch]);
-        predicted
-            .equal(skills.clone())
-            .float()
-            .mean()
-            .into_scalar::<f32>()
+        predicted.equal(skills.clone()).float().mean().into_scalar::<f32>()
     }
 }
 
@@ -157,22 +152,14 @@ mod tests {
     fn dataset(n: usize, n_skills: usize, seed: u64) -> (Vec<f32>, Vec<i64>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let centres: Vec<Vec<f32>> = (0..n_skills)
-            .map(|_| {
-                (0..33)
-                    .map(|_| 3.0 * rng.sample::<f32, _>(StandardNormal))
-                    .collect()
-            })
+            .map(|_| (0..33).map(|_| 3.0 * rng.sample::<f32, _>(StandardNormal)).collect())
             .collect();
         let mut obs = Vec::with_capacity(n * 33);
         let mut skills = Vec::with_capacity(n);
         for i in 0..n {
             let k = i % n_skills;
             skills.push(k as i64);
-            obs.extend(
-                centres[k]
-                    .iter()
-                    .map(|c| c + rng.sample::<f32, _>(StandardNormal)),
-            );
+            obs.extend(centres[k].iter().map(|c| c + rng.sample::<f32, _>(StandardNormal)));
         }
         (obs, skills)
     }
@@ -224,15 +211,8 @@ mod tests {
             }
             let after = logits(&perturbed);
             for (i, cols) in columns.iter().enumerate() {
-                let changed = base[i]
-                    .iter()
-                    .zip(&after[i])
-                    .any(|(a, b)| (a - b).abs() > 1e-6);
-                assert_eq!(
-                    changed,
-                    cols.contains(&column),
-                    "discriminator {i}, column {column}"
-                );
+                let changed = base[i].iter().zip(&after[i]).any(|(a, b)| (a - b).abs() > 1e-6);
+                assert_eq!(changed, cols.contains(&column), "discriminator {i}, column {column}");
             }
         }
     }

@@ -18,6 +18,19 @@ pub struct DiscriminatorSpec {
     /// The groups must not share a slice (the paper's o^{d_i} ∩ o^{d_j} = ∅). On by default for
     /// custom sets; the single-discriminator presets are trivially disjoint.
     pub disjoint: bool,
+    /// Hidden sizes of every discriminator (paper: [256, 256, 128]).
+    pub hidden: Vec<usize>,
+    /// Adam learning rate of the discriminators.
+    pub learning_rate: f64,
+    /// Passes over each rollout's (o^m, k) pairs per iteration (Algorithm 1 updates them at
+    /// every PPO update step: 5 epochs).
+    pub epochs: usize,
+    /// Minibatches per pass (as PPO: 4).
+    pub minibatches: usize,
+    /// The discriminators see o^m through a running mean/std normalizer of their own (on) or
+    /// raw SI values (off). On by default: joint velocities (tens of rad/s) would otherwise
+    /// drown the projected gravity (unit vector) in the same discriminator.
+    pub normalize_input: bool,
 }
 
 impl Default for DiscriminatorSpec {
@@ -30,9 +43,7 @@ impl Default for DiscriminatorSpec {
 pub const PRESETS: [&str; 4] = ["sd1", "sd2", "sd3", "md"];
 
 fn groups(list: &[&[&str]]) -> Vec<Vec<String>> {
-    list.iter()
-        .map(|g| g.iter().map(|s| s.to_string()).collect())
-        .collect()
+    list.iter().map(|g| g.iter().map(|s| s.to_string()).collect()).collect()
 }
 
 fn preset_groups(name: &str) -> Result<Vec<Vec<String>>, ConfigError> {
@@ -40,18 +51,11 @@ fn preset_groups(name: &str) -> Result<Vec<Vec<String>>, ConfigError> {
         "sd1" => groups(&[&["lin_vel", "ang_vel"]]),
         "sd2" => groups(&[&["lin_vel", "ang_vel", "gravity"]]),
         "sd3" => groups(&[&["lin_vel", "ang_vel", "gravity", "joint_pos", "joint_vel"]]),
-        "md" => groups(&[
-            &["lin_vel", "ang_vel"],
-            &["gravity"],
-            &["joint_pos", "joint_vel"],
-        ]),
+        "md" => groups(&[&["lin_vel", "ang_vel"], &["gravity"], &["joint_pos", "joint_vel"]]),
         other => {
             return Err(ConfigError::Invalid {
                 field: "discriminator.preset".into(),
-                problem: format!(
-                    "is `{other}`; expected one of {} or `custom`",
-                    PRESETS.join(", ")
-                ),
+                problem: format!("is `{other}`; expected one of {} or `custom`", PRESETS.join(", ")),
             })
         }
     })
@@ -66,6 +70,11 @@ impl DiscriminatorSpec {
             preset: name.to_string(),
             groups: Vec::new(),
             disjoint: true,
+            hidden: vec![256, 256, 128],
+            learning_rate: 1e-3,
+            epochs: 5,
+            minibatches: 4,
+            normalize_input: true,
         })
     }
 
@@ -77,12 +86,25 @@ impl DiscriminatorSpec {
         check(
             self.groups.is_empty(),
             "discriminator.groups",
-            &format!(
-                "is only read with preset = \"custom\" (preset is `{}`)",
-                self.preset
-            ),
+            &format!("is only read with preset = \"custom\" (preset is `{}`)", self.preset),
         )?;
         preset_groups(&self.preset)
+    }
+
+    /// Checks the training settings (the groups are checked by `resolve`).
+    pub fn validate_training(&self) -> Result<(), ConfigError> {
+        check(
+            self.hidden.iter().all(|&w| w > 0),
+            "discriminator.hidden",
+            "widths must be positive",
+        )?;
+        check(
+            self.learning_rate > 0.0,
+            "discriminator.learning_rate",
+            "must be positive",
+        )?;
+        check(self.epochs > 0, "discriminator.epochs", "must be at least 1")?;
+        check(self.minibatches > 0, "discriminator.minibatches", "must be at least 1")
     }
 
     /// The o^m column indices each discriminator sees, in layout order, or an error naming
@@ -147,28 +169,20 @@ mod tests {
             preset: "custom".into(),
             groups: super::groups(groups),
             disjoint,
+            ..Default::default()
         }
     }
 
     #[test]
     fn presets_are_the_papers_sets() {
         let layout = ObsLayout::a1_motion();
-        let cols = |name: &str| {
-            DiscriminatorSpec::preset(name)
-                .unwrap()
-                .resolve(&layout)
-                .unwrap()
-        };
+        let cols = |name: &str| DiscriminatorSpec::preset(name).unwrap().resolve(&layout).unwrap();
         assert_eq!(cols("sd1"), vec![(0..6).collect::<Vec<_>>()]);
         assert_eq!(cols("sd2"), vec![(0..9).collect::<Vec<_>>()]);
         assert_eq!(cols("sd3"), vec![(0..33).collect::<Vec<_>>()]);
         assert_eq!(
             cols("md"),
-            vec![
-                (0..6).collect::<Vec<_>>(),
-                (6..9).collect(),
-                (9..33).collect()
-            ]
+            vec![(0..6).collect::<Vec<_>>(), (6..9).collect(), (9..33).collect()]
         );
     }
 

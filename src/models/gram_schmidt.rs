@@ -21,23 +21,14 @@ pub fn gram_schmidt(u: Tensor<3>, normalize: bool) -> Tensor<3> {
         } else {
             let previous = Tensor::cat(v.clone(), 1); // [B, i, F]: v_0 … v_{i−1}
             let dot = (previous.clone() * u_i.clone()).sum_dim(2); // ⟨v_j, u_i⟩: [B, i, 1]
-            let norm_sq = previous
-                .clone()
-                .square()
-                .sum_dim(2)
-                .add_scalar(GRAM_SCHMIDT_EPS); // ⟨v_j, v_j⟩
+            let norm_sq = previous.clone().square().sum_dim(2).add_scalar(GRAM_SCHMIDT_EPS); // ⟨v_j, v_j⟩
             u_i - (previous * (dot / norm_sq)).sum_dim(1)
         };
         v.push(v_i);
     }
     let v = Tensor::cat(v, 1);
     if normalize {
-        let norm = v
-            .clone()
-            .square()
-            .sum_dim(2)
-            .add_scalar(GRAM_SCHMIDT_EPS)
-            .sqrt();
+        let norm = v.clone().square().sum_dim(2).add_scalar(GRAM_SCHMIDT_EPS).sqrt();
         v / norm
     } else {
         v
@@ -70,20 +61,14 @@ mod tests {
             let u = random(&device, [16, 6, 64], 3);
             let (u_vals, [b, e, f]) = values(u.clone());
             let (v_vals, _) = values(gram_schmidt(u, normalize));
-            let row = |vals: &[f32], s: usize, i: usize| {
-                vals[(s * e + i) * f..(s * e + i + 1) * f].to_vec()
-            };
+            let row = |vals: &[f32], s: usize, i: usize| vals[(s * e + i) * f..(s * e + i + 1) * f].to_vec();
             for s in 0..b {
                 for i in 0..e {
                     let vi = row(&v_vals, s, i);
                     for j in 0..i {
                         let vj = row(&v_vals, s, j);
                         let cos = dot(&vi, &vj) / (dot(&vi, &vi) * dot(&vj, &vj)).sqrt();
-                        assert!(
-                            cos.abs() < 1e-4,
-                            "sample {s}: |cos(v_{i}, v_{j})| = {}",
-                            cos.abs()
-                        );
+                        assert!(cos.abs() < 1e-4, "sample {s}: |cos(v_{i}, v_{j})| = {}", cos.abs());
                     }
                     if normalize {
                         assert!((dot(&vi, &vi) - 1.0).abs() < 1e-4);
@@ -98,12 +83,8 @@ mod tests {
                             *r -= c * *x as f64;
                         }
                     }
-                    let rel =
-                        residual.iter().map(|r| r * r).sum::<f64>().sqrt() / dot(&ui, &ui).sqrt();
-                    assert!(
-                        rel < 1e-4,
-                        "sample {s}: u_{i} leaves span(v_0..v_{i}) by {rel}"
-                    );
+                    let rel = residual.iter().map(|r| r * r).sum::<f64>().sqrt() / dot(&ui, &ui).sqrt();
+                    assert!(rel < 1e-4, "sample {s}: u_{i} leaves span(v_0..v_{i}) by {rel}");
                 }
             }
         }
@@ -122,12 +103,7 @@ mod tests {
             let u = random(&device, dims, 11).require_grad();
             let w = random(&device, dims, 12);
             let grads = loss(u.clone(), w.clone(), normalize).backward();
-            let analytic = u
-                .grad(&grads)
-                .unwrap()
-                .into_data()
-                .try_into_vec::<f32>()
-                .unwrap();
+            let analytic = u.grad(&grads).unwrap().into_data().try_into_vec::<f32>().unwrap();
 
             let plain = Device::flex();
             let (u0, _) = values(u.clone().without_autodiff());
@@ -173,12 +149,7 @@ mod tests {
             let (v, _) = values(out.clone().without_autodiff());
             assert!(v.iter().all(|x| x.is_finite()));
             let grads = out.sum().backward();
-            let g = u
-                .grad(&grads)
-                .unwrap()
-                .into_data()
-                .try_into_vec::<f32>()
-                .unwrap();
+            let g = u.grad(&grads).unwrap().into_data().try_into_vec::<f32>().unwrap();
             assert!(
                 g.iter().all(|x| x.is_finite()),
                 "normalize={normalize}: non-finite gradient"

@@ -102,21 +102,14 @@ pub struct Moe {
 impl MoeConfig {
     pub fn init(&self, device: &Device) -> Moe {
         let e = self.n_experts;
-        let widths: Vec<usize> = self
-            .expert_hidden
-            .iter()
-            .copied()
-            .chain([self.d_feature])
-            .collect();
+        let widths: Vec<usize> = self.expert_hidden.iter().copied().chain([self.d_feature]).collect();
         let expert_layers = widths
             .windows(2)
             .map(|w| ExpertLayer::new(e, w[0], w[1], device))
             .collect();
         let task_encoder = match self.weighting {
             ExpertWeighting::Softmax => LinearConfig::new(self.d_input, e).init(device),
-            ExpertWeighting::SkillLinear => LinearConfig::new(self.n_skills, e)
-                .with_bias(false)
-                .init(device),
+            ExpertWeighting::SkillLinear => LinearConfig::new(self.n_skills, e).with_bias(false).init(device),
         };
         Moe {
             expert_input: LinearConfig::new(self.d_input, e * widths[0]).init(device),
@@ -183,9 +176,7 @@ impl Moe {
 
     /// a = f(Σ_i α_i v_i): [B, d_input] → [B, d_output].
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let MoeFeatures {
-            features, weights, ..
-        } = self.features(x);
+        let MoeFeatures { features, weights, .. } = self.features(x);
         let [batch, _, d_feature] = features.dims();
         let mixture = (features * weights.unsqueeze_dim::<3>(2))
             .sum_dim(1)

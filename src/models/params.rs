@@ -35,11 +35,7 @@ pub fn policy_params(base: &ActorCriticConfig) -> Vec<PolicyParams> {
 }
 
 /// Markdown tables of the policy and discriminator parameter counts.
-pub fn params_markdown(
-    base: &ActorCriticConfig,
-    layout: &ObsLayout,
-    disc_hidden: &[usize],
-) -> String {
+pub fn params_markdown(base: &ActorCriticConfig, layout: &ObsLayout, disc_hidden: &[usize]) -> String {
     let rows = policy_params(base);
     let mlp = rows[0].actor as f64;
     let mut md = String::new();

@@ -1,0 +1,336 @@
+//! Settings of the learning side: `[train]`, `[ppo]`, `[policy]` and `[skills]`. Defaults are
+//! the paper's (Sections III–V) and rsl_rl's PPO values.
+
+use burn::prelude::Device;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{check, ConfigError};
+use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch};
+
+/// The burn backend a run computes on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DeviceKind {
+    /// burn's flex CPU backend (the maintained successor of ndarray; fastest here, see bench).
+    Flex,
+    /// burn's ndarray CPU backend.
+    Ndarray,
+}
+
+impl DeviceKind {
+    pub fn device(&self) -> Device {
+        match self {
+            DeviceKind::Flex => Device::flex(),
+            #[allow(deprecated)]
+            DeviceKind::Ndarray => Device::ndarray(),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            DeviceKind::Flex => "flex",
+            DeviceKind::Ndarray => "ndarray",
+        }
+    }
+}
+
+/// The outer loop (`[train]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Training iterations (paper: 10 000).
+    pub iterations: usize,
+    /// Policy steps per env per iteration, T (rsl_rl's `num_steps_per_env`: 24).
+    pub steps_per_env: usize,
+    /// Write the resumable checkpoint every this many iterations (and at the end). 1 means an
+    /// interruption of any kind loses at most the iteration in progress.
+    pub checkpoint_every: usize,
+    /// The burn backend.
+    pub device: DeviceKind,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 10_000,
+            steps_per_env: 24,
+            checkpoint_every: 1,
+            device: DeviceKind::Flex,
+        }
+    }
+}
+
+impl TrainConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(self.iterations > 0, "train.iterations", "must be at least 1")?;
+        check(self.steps_per_env > 0, "train.steps_per_env", "must be at least 1")?;
+        check(
+            self.checkpoint_every > 0,
+            "train.checkpoint_every",
+            "must be at least 1",
+        )
+    }
+}
+
+/// PPO as rsl_rl runs it (`[ppo]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    /// Discount γ.
+    pub gamma: f64,
+    /// GAE λ.
+    pub lambda: f64,
+    /// Surrogate clip ε.
+    pub clip: f64,
+    /// Clip the value loss around the old values (rsl_rl: on).
+    pub clip_value_loss: bool,
+    pub value_coef: f64,
+    pub entropy_coef: f64,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f64,
+    pub epochs: usize,
+    pub minibatches: usize,
+    /// Initial Adam learning rate.
+    pub learning_rate: f64,
+    /// Adapt the learning rate to keep the KL near `desired_kl` (rsl_rl's "adaptive").
+    pub adaptive_lr: bool,
+    pub desired_kl: f64,
+    pub min_lr: f64,
+    pub max_lr: f64,
+    /// Adam's ε (PyTorch's default; burn's own default is 1e-5).
+    pub adam_epsilon: f64,
+    /// Normalize the advantages over the batch.
+    pub normalize_advantages: bool,
+    /// Running mean/std normalization of o^p (policy and critic input).
+    pub normalize_observations: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            gamma: 0.99,
+            lambda: 0.95,
+            clip: 0.2,
+            clip_value_loss: true,
+            value_coef: 1.0,
+            entropy_coef: 0.01,
+            max_grad_norm: 1.0,
+            epochs: 5,
+            minibatches: 4,
+            learning_rate: 1e-3,
+            adaptive_lr: true,
+            desired_kl: 0.01,
+            min_lr: 1e-5,
+            max_lr: 1e-2,
+            adam_epsilon: 1e-8,
+            normalize_advantages: true,
+            normalize_observations: true,
+        }
+    }
+}
+
+impl PpoConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check((0.0..=1.0).contains(&self.gamma), "ppo.gamma", "must lie in [0, 1]")?;
+        check((0.0..=1.0).contains(&self.lambda), "ppo.lambda", "must lie in [0, 1]")?;
+        check(self.clip > 0.0, "ppo.clip", "must be positive")?;
+        check(self.value_coef >= 0.0, "ppo.value_coef", "must be non-negative")?;
+        check(self.entropy_coef >= 0.0, "ppo.entropy_coef", "must be non-negative")?;
+        check(self.max_grad_norm > 0.0, "ppo.max_grad_norm", "must be positive")?;
+        check(self.epochs > 0, "ppo.epochs", "must be at least 1")?;
+        check(self.minibatches > 0, "ppo.minibatches", "must be at least 1")?;
+        check(
+            self.min_lr > 0.0 && self.min_lr <= self.max_lr,
+            "ppo.min_lr / ppo.max_lr",
+            "need 0 < min_lr <= max_lr",
+        )?;
+        check(
+            (self.min_lr..=self.max_lr).contains(&self.learning_rate),
+            "ppo.learning_rate",
+            "must lie in [min_lr, max_lr]",
+        )?;
+        check(self.desired_kl > 0.0, "ppo.desired_kl", "must be positive")?;
+        check(self.adam_epsilon > 0.0, "ppo.adam_epsilon", "must be positive")
+    }
+}
+
+/// The hidden nonlinearity, as the config spells it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActivationName {
+    Elu,
+    Relu,
+    Tanh,
+}
+
+impl From<ActivationName> for Activation {
+    fn from(a: ActivationName) -> Self {
+        match a {
+            ActivationName::Elu => Activation::Elu,
+            ActivationName::Relu => Activation::Relu,
+            ActivationName::Tanh => Activation::Tanh,
+        }
+    }
+}
+
+/// The policy architecture, as the config and the CLI spell it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ArchName {
+    Mlp,
+    Moe,
+    Omoe,
+}
+
+impl ArchName {
+    pub fn name(&self) -> &'static str {
+        PolicyArch::from(*self).name()
+    }
+}
+
+impl From<ArchName> for PolicyArch {
+    fn from(a: ArchName) -> Self {
+        match a {
+            ArchName::Mlp => PolicyArch::Mlp,
+            ArchName::Moe => PolicyArch::Moe,
+            ArchName::Omoe => PolicyArch::Omoe,
+        }
+    }
+}
+
+/// How the OMoE task encoder weighs the experts, as the config spells it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightingName {
+    Softmax,
+    SkillLinear,
+}
+
+/// The actor-critic (`[policy]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// `mlp`, `moe` or `omoe` (the paper's MOD-Skill uses OMoE; its discriminator ablation MLP).
+    pub arch: ArchName,
+    /// MLP actor hidden sizes (paper: [256, 256, 128]).
+    pub actor_hidden: Vec<usize>,
+    /// Critic hidden sizes (paper: [256, 256, 128]).
+    pub critic_hidden: Vec<usize>,
+    /// MoE/OMoE experts N_e (paper: 6).
+    pub experts: usize,
+    /// Hidden sizes of each expert (paper: [64, 64]).
+    pub expert_hidden: Vec<usize>,
+    /// Output width of each expert (paper: 64). With these widths the MoE/OMoE actor has 0.78×
+    /// the MLP actor's parameters (`modskill info models`); experts of [80, 80] would give 1.03×.
+    pub expert_features: usize,
+    /// `softmax`: the paper's reading of Eq. 9, α = softmax(W[o^p, k] + b), a state- and
+    /// skill-dependent convex combination (default: the paper is the spec). `skill_linear`:
+    /// MOORE's code, α = W one_hot(k), bias-free, no softmax.
+    pub weighting: WeightingName,
+    /// tanh on the mixture Σ α_i v_i before the head (MOORE's code). Off: the paper's Eq. 10
+    /// maps the mixture straight to the actions.
+    pub tanh_mixture: bool,
+    /// Unit-normalize the orthogonal features (MOORE does; Eq. 8 does not).
+    pub normalize_features: bool,
+    /// Initial action std.
+    pub init_std: f64,
+    pub activation: ActivationName,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        Self {
+            arch: ArchName::Mlp,
+            actor_hidden: vec![256, 256, 128],
+            critic_hidden: vec![256, 256, 128],
+            experts: 6,
+            expert_hidden: vec![64, 64],
+            expert_features: 64,
+            weighting: WeightingName::Softmax,
+            tanh_mixture: false,
+            normalize_features: false,
+            init_std: 1.0,
+            activation: ActivationName::Elu,
+        }
+    }
+}
+
+impl PolicyConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.actor_hidden.iter().all(|&w| w > 0),
+            "policy.actor_hidden",
+            "widths must be positive",
+        )?;
+        check(
+            self.critic_hidden.iter().all(|&w| w > 0),
+            "policy.critic_hidden",
+            "widths must be positive",
+        )?;
+        check(self.experts > 0, "policy.experts", "must be at least 1")?;
+        check(
+            !self.expert_hidden.is_empty() && self.expert_hidden.iter().all(|&w| w > 0),
+            "policy.expert_hidden",
+            "needs at least one positive width",
+        )?;
+        check(self.expert_features > 0, "policy.expert_features", "must be positive")?;
+        check(self.init_std > 0.0, "policy.init_std", "must be positive")
+    }
+
+    /// The model config for an env with `d_obs` policy observations and `d_action` actions.
+    pub fn model(&self, d_obs: usize, n_skills: usize, d_action: usize) -> ActorCriticConfig {
+        ActorCriticConfig::new(d_obs, n_skills, d_action)
+            .with_arch(self.arch.into())
+            .with_actor_hidden(self.actor_hidden.clone())
+            .with_critic_hidden(self.critic_hidden.clone())
+            .with_n_experts(self.experts)
+            .with_expert_hidden(self.expert_hidden.clone())
+            .with_d_feature(self.expert_features)
+            .with_weighting(match self.weighting {
+                WeightingName::Softmax => ExpertWeighting::Softmax,
+                WeightingName::SkillLinear => ExpertWeighting::SkillLinear,
+            })
+            .with_tanh_mixture(self.tanh_mixture)
+            .with_normalize_features(self.normalize_features)
+            .with_init_std(self.init_std)
+            .with_activation(self.activation.into())
+    }
+}
+
+/// The skill prior and the reward mix (`[skills]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SkillsConfig {
+    /// N_k, the number of discrete skills (paper: 100).
+    pub count: usize,
+    /// Draw a new skill every this many policy steps as well as at each episode start
+    /// (0: only at episode starts, the paper's Algorithm 1).
+    pub resample_every: usize,
+    /// ω^S, weight of the skill reward r^S (paper Eq. 3: 1).
+    pub skill_weight: f64,
+    /// ω^R, weight of the regularization reward r^R (paper Eq. 3: 1).
+    pub regularization_weight: f64,
+}
+
+impl Default for SkillsConfig {
+    fn default() -> Self {
+        Self {
+            count: 100,
+            resample_every: 0,
+            skill_weight: 1.0,
+            regularization_weight: 1.0,
+        }
+    }
+}
+
+impl SkillsConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(self.count > 0, "skills.count", "must be at least 1 (N_k)")?;
+        check(self.skill_weight.is_finite(), "skills.skill_weight", "must be a number")?;
+        check(
+            self.regularization_weight.is_finite(),
+            "skills.regularization_weight",
+            "must be a number",
+        )
+    }
+}

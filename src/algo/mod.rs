@@ -1,0 +1,26 @@
+//! The learning side: PPO, rollout storage and GAE, the skill prior and intrinsic reward,
+//! and the trainer that ties them to a `VecEnv` (the paper's Algorithm 1).
+
+mod checkpoint;
+mod config;
+mod episodes;
+mod grad_clip;
+mod log;
+mod normalizer;
+mod ppo;
+mod skills;
+mod storage;
+mod trainer;
+
+pub use checkpoint::{Checkpoint, CheckpointError};
+pub use config::{
+    ActivationName, ArchName, DeviceKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig, WeightingName,
+};
+pub use episodes::EpisodeTracker;
+pub use grad_clip::clip_global_grad_norm;
+pub use log::{LogError, MetricsLog};
+pub use normalizer::RunningNorm;
+pub use ppo::{Ppo, PpoStats};
+pub use skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, Skills};
+pub use storage::{gae, GaeInputs, Rollout};
+pub use trainer::{log_columns, log_row, run, IterationStats, RunDir, TrainError, Trainer};

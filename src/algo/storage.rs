@@ -1,0 +1,204 @@
+//! Rollout storage and generalized advantage estimation.
+
+/// One iteration's experience, T steps × N envs, flat and row-major (step-major: row t·N + i).
+#[derive(Debug, Clone, Default)]
+pub struct Rollout {
+    pub steps: usize,
+    pub envs: usize,
+    pub d_input: usize,
+    pub d_action: usize,
+    pub d_motion: usize,
+    /// [normalize(o^p), one_hot(k)] the policy saw: T·N × d_input.
+    pub inputs: Vec<f32>,
+    pub actions: Vec<f32>,
+    /// The policy's mean at collection time (for the KL of the adaptive learning rate).
+    pub means: Vec<f32>,
+    /// The policy's std at collection time (state-independent): d_action.
+    pub std: Vec<f32>,
+    pub log_probs: Vec<f32>,
+    pub values: Vec<f32>,
+    /// o^m that each action led to, raw (what the discriminators score): T·N × d_motion.
+    pub motion: Vec<f32>,
+    pub skills: Vec<usize>,
+    /// ω^R r^R per step (already weighted).
+    pub regularization: Vec<f32>,
+    /// Each weighted regularization term per step: T·N × n_terms (for the log).
+    pub terms: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    /// V(final o^p) of steps that hit the time limit; 0 elsewhere.
+    pub bootstrap: Vec<f32>,
+    /// V(s_T) of the observation after the last step: N.
+    pub last_values: Vec<f32>,
+    /// r^S (Eq. 7), filled after the rollout.
+    pub skill_rewards: Vec<f32>,
+    /// r = ω^S r^S + ω^R r^R (Eq. 3).
+    pub rewards: Vec<f32>,
+    pub advantages: Vec<f32>,
+    pub returns: Vec<f32>,
+}
+
+impl Rollout {
+    pub fn new(steps: usize, envs: usize, d_input: usize, d_action: usize, d_motion: usize, n_terms: usize) -> Self {
+        let n = steps * envs;
+        Self {
+            steps,
+            envs,
+            d_input,
+            d_action,
+            d_motion,
+            inputs: vec![0.0; n * d_input],
+            actions: vec![0.0; n * d_action],
+            means: vec![0.0; n * d_action],
+            std: vec![1.0; d_action],
+            log_probs: vec![0.0; n],
+            values: vec![0.0; n],
+            motion: vec![0.0; n * d_motion],
+            skills: vec![0; n],
+            regularization: vec![0.0; n],
+            terms: vec![0.0; n * n_terms],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            bootstrap: vec![0.0; n],
+            last_values: vec![0.0; envs],
+            skill_rewards: vec![0.0; n],
+            rewards: vec![0.0; n],
+            advantages: vec![0.0; n],
+            returns: vec![0.0; n],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.steps * self.envs
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Fills `advantages` and `returns` from `rewards` and the values.
+    pub fn compute_gae(&mut self, gamma: f64, lambda: f64) {
+        let (advantages, returns) = gae(
+            &GaeInputs {
+                steps: self.steps,
+                envs: self.envs,
+                rewards: &self.rewards,
+                values: &self.values,
+                terminated: &self.terminated,
+                truncated: &self.truncated,
+                bootstrap: &self.bootstrap,
+                last_values: &self.last_values,
+            },
+            gamma,
+            lambda,
+        );
+        self.advantages = advantages;
+        self.returns = returns;
+    }
+}
+
+/// What GAE reads, step-major (row t·N + i).
+pub struct GaeInputs<'a> {
+    pub steps: usize,
+    pub envs: usize,
+    pub rewards: &'a [f32],
+    pub values: &'a [f32],
+    pub terminated: &'a [bool],
+    pub truncated: &'a [bool],
+    pub bootstrap: &'a [f32],
+    pub last_values: &'a [f32],
+}
+
+/// GAE(γ, λ): δ_t = r_t + γ V_next − V(s_t), A_t = δ_t + γλ (1 − done_t) A_{t+1}, R_t = A_t + V(s_t),
+/// where V_next is V(s_{t+1}) within an episode, V(final observation) after a time-out
+/// (bootstrapping through truncation) and 0 after a fall (never through termination).
+pub fn gae(x: &GaeInputs, gamma: f64, lambda: f64) -> (Vec<f32>, Vec<f32>) {
+    let n = x.envs;
+    let mut advantages = vec![0.0f32; x.steps * n];
+    let mut returns = vec![0.0f32; x.steps * n];
+    for i in 0..n {
+        let mut next_advantage = 0.0f64;
+        for t in (0..x.steps).rev() {
+            let k = t * n + i;
+            let next_value = if x.terminated[k] {
+                0.0
+            } else if x.truncated[k] {
+                x.bootstrap[k] as f64
+            } else if t + 1 < x.steps {
+                x.values[k + n] as f64
+            } else {
+                x.last_values[i] as f64
+            };
+            let done = x.terminated[k] || x.truncated[k];
+            let delta = x.rewards[k] as f64 + gamma * next_value - x.values[k] as f64;
+            let advantage = delta + if done { 0.0 } else { gamma * lambda * next_advantage };
+            advantages[k] = advantage as f32;
+            returns[k] = (advantage + x.values[k] as f64) as f32;
+            next_advantage = advantage;
+        }
+    }
+    (advantages, returns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gae_matches_a_hand_computation_with_a_truncation_and_a_termination() {
+        // One env, 4 steps: a time-out after step 1 (bootstrap 10), a fall after step 3.
+        let (gamma, lambda) = (0.9, 0.5);
+        let rewards = [1.0, 2.0, 3.0, 4.0];
+        let values = [0.5, 1.0, 1.5, 2.0];
+        let terminated = [false, false, false, true];
+        let truncated = [false, true, false, false];
+        let bootstrap = [0.0, 10.0, 0.0, 0.0];
+        let (adv, ret) = gae(
+            &GaeInputs {
+                steps: 4,
+                envs: 1,
+                rewards: &rewards,
+                values: &values,
+                terminated: &terminated,
+                truncated: &truncated,
+                bootstrap: &bootstrap,
+                last_values: &[100.0],
+            },
+            gamma,
+            lambda,
+        );
+        // t=3: fall → δ = 4 − 2 = 2, A = 2.
+        // t=2: δ = 3 + 0.9·2 − 1.5 = 3.3, A = 3.3 + 0.45·2 = 4.2.
+        // t=1: time-out → δ = 2 + 0.9·10 − 1 = 10, A = 10 (no carry across the episode end).
+        // t=0: δ = 1 + 0.9·1 − 0.5 = 1.4, A = 1.4 + 0.45·10 = 5.9.
+        let expected = [5.9, 10.0, 4.2, 2.0];
+        for t in 0..4 {
+            assert!(
+                (adv[t] - expected[t]).abs() < 1e-5,
+                "A_{t} = {} (want {})",
+                adv[t],
+                expected[t]
+            );
+            assert!((ret[t] - (expected[t] + values[t])).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn gae_bootstraps_the_last_step_with_the_last_value() {
+        let (adv, _) = gae(
+            &GaeInputs {
+                steps: 1,
+                envs: 2,
+                rewards: &[1.0, 1.0],
+                values: &[0.0, 0.0],
+                terminated: &[false, false],
+                truncated: &[false, false],
+                bootstrap: &[0.0, 0.0],
+                last_values: &[2.0, -2.0],
+            },
+            0.5,
+            0.9,
+        );
+        assert_eq!(adv, vec![2.0, 0.0]);
+    }
+}

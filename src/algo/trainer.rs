@@ -1,0 +1,642 @@
+//! The MOD-Skill training loop, the paper's Algorithm 1, over any `VecEnv`:
+//!
+//! ```text
+//! for each iteration:
+//!     for T steps: a_t ~ π(o^p_t, k); step the envs; store (o^m_{t+1}, o^p_t, k)    (lines 5–11)
+//!     r^S = (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k);  r = ω^S r^S + ω^R r^R       (Eqs. 7, 3)
+//!     GAE; then for each minibatch: update the discriminators (cross-entropy)
+//!     and the policy and value function (PPO)                                      (lines 12–16)
+//! ```
+
+use burn::module::Module;
+use burn::prelude::*;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use super::checkpoint::{Checkpoint, CheckpointError};
+use super::episodes::EpisodeTracker;
+use super::log::{LogError, MetricsLog};
+use super::normalizer::RunningNorm;
+use super::ppo::{normalize_advantages, tensor2, Ppo, PpoStats};
+use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, Skills};
+use super::storage::Rollout;
+use crate::config::{Config, ConfigError};
+use crate::envs::{EnvError, VecEnv};
+use crate::models::{ActorCritic, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig};
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Log(#[from] LogError),
+    #[error("{0}")]
+    Mismatch(String),
+    #[error("run folder {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// What one iteration measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationStats {
+    pub iteration: usize,
+    pub env_steps: u64,
+    pub wall_time_s: f64,
+    /// Means over recent finished episodes: total return, skill-reward sum, each weighted
+    /// regularization term's sum, length in steps. None until an episode has finished.
+    pub episode: Option<(Vec<f64>, f64)>,
+    pub discriminators: DiscriminatorStats,
+    pub ppo: PpoStats,
+    pub action_std: f64,
+    /// Mean r^S per step of this rollout.
+    pub skill_reward: f64,
+    pub falls: usize,
+    pub timeouts: usize,
+    pub divergence_resets: u64,
+    pub rollout_steps_per_s: f64,
+    pub update_steps_per_s: f64,
+    pub total_steps_per_s: f64,
+}
+
+pub struct Trainer<E: VecEnv> {
+    config: Config,
+    env: E,
+    /// ω^R · w_j of each reward term of the env (Table I weights, scaled by dt if so configured).
+    term_weights: Vec<f64>,
+    device: Device,
+    model_config: ActorCriticConfig,
+    disc_config: DiscriminatorSetConfig,
+    model: ActorCritic,
+    discriminators: DiscriminatorSet,
+    ppo: Ppo,
+    disc_trainer: DiscriminatorTrainer,
+    obs_norm: RunningNorm,
+    motion_norm: RunningNorm,
+    rng: ChaCha8Rng,
+    skills: Skills,
+    episodes: EpisodeTracker,
+    /// The current o^p of every env.
+    obs: Vec<f32>,
+    rollout: Rollout,
+    /// The discriminators' view of the rollout's o^m (normalized or raw).
+    disc_input: Vec<f32>,
+    iteration: usize,
+    env_steps: u64,
+    wall_time_s: f64,
+}
+
+impl<E: VecEnv> Trainer<E> {
+    /// A fresh run. `term_weights` weighs the env's reward terms into r^R.
+    pub fn new(config: &Config, mut env: E, term_weights: Vec<f64>) -> Result<Self, TrainError> {
+        config.validate()?;
+        if term_weights.len() != env.reward_terms().len() {
+            return Err(TrainError::Mismatch(format!(
+                "{} reward weights for the env's {} reward terms ({})",
+                term_weights.len(),
+                env.reward_terms().len(),
+                env.reward_terms().join(", ")
+            )));
+        }
+        let device = config.train.device.device().autodiff();
+        let (n, n_k) = (env.num_envs(), config.skills.count);
+        let (d_obs, d_motion, d_action) = (env.policy_obs_size(), env.motion_obs_size(), env.action_size());
+        let model_config = config.policy.model(d_obs, n_k, d_action);
+        let columns = config.discriminator.resolve(env.motion_layout())?;
+        let disc_config = DiscriminatorSetConfig::new(columns, n_k)
+            .with_hidden(config.discriminator.hidden.clone())
+            .with_activation(config.policy.activation.into());
+        let (model, discriminators) = {
+            // burn draws parameters from one stream per backend, shared by the process, and
+            // lazily: seed it and draw everything now, in a fixed order, holding the stream.
+            static PARAMETER_STREAM: Mutex<()> = Mutex::new(());
+            let _held = PARAMETER_STREAM.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+            device.seed(config.seed);
+            let model = model_config.init(&device);
+            let discriminators = disc_config.init(&device);
+            let _ = (model.clone().into_record(), discriminators.clone().into_record());
+            (model, discriminators)
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        rng.set_stream(u64::MAX); // apart from the envs' streams
+        let skills = Skills::new(n, n_k, config.skills.resample_every, &mut rng);
+        let obs = env.reset().obs_policy.clone();
+        let n_terms = env.reward_terms().len();
+        Ok(Self {
+            rollout: Rollout::new(config.train.steps_per_env, n, d_obs + n_k, d_action, d_motion, n_terms),
+            disc_input: Vec::new(),
+            episodes: EpisodeTracker::new(n, 2 + n_terms),
+            obs_norm: RunningNorm::new(d_obs),
+            motion_norm: RunningNorm::new(d_motion),
+            ppo: Ppo::new(&config.ppo),
+            disc_trainer: DiscriminatorTrainer::new(&config.discriminator, config.ppo.adam_epsilon),
+            term_weights: term_weights
+                .iter()
+                .map(|w| w * config.skills.regularization_weight)
+                .collect(),
+            config: config.clone(),
+            env,
+            device,
+            model_config,
+            disc_config,
+            model,
+            discriminators,
+            rng,
+            skills,
+            obs,
+            iteration: 0,
+            env_steps: 0,
+            wall_time_s: 0.0,
+        })
+    }
+
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    pub fn model(&self) -> &ActorCritic {
+        &self.model
+    }
+
+    pub fn discriminators(&self) -> &DiscriminatorSet {
+        &self.discriminators
+    }
+
+    pub fn env(&self) -> &E {
+        &self.env
+    }
+
+    pub fn obs_norm(&self) -> &RunningNorm {
+        &self.obs_norm
+    }
+
+    pub fn motion_norm(&self) -> &RunningNorm {
+        &self.motion_norm
+    }
+
+    /// One iteration of Algorithm 1.
+    pub fn train_iteration(&mut self) -> Result<IterationStats, TrainError> {
+        let start = Instant::now();
+        let (falls, timeouts) = self.collect_rollout()?;
+        let rollout_time = start.elapsed().as_secs_f64();
+
+        let update_start = Instant::now();
+        let discriminators = self.assign_rewards();
+        self.rollout.compute_gae(self.config.ppo.gamma, self.config.ppo.lambda);
+        if self.config.ppo.normalize_advantages {
+            normalize_advantages(&mut self.rollout.advantages);
+        }
+        self.train_discriminators();
+        let ppo = self.update_policy();
+        let update_time = update_start.elapsed().as_secs_f64();
+
+        self.iteration += 1;
+        let samples = self.rollout.len();
+        self.env_steps += samples as u64;
+        let total_time = start.elapsed().as_secs_f64();
+        self.wall_time_s += total_time;
+        let skill_reward = self.rollout.skill_rewards.iter().map(|&r| r as f64).sum::<f64>() / samples as f64;
+        let action_std = self.rollout.std.iter().map(|&s| s as f64).sum::<f64>() / self.rollout.std.len() as f64;
+        Ok(IterationStats {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            wall_time_s: self.wall_time_s,
+            episode: self.episodes.means(),
+            discriminators,
+            ppo,
+            action_std,
+            skill_reward,
+            falls,
+            timeouts,
+            divergence_resets: self.env.divergence_resets(),
+            rollout_steps_per_s: samples as f64 / rollout_time,
+            update_steps_per_s: samples as f64 / update_time,
+            total_steps_per_s: samples as f64 / total_time,
+        })
+    }
+
+    /// [normalize(o^p), one_hot(k)] of env `i` into `out`.
+    fn write_input(&self, obs: &[f32], i: usize, out: &mut [f32]) {
+        let d_obs = self.obs_norm.dims();
+        if self.config.ppo.normalize_observations {
+            self.obs_norm.normalize_into(obs, &mut out[..d_obs]);
+        } else {
+            out[..d_obs].copy_from_slice(obs);
+        }
+        self.skills.write_one_hot(i, &mut out[d_obs..]);
+    }
+
+    fn inputs_of(&self, obs: &[f32], envs: &[usize]) -> Vec<f32> {
+        let (d_obs, d_in) = (self.obs_norm.dims(), self.rollout.d_input);
+        let mut inputs = vec![0.0; envs.len() * d_in];
+        for (row, &i) in inputs.chunks_mut(d_in).zip(envs) {
+            self.write_input(&obs[i * d_obs..(i + 1) * d_obs], i, row);
+        }
+        inputs
+    }
+
+    /// Algorithm 1, lines 5–11: T steps of every env under the current policy. Returns the
+    /// number of falls and time-outs.
+    fn collect_rollout(&mut self) -> Result<(usize, usize), TrainError> {
+        let policy = self.model.valid();
+        let plain = self.device.clone().without_autodiff();
+        let std = policy.std().into_data().try_into_vec::<f32>().expect("f32 std");
+        let log_std_sum: f64 = std.iter().map(|s| (*s as f64).ln()).sum();
+        let (n, d_in, d_obs, na) = (
+            self.env.num_envs(),
+            self.rollout.d_input,
+            self.obs_norm.dims(),
+            self.rollout.d_action,
+        );
+        let (d_m, n_terms) = (self.rollout.d_motion, self.term_weights.len());
+        let all_envs: Vec<usize> = (0..n).collect();
+        let (mut falls, mut timeouts) = (0, 0);
+        self.rollout.std = std.clone();
+        for t in 0..self.rollout.steps {
+            if self.config.ppo.normalize_observations {
+                self.obs_norm.update(&self.obs, d_obs);
+            }
+            let inputs = self.inputs_of(&self.obs, &all_envs);
+            let x = tensor2(inputs.clone(), n, d_in, &plain);
+            let mean = policy
+                .action_mean(x.clone())
+                .into_data()
+                .try_into_vec::<f32>()
+                .expect("f32 means");
+            let value = policy.value(x).into_data().try_into_vec::<f32>().expect("f32 values");
+
+            let rows = t * n..(t + 1) * n;
+            let r = &mut self.rollout;
+            r.inputs[rows.start * d_in..rows.end * d_in].copy_from_slice(&inputs);
+            let actions = &mut r.actions[rows.start * na..rows.end * na];
+            crate::models::sample_gaussian(&mean, &std, &mut self.rng, actions);
+            for i in 0..n {
+                // log π(a | s) of the diagonal Gaussian, on the CPU.
+                let quad: f64 = (0..na)
+                    .map(|j| ((actions[i * na + j] - mean[i * na + j]) / std[j]) as f64)
+                    .map(|z| z * z)
+                    .sum();
+                r.log_probs[rows.start + i] =
+                    (-0.5 * quad - log_std_sum - 0.5 * na as f64 * (2.0 * std::f64::consts::PI).ln()) as f32;
+            }
+            r.means[rows.start * na..rows.end * na].copy_from_slice(&mean);
+            r.values[rows.clone()].copy_from_slice(&value);
+            r.skills[rows.clone()].copy_from_slice(&self.skills.current);
+
+            let step = self.env.step(&r.actions[rows.start * na..rows.end * na])?;
+            r.motion[rows.start * d_m..rows.end * d_m].copy_from_slice(&step.final_obs_motion);
+            r.terminated[rows.clone()].copy_from_slice(&step.terminated);
+            r.truncated[rows.clone()].copy_from_slice(&step.truncated);
+            for i in 0..n {
+                let (terms, weighted) = (
+                    &step.reward_terms[i * n_terms..(i + 1) * n_terms],
+                    &mut r.terms[(rows.start + i) * n_terms..(rows.start + i + 1) * n_terms],
+                );
+                for ((w, x), weight) in weighted.iter_mut().zip(terms).zip(&self.term_weights) {
+                    *w = (*x as f64 * weight) as f32;
+                }
+                r.regularization[rows.start + i] = weighted.iter().sum();
+            }
+            falls += step.terminated.iter().filter(|&&d| d).count();
+            timeouts += step.truncated.iter().filter(|&&d| d).count();
+            let truncated: Vec<usize> = (0..n).filter(|&i| step.truncated[i]).collect();
+            let final_obs = (!truncated.is_empty()).then(|| step.final_obs_policy.clone());
+            let done: Vec<bool> = (0..n).map(|i| step.done(i)).collect();
+            self.obs.copy_from_slice(&step.obs_policy);
+
+            // Bootstrapping through time-outs: V of the observation the episode ended on.
+            if let Some(final_obs) = final_obs {
+                let inputs = self.inputs_of(&final_obs, &truncated);
+                let v = policy.value(tensor2(inputs, truncated.len(), d_in, &plain));
+                let v = v.into_data().try_into_vec::<f32>().expect("f32 values");
+                for (&i, v) in truncated.iter().zip(v) {
+                    self.rollout.bootstrap[rows.start + i] = v;
+                }
+            }
+            for i in 0..n {
+                if !self.rollout.truncated[rows.start + i] {
+                    self.rollout.bootstrap[rows.start + i] = 0.0;
+                }
+            }
+            self.skills.advance(|i| done[i], &mut self.rng);
+        }
+        let inputs = self.inputs_of(&self.obs, &all_envs);
+        self.rollout.last_values = policy
+            .value(tensor2(inputs, n, d_in, &plain))
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 values");
+        Ok((falls, timeouts))
+    }
+
+    /// Eq. 7 scored by the discriminators in one batched pass per discriminator, then Eq. 3.
+    fn assign_rewards(&mut self) -> DiscriminatorStats {
+        let d_m = self.rollout.d_motion;
+        self.disc_input = if self.config.discriminator.normalize_input {
+            self.motion_norm.update(&self.rollout.motion, d_m);
+            let mut out = vec![0.0; self.rollout.motion.len()];
+            for (row, x) in out.chunks_mut(d_m).zip(self.rollout.motion.chunks(d_m)) {
+                self.motion_norm.normalize_into(x, row);
+            }
+            out
+        } else {
+            self.rollout.motion.clone()
+        };
+        let plain = self.device.clone().without_autodiff();
+        let (log_q, stats) = judge_batch(
+            &self.discriminators.valid(),
+            &self.disc_input,
+            d_m,
+            &self.rollout.skills,
+            &plain,
+        );
+        let r = &mut self.rollout;
+        r.skill_rewards = skill_reward(&log_q, self.skills.count());
+        let skill_weight = self.config.skills.skill_weight;
+        let n_terms = self.term_weights.len();
+        for k in 0..r.len() {
+            let skill = skill_weight * r.skill_rewards[k] as f64;
+            r.rewards[k] = (skill + r.regularization[k] as f64) as f32;
+            let terms = r.terms[k * n_terms..(k + 1) * n_terms].iter().map(|&x| x as f64);
+            let values = [r.rewards[k] as f64, skill].into_iter().chain(terms);
+            self.episodes.add(k % r.envs, values, r.terminated[k] || r.truncated[k]);
+        }
+        stats
+    }
+
+    /// Algorithm 1, line 14: cross-entropy on this rollout's (o^m, k).
+    fn train_discriminators(&mut self) {
+        let set = self.discriminators.clone();
+        let (input, skills, d_m) = (&self.disc_input, &self.rollout.skills, self.rollout.d_motion);
+        self.discriminators = self
+            .disc_trainer
+            .train(set, input, d_m, skills, &self.device, &mut self.rng);
+    }
+
+    /// Algorithm 1, line 15.
+    fn update_policy(&mut self) -> PpoStats {
+        let model = self.model.clone();
+        let (model, stats) = self.ppo.update(model, &self.rollout, &self.device, &mut self.rng);
+        self.model = model;
+        stats
+    }
+
+    /// Everything needed to continue exactly from here.
+    pub fn checkpoint(&self) -> Checkpoint {
+        let record = |bytes: Result<Bytes, _>| -> Vec<u8> { bytes.expect("burn records serialize").to_vec() };
+        Checkpoint {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            wall_time_s: self.wall_time_s,
+            config: self.config.to_toml(),
+            model: record(self.model.clone().into_record().into_bytes()),
+            discriminators: record(self.discriminators.clone().into_record().into_bytes()),
+            ppo_optimizer: record(self.ppo.optimizer.into_bytes()),
+            discriminator_optimizer: record(self.disc_trainer.optimizer.into_bytes()),
+            learning_rate: self.ppo.learning_rate,
+            obs_norm: self.obs_norm.clone(),
+            motion_norm: self.motion_norm.clone(),
+            rng: self.rng.clone(),
+            skills: self.skills.clone(),
+            episodes: self.episodes.clone(),
+            obs: self.obs.clone(),
+            env: self.env.snapshot(),
+        }
+    }
+
+    /// Continues from `checkpoint`, refusing one whose architecture differs from this run's.
+    pub fn restore(&mut self, checkpoint: Checkpoint, origin: &Path) -> Result<(), TrainError> {
+        let saved = Config::from_toml(&checkpoint.config, origin)?;
+        let mismatch = |what: &str, saved: String, now: String| {
+            TrainError::Mismatch(format!(
+                "checkpoint {} was trained with {what} = {saved}, but this run's config has {what} = {now}",
+                origin.display()
+            ))
+        };
+        if saved.policy != self.config.policy {
+            return Err(mismatch(
+                "[policy]",
+                format!("{:?}", saved.policy),
+                format!("{:?}", self.config.policy),
+            ));
+        }
+        if saved.discriminator.resolved_groups()? != self.config.discriminator.resolved_groups()?
+            || saved.discriminator.hidden != self.config.discriminator.hidden
+        {
+            return Err(mismatch(
+                "the discriminator set",
+                format!(
+                    "{:?} {:?}",
+                    saved.discriminator.resolved_groups()?,
+                    saved.discriminator.hidden
+                ),
+                format!(
+                    "{:?} {:?}",
+                    self.config.discriminator.resolved_groups()?,
+                    self.config.discriminator.hidden
+                ),
+            ));
+        }
+        if saved.skills.count != self.config.skills.count {
+            return Err(mismatch(
+                "skills.count",
+                saved.skills.count.to_string(),
+                self.config.skills.count.to_string(),
+            ));
+        }
+        if checkpoint.obs.len() != self.obs.len() {
+            return Err(mismatch(
+                "the env size (observations)",
+                checkpoint.obs.len().to_string(),
+                self.obs.len().to_string(),
+            ));
+        }
+        let format = |what: &str, e: String| {
+            TrainError::Checkpoint(CheckpointError::Format {
+                path: origin.to_path_buf(),
+                message: format!("{what}: {e}"),
+            })
+        };
+        let module = |bytes: Vec<u8>| ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes));
+        let model_record = module(checkpoint.model).map_err(|e| format("actor-critic", format!("{e:?}")))?;
+        self.model = self
+            .model_config
+            .init(&self.device)
+            .try_load_record(model_record)
+            .map_err(|e| format("actor-critic", format!("{e:?}")))?;
+        let disc_record = module(checkpoint.discriminators).map_err(|e| format("discriminators", format!("{e:?}")))?;
+        self.discriminators = self
+            .disc_config
+            .init(&self.device)
+            .try_load_record(disc_record)
+            .map_err(|e| format("discriminators", format!("{e:?}")))?;
+        let optimizer = |bytes: Vec<u8>, what: &str| {
+            burn::optim::AdamConfig::new()
+                .with_epsilon(self.config.ppo.adam_epsilon as f32)
+                .init()
+                .from_bytes(Bytes::from_bytes_vec(bytes))
+                .map_err(|e| format(what, format!("{e:?}")))
+        };
+        self.ppo.optimizer = optimizer(checkpoint.ppo_optimizer, "PPO optimizer")?;
+        self.disc_trainer.optimizer = optimizer(checkpoint.discriminator_optimizer, "discriminator optimizer")?;
+        self.ppo.learning_rate = checkpoint.learning_rate;
+        self.env.restore(&checkpoint.env)?;
+        self.obs_norm = checkpoint.obs_norm;
+        self.motion_norm = checkpoint.motion_norm;
+        self.rng = checkpoint.rng;
+        self.skills = checkpoint.skills;
+        self.episodes = checkpoint.episodes;
+        self.obs = checkpoint.obs;
+        self.iteration = checkpoint.iteration;
+        self.env_steps = checkpoint.env_steps;
+        self.wall_time_s = checkpoint.wall_time_s;
+        Ok(())
+    }
+}
+
+/// The names of the log's columns, in `log_row`'s order.
+pub fn log_columns(reward_terms: &[&str], discriminators: usize) -> Vec<String> {
+    let mut c: Vec<String> = [
+        "iteration",
+        "env_steps",
+        "wall_time_s",
+        "episode_return",
+        "episode_skill_reward",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    c.extend(reward_terms.iter().map(|t| format!("episode_{t}")));
+    c.push("episode_length".into());
+    c.push("skill_reward_per_step".into());
+    for i in 0..discriminators {
+        c.push(format!("disc{i}_accuracy"));
+        c.push(format!("disc{i}_loss"));
+    }
+    for name in [
+        "policy_loss",
+        "value_loss",
+        "entropy",
+        "kl",
+        "learning_rate",
+        "action_std",
+        "grad_norm",
+        "falls",
+        "timeouts",
+        "divergence_resets",
+        "rollout_steps_per_s",
+        "update_steps_per_s",
+        "total_steps_per_s",
+    ] {
+        c.push(name.into());
+    }
+    c
+}
+
+/// One log row, in `log_columns`' order; None where there is no value yet.
+pub fn log_row(s: &IterationStats, reward_terms: usize) -> Vec<Option<f64>> {
+    let mut row = vec![Some(s.iteration as f64), Some(s.env_steps as f64), Some(s.wall_time_s)];
+    match &s.episode {
+        Some((means, length)) => {
+            row.extend(means.iter().map(|&m| Some(m)));
+            row.push(Some(*length));
+        }
+        None => row.extend(std::iter::repeat_n(None, 3 + reward_terms)),
+    }
+    row.push(Some(s.skill_reward));
+    for (acc, loss) in s.discriminators.accuracy.iter().zip(&s.discriminators.loss) {
+        row.push(Some(*acc));
+        row.push(Some(*loss));
+    }
+    let p = &s.ppo;
+    row.extend(
+        [
+            p.policy_loss,
+            p.value_loss,
+            p.entropy,
+            p.kl,
+            p.learning_rate,
+            s.action_std,
+            p.grad_norm,
+            s.falls as f64,
+            s.timeouts as f64,
+            s.divergence_resets as f64,
+            s.rollout_steps_per_s,
+            s.update_steps_per_s,
+            s.total_steps_per_s,
+        ]
+        .map(Some),
+    );
+    row
+}
+
+/// The files of a run folder.
+pub struct RunDir {
+    pub root: PathBuf,
+}
+
+impl RunDir {
+    pub fn new(root: &Path) -> Self {
+        Self {
+            root: root.to_path_buf(),
+        }
+    }
+    pub fn config(&self) -> PathBuf {
+        self.root.join("config.toml")
+    }
+    pub fn log(&self) -> PathBuf {
+        self.root.join("log.csv")
+    }
+    pub fn checkpoint(&self) -> PathBuf {
+        self.root.join("checkpoint.bin")
+    }
+}
+
+/// Trains to `config.train.iterations` in `dir`, resuming from its checkpoint when there is
+/// one. `stop` (set by SIGINT/SIGTERM) ends the run after the current iteration, with a
+/// checkpoint. `on_iteration` sees every iteration's stats (progress display).
+pub fn run<E: VecEnv>(
+    trainer: &mut Trainer<E>,
+    dir: &RunDir,
+    stop: &AtomicBool,
+    mut on_iteration: impl FnMut(&IterationStats),
+) -> Result<(), TrainError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| TrainError::Io { path, source }
+    };
+    std::fs::create_dir_all(&dir.root).map_err(io(&dir.root))?;
+    let columns = log_columns(trainer.env.reward_terms(), trainer.discriminators.len());
+    let mut log = if dir.checkpoint().exists() {
+        let checkpoint = Checkpoint::load(&dir.checkpoint())?;
+        trainer.restore(checkpoint, &dir.checkpoint())?;
+        MetricsLog::resume(&dir.log(), &columns, trainer.iteration)?
+    } else {
+        std::fs::write(dir.config(), trainer.config.to_toml()).map_err(io(&dir.config()))?;
+        MetricsLog::create(&dir.log(), &columns)?
+    };
+    let (total, every) = (trainer.config.train.iterations, trainer.config.train.checkpoint_every);
+    let n_terms = trainer.env.reward_terms().len();
+    while trainer.iteration < total {
+        let stats = trainer.train_iteration()?;
+        log.append(&log_row(&stats, n_terms))?;
+        on_iteration(&stats);
+        let stopping = stop.load(Ordering::SeqCst);
+        if trainer.iteration.is_multiple_of(every) || trainer.iteration == total || stopping {
+            trainer.checkpoint().save(&dir.checkpoint())?;
+        }
+        if stopping {
+            break;
+        }
+    }
+    Ok(())
+}

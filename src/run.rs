@@ -1,0 +1,92 @@
+//! Training the A1: the env, its reward weights and the trainer, put together for the CLI
+//! and the ablations.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use crate::algo::{run, IterationStats, RunDir, TrainError, Trainer};
+use crate::config::Config;
+use crate::envs::{A1EnvError, A1VecEnv};
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Env(#[from] A1EnvError),
+    #[error(transparent)]
+    Train(#[from] TrainError),
+}
+
+/// ω_j of Table I for each A1 reward term, times the policy dt when `scale_by_dt`.
+pub fn a1_term_weights(config: &Config) -> Vec<f64> {
+    let rewards = &config.env.rewards;
+    let scale = if rewards.scale_by_dt {
+        config.env.policy_dt()
+    } else {
+        1.0
+    };
+    rewards.weights().iter().map(|w| w * scale).collect()
+}
+
+pub fn a1_trainer(config: &Config) -> Result<Trainer<A1VecEnv>, RunError> {
+    let env = A1VecEnv::new(&config.env, config.seed)?;
+    Ok(Trainer::new(config, env, a1_term_weights(config))?)
+}
+
+/// One line of headline numbers.
+pub fn headline(s: &IterationStats) -> String {
+    let ret = s
+        .episode
+        .as_ref()
+        .map_or("–".to_string(), |(m, _)| format!("{:.2}", m[0]));
+    let acc: Vec<String> = s.discriminators.accuracy.iter().map(|a| format!("{a:.2}")).collect();
+    format!(
+        "return {ret} | r^S/step {:.2} | disc acc {} | std {:.2} | {:.0} steps/s",
+        s.skill_reward,
+        acc.join("/"),
+        s.action_std,
+        s.total_steps_per_s
+    )
+}
+
+/// Trains (or resumes) an A1 run in `dir` with a progress bar.
+pub fn train_a1(config: &Config, dir: &Path, stop: &AtomicBool, label: &str) -> Result<(), RunError> {
+    let mut trainer = a1_trainer(config)?;
+    let bar = ProgressBar::new(config.train.iterations as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{elapsed_precise} < {eta_precise}] {bar:30} {pos}/{len} {msg}")
+            .expect("a valid template"),
+    );
+    bar.set_prefix(label.to_string());
+    run(&mut trainer, &RunDir::new(dir), stop, |s| {
+        bar.set_position(s.iteration as u64);
+        bar.set_message(headline(s));
+    })?;
+    bar.finish();
+    Ok(())
+}
+
+/// The number of finished iterations of the run in `dir` (0 if it has not started).
+pub fn completed_iterations(dir: &Path) -> Result<usize, TrainError> {
+    let path = RunDir::new(dir).checkpoint();
+    if !path.exists() {
+        return Ok(0);
+    }
+    Ok(crate::algo::Checkpoint::load(&path)?.iteration)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_one_weights_are_scaled_by_the_policy_dt() {
+        let config = Config::default();
+        let w = a1_term_weights(&config);
+        assert!((w[0] - (-2.0 * 0.02)).abs() < 1e-12);
+        assert!((w[5] + 0.02).abs() < 1e-12);
+        let mut raw = Config::default();
+        raw.env.rewards.scale_by_dt = false;
+        assert_eq!(a1_term_weights(&raw)[4], -0.01);
+    }
+}

@@ -1,0 +1,254 @@
+//! The learning components learn: PPO solves the point-mass goal task; with no extrinsic
+//! reward, DIAYN's discriminator separates 4 skills and the skills end in different places;
+//! a run interrupted and resumed continues exactly.
+
+use modskill::algo::{run, IterationStats, RunDir, Trainer};
+use modskill::config::Config;
+use modskill::envs::{A1VecEnv, PointMassConfig, PointMassVecEnv, VecEnv};
+use modskill::models::DiscriminatorSpec;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Small networks and a point mass: an iteration takes a few milliseconds.
+fn point_mass_config(goal_reward: bool, skills: usize) -> Config {
+    let mut c = Config { seed: 3, ..Config::default() };
+    c.point_mass = PointMassConfig {
+        num_envs: 32,
+        goal_reward,
+        ..Default::default()
+    };
+    c.train.steps_per_env = 50;
+    c.policy.actor_hidden = vec![64, 64];
+    c.policy.critic_hidden = vec![64, 64];
+    c.policy.init_std = 0.5;
+    c.skills.count = skills;
+    c.discriminator = DiscriminatorSpec {
+        preset: "custom".into(),
+        groups: vec![vec!["position".into()]],
+        hidden: vec![64, 64],
+        epochs: 2,
+        ..DiscriminatorSpec::default()
+    };
+    c
+}
+
+fn train(config: &Config, iterations: usize) -> (Trainer<PointMassVecEnv>, Vec<IterationStats>) {
+    let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+    let weights = vec![1.0; env.reward_terms().len()];
+    let mut trainer = Trainer::new(config, env, weights).unwrap();
+    let stats = (0..iterations).map(|_| trainer.train_iteration().unwrap()).collect();
+    (trainer, stats)
+}
+
+/// Mean episode return of uniformly random forces on the goal task.
+fn random_policy_return(config: &PointMassConfig) -> f64 {
+    use rand::{Rng, SeedableRng};
+    let mut env = PointMassVecEnv::new(config, 99).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let steps = 4 * config.episode_steps;
+    let mut total = 0.0;
+    for _ in 0..steps {
+        let actions: Vec<f32> = (0..2 * config.num_envs).map(|_| rng.random_range(-1.0..1.0)).collect();
+        total += env
+            .step(&actions)
+            .unwrap()
+            .reward_terms
+            .iter()
+            .map(|&r| r as f64)
+            .sum::<f64>();
+    }
+    total / (4 * config.num_envs) as f64
+}
+
+#[test]
+fn ppo_solves_the_point_mass_goal_task() {
+    let mut config = point_mass_config(true, 1);
+    config.skills.skill_weight = 0.0;
+    let random = random_policy_return(&config.point_mass);
+    let (_, stats) = train(&config, 60);
+    let final_return = stats.last().unwrap().episode.as_ref().unwrap().0[0];
+    println!("random policy {random:.1}, PPO after 60 iterations {final_return:.1}");
+    assert!(random < -40.0, "the task is not trivial: random return {random}");
+    assert!(
+        final_return > -25.0,
+        "PPO reached only {final_return} (random {random})"
+    );
+}
+
+#[test]
+fn four_skills_become_distinguishable_and_end_apart() {
+    let config = point_mass_config(false, 4);
+    let (trainer, stats) = train(&config, 60);
+    let accuracy = stats.last().unwrap().discriminators.accuracy[0];
+    assert!(accuracy > 0.8, "discriminator accuracy {accuracy}");
+
+    // Roll each skill out deterministically from the start and compare where they end.
+    let ends = final_positions(&trainer, &config, 4);
+    let mut min_gap = f64::INFINITY;
+    let mut max_spread: f64 = 0.0;
+    for a in 0..4 {
+        max_spread = max_spread.max(ends[a].1);
+        for b in 0..a {
+            let d = ((ends[a].0[0] - ends[b].0[0]).powi(2) + (ends[a].0[1] - ends[b].0[1]).powi(2)).sqrt();
+            min_gap = min_gap.min(d);
+        }
+    }
+    println!("skill end points {ends:?}: closest pair {min_gap:.2} m, largest spread {max_spread:.2} m");
+    assert!(
+        min_gap > 3.0 * max_spread && min_gap > 0.5,
+        "skills overlap: gap {min_gap}, spread {max_spread}"
+    );
+}
+
+/// Mean and spread (RMS distance to the mean) of each skill's final position over 8 rollouts
+/// of its deterministic policy.
+fn final_positions(trainer: &Trainer<PointMassVecEnv>, config: &Config, skills: usize) -> Vec<([f64; 2], f64)> {
+    use burn::prelude::*;
+    let policy = trainer.model().valid();
+    let device = Device::flex();
+    let per_skill = 8;
+    let pm = PointMassConfig {
+        num_envs: skills * per_skill,
+        ..config.point_mass.clone()
+    };
+    let mut env = PointMassVecEnv::new(&pm, 1234).unwrap();
+    let mut obs = env.reset().obs_policy.clone();
+    let d_obs = env.policy_obs_size();
+    let norm = trainer.obs_norm();
+    for _ in 0..pm.episode_steps - 1 {
+        let mut input = vec![0.0f32; pm.num_envs * (d_obs + skills)];
+        for (i, row) in input.chunks_mut(d_obs + skills).enumerate() {
+            norm.normalize_into(&obs[i * d_obs..(i + 1) * d_obs], &mut row[..d_obs]);
+            row[d_obs + i / per_skill] = 1.0;
+        }
+        let x = Tensor::<2>::from_data(TensorData::new(input, [pm.num_envs, d_obs + skills]), &device);
+        let actions = policy.action_mean(x).into_data().try_into_vec::<f32>().unwrap();
+        obs = env.step(&actions).unwrap().obs_policy.clone();
+    }
+    let positions = env.positions();
+    (0..skills)
+        .map(|k| {
+            let ps = &positions[k * per_skill..(k + 1) * per_skill];
+            let mean = [0, 1].map(|a| ps.iter().map(|p| p[a]).sum::<f64>() / per_skill as f64);
+            let spread = (ps
+                .iter()
+                .map(|p| (p[0] - mean[0]).powi(2) + (p[1] - mean[1]).powi(2))
+                .sum::<f64>()
+                / per_skill as f64)
+                .sqrt();
+            (mean, spread)
+        })
+        .collect()
+}
+
+/// The columns of a log row that must repeat exactly (all but the clocks).
+fn deterministic_part(header: &str, row: &str) -> Vec<(String, String)> {
+    header
+        .split(',')
+        .zip(row.split(','))
+        .filter(|(name, _)| *name != "wall_time_s" && !name.ends_with("_per_s"))
+        .map(|(n, v)| (n.to_string(), v.to_string()))
+        .collect()
+}
+
+fn a1_config() -> Config {
+    let mut c = Config::default();
+    c.env.num_envs = 8;
+    c.env.randomization.friction.enabled = true;
+    c.env.randomization.action_delay_steps.enabled = true;
+    c.env.randomization.push.enabled = true;
+    c.env.randomization.push.interval_s = 0.3;
+    c.train.steps_per_env = 16;
+    c.train.iterations = 3;
+    c.skills.count = 4;
+    c.policy.arch = modskill::algo::ArchName::Omoe;
+    c.policy.critic_hidden = vec![32];
+    c.discriminator.hidden = vec![32];
+    c
+}
+
+fn a1_run(config: &Config, dir: &std::path::Path, stop_after: Option<usize>) {
+    let env = A1VecEnv::new(&config.env, config.seed).unwrap();
+    let mut trainer = Trainer::new(config, env, modskill::run::a1_term_weights(config)).unwrap();
+    let stop = AtomicBool::new(false);
+    run(&mut trainer, &RunDir::new(dir), &stop, |s| {
+        if Some(s.iteration) == stop_after {
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap();
+}
+
+#[test]
+fn an_interrupted_and_resumed_run_repeats_the_uninterrupted_one() {
+    let root = std::env::temp_dir().join(format!("modskill-resume-{}", std::process::id()));
+    let (straight, interrupted) = (root.join("straight"), root.join("interrupted"));
+    let _ = std::fs::remove_dir_all(&root);
+    let config = a1_config();
+    a1_run(&config, &straight, None);
+    a1_run(&config, &interrupted, Some(2)); // stops after iteration 2, as SIGINT would
+    let partial = std::fs::read_to_string(RunDir::new(&interrupted).log()).unwrap();
+    assert_eq!(
+        partial.lines().count(),
+        1 + 2,
+        "the interrupted run logged iterations 1–2"
+    );
+    a1_run(&config, &interrupted, None); // resumes from its checkpoint
+
+    let a = std::fs::read_to_string(RunDir::new(&straight).log()).unwrap();
+    let b = std::fs::read_to_string(RunDir::new(&interrupted).log()).unwrap();
+    let (a, b): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
+    assert_eq!(b.len(), 1 + 3, "iterations 1, 2, 3, none duplicated or missing");
+    for it in 1..=3 {
+        assert_eq!(
+            deterministic_part(a[0], a[it]),
+            deterministic_part(b[0], b[it]),
+            "iteration {it} differs"
+        );
+    }
+}
+
+#[test]
+fn a_checkpoint_of_another_architecture_is_refused_by_name() {
+    let root = std::env::temp_dir().join(format!("modskill-mismatch-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let mut config = a1_config();
+    config.train.iterations = 1;
+    a1_run(&config, &root, None);
+    config.policy.arch = modskill::algo::ArchName::Mlp;
+    config.train.iterations = 2;
+    let env = A1VecEnv::new(&config.env, config.seed).unwrap();
+    let mut trainer = Trainer::new(&config, env, modskill::run::a1_term_weights(&config)).unwrap();
+    let err = run(&mut trainer, &RunDir::new(&root), &AtomicBool::new(false), |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("Omoe") && err.contains("Mlp") && err.contains("checkpoint"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_configs_name_the_field() {
+    let cases = [
+        ("[env]\nnum_envs = -2\n", "num_envs"),
+        ("[skills]\ncount = 0\n", "skills.count"),
+        ("[ppo]\nminibatchs = 4\n", "minibatchs"),
+        ("[discriminator]\npreset = \"sd7\"\n", "discriminator.preset"),
+        ("[train]\niterations = 0\n", "train.iterations"),
+    ];
+    for (text, field) in cases {
+        let err = Config::from_toml(text, std::path::Path::new("bad.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(field), "{text:?}: {err}");
+    }
+    // A discriminator group the env does not have is refused when the trainer is built.
+    let mut config = point_mass_config(false, 4);
+    config.discriminator.groups = vec![vec!["lin_vel".into()]];
+    let env = PointMassVecEnv::new(&config.point_mass, 1).unwrap();
+    let err = Trainer::new(&config, env, vec![]).err().unwrap().to_string();
+    assert!(
+        err.contains("discriminator.groups[0]") && err.contains("lin_vel"),
+        "{err}"
+    );
+}
