@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::algo::{PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
 use crate::envs::{A1Config, PointMassConfig};
+use crate::eval::EvalConfig;
 use crate::models::DiscriminatorSpec;
 
 #[derive(Debug, thiserror::Error)]
@@ -50,6 +51,8 @@ pub struct Config {
     pub skills: SkillsConfig,
     /// Which o^m slices each discriminator sees (paper Section V-A), and their training.
     pub discriminator: DiscriminatorSpec,
+    /// Skill rollouts and the coverage metric.
+    pub eval: EvalConfig,
 }
 
 impl Default for Config {
@@ -63,6 +66,7 @@ impl Default for Config {
             policy: PolicyConfig::default(),
             skills: SkillsConfig::default(),
             discriminator: DiscriminatorSpec::default(),
+            eval: EvalConfig::default(),
         }
     }
 }
@@ -95,7 +99,8 @@ impl Config {
         self.skills.validate()?;
         // The groups are checked against the env's observation layout when a trainer is built.
         self.discriminator.resolved_groups()?;
-        self.discriminator.validate_training()
+        self.discriminator.validate_training()?;
+        self.eval.validate()
     }
 
     /// The fully resolved config as TOML, to be written next to a run's results.

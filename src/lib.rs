@@ -5,5 +5,6 @@ pub mod algo;
 pub mod bench;
 pub mod config;
 pub mod envs;
+pub mod eval;
 pub mod models;
 pub mod run;

@@ -8,6 +8,10 @@ use modskill::algo::{ArchName, DeviceKind, RunDir};
 use modskill::bench;
 use modskill::config::Config;
 use modskill::envs::{A1VecEnv, ObsLayout, VecEnv, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
+use modskill::eval::{
+    bounds_description, coverage_row, report, rollout_skills, skill_summary, table_bounds, train_cells,
+    write_trajectory_csv, Ablation, AblationPlan, CoverageRow, TrainedPolicy,
+};
 use modskill::models::DiscriminatorSpec;
 use modskill::models::{params_markdown, ActorCriticConfig};
 use modskill::run::train_a1;
@@ -63,6 +67,49 @@ enum Command {
     /// Trains a skill-conditioned policy (paper Algorithm 1) and writes the resolved config,
     /// the metrics log and checkpoints to the run folder.
     Train(TrainArgs),
+    /// Runs one of the paper's ablations (train every variant × seed, evaluate, write
+    /// results/<ablation>/: coverage table, reward curves, coverage figure).
+    Ablation {
+        #[arg(value_enum)]
+        which: Ablation,
+        /// Base config (default: configs/quick.toml).
+        #[arg(long, default_value = "configs/quick.toml")]
+        config: PathBuf,
+        /// Seeds per variant.
+        #[arg(long, default_value_t = 1)]
+        seeds: usize,
+        /// Only this variant (with --seed: only that cell), e.g. for one job of a Slurm array.
+        #[arg(long)]
+        only: Option<String>,
+        /// With --only: the seed index in 0..seeds (the run uses the config's seed + this).
+        #[arg(long, requires = "only")]
+        seed: Option<usize>,
+        /// Skip training: rebuild the tables and figures from the runs that exist.
+        #[arg(long)]
+        report: bool,
+        /// Where the ablation folders go.
+        #[arg(long, default_value = "results")]
+        results: PathBuf,
+    },
+    /// Evaluates a trained run: its coverage row and a per-skill summary.
+    Eval {
+        /// The run folder (holding policy.bin and config.toml).
+        #[arg(long)]
+        run: PathBuf,
+    },
+    /// Rolls out one skill of a trained run and writes its trajectory as CSV.
+    Play {
+        #[arg(long)]
+        run: PathBuf,
+        #[arg(long)]
+        skill: usize,
+        /// Rollout length in seconds (default: the config's eval.seconds).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Output CSV (default: <run>/skill<K>.csv).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Prints facts about the project's pieces.
     Info {
         #[command(subcommand)]
@@ -140,6 +187,22 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { env, envs } => check(&env.load()?, envs),
         Command::Train(args) => train(args),
+        Command::Ablation {
+            which,
+            config,
+            seeds,
+            only,
+            seed,
+            report,
+            results,
+        } => ablation(which, &config, seeds, only, seed, report, results),
+        Command::Eval { run } => evaluate(&run),
+        Command::Play {
+            run,
+            skill,
+            seconds,
+            out,
+        } => play(&run, skill, seconds, out),
         Command::Info {
             what: InfoWhat::Models { skills },
         } => info_models(skills),
@@ -273,6 +336,95 @@ fn train(args: TrainArgs) -> Result<()> {
         );
     } else {
         println!("done: {}", dir.display());
+    }
+    Ok(())
+}
+
+fn ablation(
+    which: Ablation,
+    config_path: &Path,
+    seeds: usize,
+    only: Option<String>,
+    seed: Option<usize>,
+    report_only: bool,
+    results: PathBuf,
+) -> Result<()> {
+    if seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let base = Config::from_file(config_path)?;
+    if let Some(variant) = &only {
+        which.configure(&base, variant, 0)?;
+    }
+    if let Some(s) = seed.filter(|&s| s >= seeds) {
+        bail!(
+            "--seed {s} is out of range: seed indices run from 0 to --seeds − 1 = {}",
+            seeds - 1
+        );
+    }
+    let plan = AblationPlan {
+        ablation: which,
+        base,
+        config_label: config_path.display().to_string(),
+        seeds,
+        results,
+        only: only.map(|variant| (variant, seed)),
+    };
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    if !report_only {
+        let stop = stop_on_signal()?;
+        train_cells(&plan, &stop)?;
+        if stop.load(Ordering::SeqCst) {
+            println!("interrupted: rerun the same command to resume");
+            return Ok(());
+        }
+    }
+    let table = report(&plan, &command)?;
+    println!("{table}\nwritten to {}", plan.dir().display());
+    Ok(())
+}
+
+fn evaluate(run: &Path) -> Result<()> {
+    let policy = TrainedPolicy::load(run)?;
+    let eval = policy.config.eval.clone();
+    let skills: Vec<usize> = (0..policy.config.skills.count).collect();
+    let trajectories = rollout_skills(&policy, &skills, &eval)?;
+    let bounds = table_bounds(&eval, &[trajectories.as_slice()]);
+    let row = coverage_row(&trajectories, &bounds, &eval);
+    println!(
+        "{} after {} iterations; {}",
+        run.display(),
+        policy.iteration,
+        bounds_description(&eval)
+    );
+    for (name, value) in CoverageRow::names(eval.transient_s).iter().zip(row.values()) {
+        println!("  {name}: {:.1}%", 100.0 * value);
+    }
+    println!("\n{}", skill_summary(&trajectories));
+    Ok(())
+}
+
+fn play(run: &Path, skill: usize, seconds: Option<f64>, out: Option<PathBuf>) -> Result<()> {
+    let policy = TrainedPolicy::load(run)?;
+    let mut eval = policy.config.eval.clone();
+    if let Some(s) = seconds {
+        eval.seconds = s;
+        eval.transient_s = eval.transient_s.min(s / 2.0);
+    }
+    let trajectory = rollout_skills(&policy, &[skill], &eval)?.remove(0);
+    let out = out.unwrap_or_else(|| run.join(format!("skill{skill}.csv")));
+    write_trajectory_csv(&trajectory, &out)?;
+    match trajectory.fell_at {
+        Some(t) => println!(
+            "skill {skill} fell after {t:.2} s; {} steps written to {}",
+            trajectory.motion.len(),
+            out.display()
+        ),
+        None => println!(
+            "skill {skill}: {} steps written to {}",
+            trajectory.motion.len(),
+            out.display()
+        ),
     }
     Ok(())
 }

@@ -15,6 +15,8 @@ pub enum RunError {
     Env(#[from] A1EnvError),
     #[error(transparent)]
     Train(#[from] TrainError),
+    #[error("{0}")]
+    Other(String),
 }
 
 /// ω_j of Table I for each A1 reward term, times the policy dt when `scale_by_dt`.

@@ -10,7 +10,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Small networks and a point mass: an iteration takes a few milliseconds.
 fn point_mass_config(goal_reward: bool, skills: usize) -> Config {
-    let mut c = Config { seed: 3, ..Config::default() };
+    let mut c = Config {
+        seed: 3,
+        ..Config::default()
+    };
     c.point_mass = PointMassConfig {
         num_envs: 32,
         goal_reward,

@@ -12,7 +12,7 @@ mod skills;
 mod storage;
 mod trainer;
 
-pub use checkpoint::{Checkpoint, CheckpointError};
+pub use checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
 pub use config::{
     ActivationName, ArchName, DeviceKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig, WeightingName,
 };

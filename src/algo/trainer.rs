@@ -19,7 +19,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use super::checkpoint::{Checkpoint, CheckpointError};
+use super::checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
 use super::episodes::EpisodeTracker;
 use super::log::{LogError, MetricsLog};
 use super::normalizer::RunningNorm;
@@ -413,6 +413,22 @@ impl<E: VecEnv> Trainer<E> {
         }
     }
 
+    /// The trained policy and what evaluating it needs.
+    pub fn policy_snapshot(&self) -> PolicySnapshot {
+        PolicySnapshot {
+            iteration: self.iteration,
+            config: self.config.to_toml(),
+            model: self
+                .model
+                .clone()
+                .into_record()
+                .into_bytes()
+                .expect("burn records serialize")
+                .to_vec(),
+            obs_norm: self.obs_norm.clone(),
+        }
+    }
+
     /// Continues from `checkpoint`, refusing one whose architecture differs from this run's.
     pub fn restore(&mut self, checkpoint: Checkpoint, origin: &Path) -> Result<(), TrainError> {
         let saved = Config::from_toml(&checkpoint.config, origin)?;
@@ -599,6 +615,9 @@ impl RunDir {
     pub fn checkpoint(&self) -> PathBuf {
         self.root.join("checkpoint.bin")
     }
+    pub fn policy(&self) -> PathBuf {
+        self.root.join("policy.bin")
+    }
 }
 
 /// Trains to `config.train.iterations` in `dir`, resuming from its checkpoint when there is
@@ -633,6 +652,7 @@ pub fn run<E: VecEnv>(
         let stopping = stop.load(Ordering::SeqCst);
         if trainer.iteration.is_multiple_of(every) || trainer.iteration == total || stopping {
             trainer.checkpoint().save(&dir.checkpoint())?;
+            trainer.policy_snapshot().save(&dir.policy())?;
         }
         if stopping {
             break;

@@ -1,0 +1,438 @@
+//! The paper's two ablations (Section V): the discriminator sets SD1, SD2, SD3, MD with an MLP
+//! policy, and the policies MLP, MoE, OMoE with the MD discriminators. Every (variant, seed)
+//! is its own resumable run folder, so the grid can be spread over machines and rebuilt into
+//! tables and figures from whatever runs exist.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::plots::{plot_coverage, plot_panels, Curve, Panel};
+use super::report::{bounds_description, coverage_row, table_bounds, CoverageRow};
+use super::rollout::{rollout_skills, EvalError, SkillTrajectory, TrainedPolicy};
+use crate::algo::{PolicySnapshot, RunDir};
+use crate::bench::{machine_description, today};
+use crate::config::Config;
+use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
+use crate::models::{params_markdown, DiscriminatorSpec};
+use crate::run::{train_a1, RunError};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Ablation {
+    /// SD1, SD2, SD3 and MD discriminators, MLP policy (paper Section V-A, Table II).
+    Discriminator,
+    /// MLP, MoE and OMoE policies, MD discriminators (paper Section V-B, Fig. 5).
+    Policy,
+}
+
+impl Ablation {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Ablation::Discriminator => "discriminator",
+            Ablation::Policy => "policy",
+        }
+    }
+
+    pub fn variants(&self) -> &'static [&'static str] {
+        match self {
+            Ablation::Discriminator => &["sd1", "sd2", "sd3", "md"],
+            Ablation::Policy => &["mlp", "moe", "omoe"],
+        }
+    }
+
+    /// The paper's Table II, for reference beside ours.
+    pub fn paper_coverage(&self) -> Option<[f64; 4]> {
+        match self {
+            Ablation::Discriminator => Some([42.9, 49.6, 22.2, 58.7]),
+            Ablation::Policy => None,
+        }
+    }
+
+    /// The base config with this variant's discriminator set or policy, and seed.
+    pub fn configure(&self, base: &Config, variant: &str, seed_index: usize) -> Result<Config, EvalError> {
+        let mut config = base.clone();
+        config.seed = base.seed + seed_index as u64;
+        let preset = |name: &str| -> Result<DiscriminatorSpec, EvalError> {
+            let set = DiscriminatorSpec::preset(name)?;
+            Ok(DiscriminatorSpec {
+                preset: set.preset,
+                groups: set.groups,
+                disjoint: set.disjoint,
+                ..base.discriminator.clone()
+            })
+        };
+        match self {
+            Ablation::Discriminator => {
+                config.discriminator = preset(variant)?;
+                config.policy.arch = crate::algo::ArchName::Mlp;
+            }
+            Ablation::Policy => {
+                config.discriminator = preset("md")?;
+                config.policy.arch = match variant {
+                    "mlp" => crate::algo::ArchName::Mlp,
+                    "moe" => crate::algo::ArchName::Moe,
+                    "omoe" => crate::algo::ArchName::Omoe,
+                    other => {
+                        return Err(EvalError::Usage(format!(
+                            "unknown policy variant `{other}` (mlp, moe, omoe)"
+                        )))
+                    }
+                };
+            }
+        }
+        if !self.variants().contains(&variant) {
+            return Err(EvalError::Usage(format!(
+                "unknown {} variant `{variant}` (one of {})",
+                self.name(),
+                self.variants().join(", ")
+            )));
+        }
+        Ok(config)
+    }
+}
+
+/// One ablation grid: which runs, where.
+pub struct AblationPlan {
+    pub ablation: Ablation,
+    pub base: Config,
+    /// How the base config was given (a path, or "defaults"), for the tables' headers.
+    pub config_label: String,
+    pub seeds: usize,
+    /// results/ (the ablation writes results/<ablation>/).
+    pub results: PathBuf,
+    /// Only this variant (and, if given, only this seed index).
+    pub only: Option<(String, Option<usize>)>,
+}
+
+impl AblationPlan {
+    pub fn dir(&self) -> PathBuf {
+        self.results.join(self.ablation.name())
+    }
+
+    pub fn run_dir(&self, variant: &str, seed_index: usize) -> PathBuf {
+        self.dir()
+            .join("runs")
+            .join(format!("{variant}-seed{}", self.base.seed + seed_index as u64))
+    }
+
+    pub fn cells(&self) -> Vec<(&'static str, usize)> {
+        let mut cells = Vec::new();
+        for &variant in self.ablation.variants() {
+            for seed in 0..self.seeds {
+                let wanted = self
+                    .only
+                    .as_ref()
+                    .is_none_or(|(v, s)| v == variant && s.is_none_or(|s| s == seed));
+                if wanted {
+                    cells.push((variant, seed));
+                }
+            }
+        }
+        cells
+    }
+}
+
+/// Whether the run in `dir` has trained all `iterations`.
+pub fn finished(dir: &Path, iterations: usize) -> bool {
+    PolicySnapshot::load(&RunDir::new(dir).policy()).is_ok_and(|p| p.iteration >= iterations)
+}
+
+/// Trains every cell of the plan that is not finished (resuming interrupted ones).
+pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), RunError> {
+    for (variant, seed) in plan.cells() {
+        let config = plan
+            .ablation
+            .configure(&plan.base, variant, seed)
+            .map_err(|e| RunError::Other(e.to_string()))?;
+        let dir = plan.run_dir(variant, seed);
+        if finished(&dir, config.train.iterations) {
+            println!("{}: finished, skipped", dir.display());
+            continue;
+        }
+        train_a1(
+            &config,
+            &dir,
+            stop,
+            &format!("{} {variant} seed {}", plan.ablation.name(), config.seed),
+        )?;
+        if stop.load(Ordering::SeqCst) {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// A finished run found by the report.
+struct EvaluatedRun {
+    variant: &'static str,
+    seed: u64,
+    trajectories: Vec<SkillTrajectory>,
+    log: Vec<LogRow>,
+    iterations: usize,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct LogRow {
+    iteration: f64,
+    env_steps: f64,
+    wall_time_s: f64,
+    episode_return: Option<f64>,
+    episode_skill_reward: Option<f64>,
+}
+
+fn read_log(path: &Path) -> Result<Vec<LogRow>, EvalError> {
+    let bad = |message: String| EvalError::Policy {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(format!("no column `{name}`")))
+    };
+    let (it, steps, wall, ret, skill) = (
+        column("iteration")?,
+        column("env_steps")?,
+        column("wall_time_s")?,
+        column("episode_return")?,
+        column("episode_skill_reward")?,
+    );
+    let mut rows = Vec::new();
+    for record in reader.records() {
+        let r = record.map_err(|e| bad(e.to_string()))?;
+        let num = |i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
+        rows.push(LogRow {
+            iteration: num(it).unwrap_or(0.0),
+            env_steps: num(steps).unwrap_or(0.0),
+            wall_time_s: num(wall).unwrap_or(0.0),
+            episode_return: num(ret),
+            episode_skill_reward: num(skill),
+        });
+    }
+    Ok(rows)
+}
+
+fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = if values.len() > 1 {
+        values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (mean, var.sqrt())
+}
+
+/// Rebuilds the tables and figures of the plan's ablation from every finished run there is.
+/// Returns the markdown of the coverage table.
+pub fn report(plan: &AblationPlan, command: &str) -> Result<String, EvalError> {
+    let eval = &plan.base.eval;
+    let mut runs = Vec::new();
+    for &variant in plan.ablation.variants() {
+        for seed in 0..plan.seeds {
+            let dir = plan.run_dir(variant, seed);
+            let Ok(policy) = TrainedPolicy::load(&dir) else {
+                continue;
+            };
+            let skills: Vec<usize> = (0..policy.config.skills.count).collect();
+            let trajectories = rollout_skills(&policy, &skills, eval)?;
+            let log = read_log(&RunDir::new(&dir).log())?;
+            runs.push(EvaluatedRun {
+                variant,
+                seed: policy.config.seed,
+                trajectories,
+                log,
+                iterations: policy.iteration,
+            });
+        }
+    }
+    if runs.is_empty() {
+        return Err(EvalError::Usage(format!(
+            "no finished run under {}: train them first (without --report)",
+            plan.dir().join("runs").display()
+        )));
+    }
+    let out = plan.dir();
+    std::fs::create_dir_all(&out).map_err(|source| EvalError::Io {
+        path: out.clone(),
+        source,
+    })?;
+    let bounds = table_bounds(
+        eval,
+        &runs.iter().map(|r| r.trajectories.as_slice()).collect::<Vec<_>>(),
+    );
+    let rows: Vec<(&EvaluatedRun, CoverageRow)> = runs
+        .iter()
+        .map(|r| (r, coverage_row(&r.trajectories, &bounds, eval)))
+        .collect();
+
+    // coverage.csv: one row per run.
+    let mut csv = String::from("variant,seed,iterations,env_steps,coverage,joint_coverage,fell_fraction,upright_coverage,upright_joint_coverage\n");
+    for (r, row) in &rows {
+        let steps = r.log.last().map_or(0.0, |l| l.env_steps);
+        let v = row.values();
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            r.variant, r.seed, r.iterations, steps, v[0], v[1], v[2], v[3], v[4]
+        );
+    }
+    let csv_path = out.join("coverage.csv");
+    std::fs::write(&csv_path, csv).map_err(|source| EvalError::Io { path: csv_path, source })?;
+
+    // coverage.md: the paper's Table II layout, one column per variant.
+    let variants: Vec<&str> = plan
+        .ablation
+        .variants()
+        .iter()
+        .copied()
+        .filter(|v| runs.iter().any(|r| r.variant == *v))
+        .collect();
+    let wall: f64 = runs.iter().filter_map(|r| r.log.last()).map(|l| l.wall_time_s).sum();
+    let mut md = String::new();
+    let _ = writeln!(md, "# {} ablation: state-space coverage\n", plan.ablation.name());
+    let _ = writeln!(md, "- command: `{command}`");
+    let _ = writeln!(
+        md,
+        "- config: {} (each run's resolved config is in runs/<variant>-seed<seed>/config.toml)",
+        plan.config_label
+    );
+    let _ = writeln!(md, "- machine: {}; report date: {}", machine_description(), today());
+    let _ = writeln!(
+        md,
+        "- runs: {} ({} seed(s) per variant), {} iterations and {:.2} M env steps each, {:.1} min of training in all",
+        runs.len(),
+        plan.seeds,
+        runs[0].iterations,
+        runs[0].log.last().map_or(0.0, |l| l.env_steps) / 1e6,
+        wall / 60.0
+    );
+    let _ = writeln!(
+        md,
+        "- rollouts: every skill's mean action for {} s with randomization off, starting from the settled standing pose \
+         ({} s of zero action first, so the drop onto the ground is not counted)",
+        eval.seconds, eval.settle_s
+    );
+    let _ = writeln!(
+        md,
+        "- normalization: {}; {} bins per dimension",
+        bounds_description(eval),
+        eval.bins
+    );
+    let _ = writeln!(
+        md,
+        "- \"upright\" rows use only the skills that never fell, after their first {} s: falls and transients do not \
+         pass for diversity there\n",
+        eval.transient_s
+    );
+    let _ = writeln!(
+        md,
+        "| % (mean ± std over seeds) | {} |",
+        variants
+            .iter()
+            .map(|v| v.to_uppercase())
+            .collect::<Vec<_>>()
+            .join(" | ")
+    );
+    let _ = writeln!(
+        md,
+        "|---|{}|",
+        variants.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
+    );
+    for (m, name) in CoverageRow::names(eval.transient_s).iter().enumerate() {
+        let cells: Vec<String> = variants
+            .iter()
+            .map(|v| {
+                let values: Vec<f64> = rows
+                    .iter()
+                    .filter(|(r, _)| r.variant == *v)
+                    .map(|(_, row)| 100.0 * row.values()[m])
+                    .collect();
+                let (mean, std) = mean_std(&values);
+                format!("{mean:.1} ± {std:.1}")
+            })
+            .collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    }
+    if let Some(paper) = plan.ablation.paper_coverage() {
+        let cells: Vec<String> = plan
+            .ablation
+            .variants()
+            .iter()
+            .zip(paper)
+            .filter(|(v, _)| variants.contains(v))
+            .map(|(_, p)| format!("{p:.1}"))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| paper, Table II (4096 envs × 10 000 iterations, Isaac Sim) | {} |",
+            cells.join(" | ")
+        );
+    }
+    let md_path = out.join("coverage.md");
+    std::fs::write(&md_path, &md).map_err(|source| EvalError::Io { path: md_path, source })?;
+
+    // Reward curves (paper Figs. 2 and 5): full episode reward on top, skill reward below.
+    let curves = |pick: fn(&LogRow) -> Option<f64>| -> Vec<Curve> {
+        variants
+            .iter()
+            .map(|v| {
+                let seeds: Vec<Vec<(f64, f64)>> = runs
+                    .iter()
+                    .filter(|r| r.variant == *v)
+                    .map(|r| r.log.iter().filter_map(|l| pick(l).map(|y| (l.iteration, y))).collect())
+                    .collect();
+                Curve::over_seeds(v, &seeds)
+            })
+            .collect()
+    };
+    let panels = [
+        Panel {
+            title: "Full episode reward".into(),
+            x_label: "training iteration".into(),
+            y_label: "episode return (sum of r per episode)".into(),
+            curves: curves(|l| l.episode_return),
+        },
+        Panel {
+            title: "Skill reward".into(),
+            x_label: "training iteration".into(),
+            y_label: "episode sum of ω^S r^S".into(),
+            curves: curves(|l| l.episode_skill_reward),
+        },
+    ];
+    plot_panels(&out.join("reward_curves"), &panels, (900, 900)).map_err(EvalError::Usage)?;
+
+    // The paper's Fig. 3: the normalized samples of each variant (all seeds).
+    let normalized: Vec<(String, Vec<[f64; 9]>)> = variants
+        .iter()
+        .map(|v| {
+            let samples = runs
+                .iter()
+                .filter(|r| r.variant == *v)
+                .flat_map(|r| r.trajectories.iter().flat_map(|t| t.motion.iter()))
+                .map(|s| std::array::from_fn(|d| bounds.normalize(d, s[d])))
+                .collect();
+            (v.to_string(), samples)
+        })
+        .collect();
+    plot_coverage(&out.join("coverage"), &normalized).map_err(EvalError::Usage)?;
+
+    if plan.ablation == Ablation::Policy {
+        let model = plan.base.policy.model(POLICY_OBS, plan.base.skills.count, NUM_JOINTS);
+        let mut params = format!(
+            "# Parameter counts (policy ablation)\n\n- command: `{command}`\n- config: {}\n\n",
+            plan.config_label
+        );
+        params.push_str(&params_markdown(
+            &model,
+            &ObsLayout::a1_motion(),
+            &plan.base.discriminator.hidden,
+        ));
+        let path = out.join("params.md");
+        std::fs::write(&path, params).map_err(|source| EvalError::Io { path, source })?;
+    }
+    Ok(md)
+}

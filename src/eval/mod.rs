@@ -1,0 +1,18 @@
+//! Evaluation: skill rollouts, the coverage metric, the figures, and the two ablations.
+
+mod ablation;
+mod config;
+mod coverage;
+mod plots;
+mod report;
+mod rollout;
+
+pub use ablation::{finished, report, train_cells, Ablation, AblationPlan};
+pub use config::{CoverageBounds, EvalConfig};
+pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
+pub use plots::{plot_coverage, plot_panels, variant_color, Curve, Panel};
+pub use report::{
+    all_samples, bounds_description, coverage_row, skill_summary, table_bounds, upright_samples, write_trajectory_csv,
+    CoverageRow,
+};
+pub use rollout::{evaluation_env, rollout_skills, EvalError, SkillTrajectory, TrainedPolicy};

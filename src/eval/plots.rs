@@ -1,0 +1,205 @@
+//! The figures: reward curves (paper Figs. 2 and 5) and the coverage samples (paper Fig. 3),
+//! as PNG and SVG, one colour per variant kept across every figure.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+use super::coverage::DIMENSIONS;
+
+/// DejaVu Sans, shipped with the project (assets/fonts, its licence beside it), so that
+/// figures render the same on any machine.
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// The colour of a variant, the same in every figure.
+pub fn variant_color(name: &str) -> RGBColor {
+    match name {
+        "sd1" => RGBColor(31, 119, 180),
+        "sd2" => RGBColor(255, 127, 14),
+        "sd3" => RGBColor(44, 160, 44),
+        "md" => RGBColor(214, 39, 40),
+        "mlp" => RGBColor(148, 103, 189),
+        "moe" => RGBColor(140, 86, 75),
+        "omoe" => RGBColor(227, 119, 194),
+        _ => RGBColor(90, 90, 90),
+    }
+}
+
+/// One variant's curve: the mean over seeds and a band (min … max over seeds).
+#[derive(Debug, Clone)]
+pub struct Curve {
+    pub variant: String,
+    pub x: Vec<f64>,
+    pub mean: Vec<f64>,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+impl Curve {
+    /// Mean and min/max over seeds at each x present in every seed's series.
+    pub fn over_seeds(variant: &str, seeds: &[Vec<(f64, f64)>]) -> Self {
+        let mut curve = Curve {
+            variant: variant.to_string(),
+            x: vec![],
+            mean: vec![],
+            lo: vec![],
+            hi: vec![],
+        };
+        let Some(first) = seeds.first() else { return curve };
+        for &(x, _) in first {
+            let ys: Vec<f64> = seeds
+                .iter()
+                .filter_map(|s| s.iter().find(|(xi, _)| *xi == x).map(|&(_, y)| y))
+                .collect();
+            if ys.len() == seeds.len() {
+                curve.x.push(x);
+                curve.mean.push(ys.iter().sum::<f64>() / ys.len() as f64);
+                curve.lo.push(ys.iter().cloned().fold(f64::INFINITY, f64::min));
+                curve.hi.push(ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
+            }
+        }
+        curve
+    }
+}
+
+/// A panel of curves with its title and axis labels.
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub curves: Vec<Curve>,
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    (lo - pad, hi + pad)
+}
+
+fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel]) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (area, panel) in areas.iter().zip(panels) {
+        let (x0, x1) = range(panel.curves.iter().flat_map(|c| c.x.iter().copied()));
+        let (y0, y1) = range(panel.curves.iter().flat_map(|c| c.lo.iter().chain(&c.hi).copied()));
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(&panel.x_label)
+            .y_desc(&panel.y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for curve in &panel.curves {
+            let color = variant_color(&curve.variant);
+            let band: Vec<(f64, f64)> = curve
+                .x
+                .iter()
+                .zip(&curve.hi)
+                .map(|(&x, &y)| (x, y))
+                .chain(curve.x.iter().zip(&curve.lo).rev().map(|(&x, &y)| (x, y)))
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, color.mix(0.2))))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(LineSeries::new(
+                    curve.x.iter().copied().zip(curve.mean.iter().copied()),
+                    color.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?
+                .label(curve.variant.to_uppercase())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Writes `stem.png` and `stem.svg`.
+pub fn plot_panels(stem: &Path, panels: &[Panel], size: (u32, u32)) -> Result<(), String> {
+    register_font();
+    let png = stem.with_extension("png");
+    draw_panels(BitMapBackend::new(&png, size).into_drawing_area(), panels)
+        .map_err(|e| format!("{}: {e}", png.display()))?;
+    let svg = stem.with_extension("svg");
+    draw_panels(SVGBackend::new(&svg, size).into_drawing_area(), panels).map_err(|e| format!("{}: {e}", svg.display()))
+}
+
+fn splitmix(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+/// The paper's Fig. 3: each variant's normalized v, ω, g samples, one strip per dimension.
+pub fn plot_coverage(stem: &Path, variants: &[(String, Vec<[f64; 9]>)]) -> Result<(), String> {
+    register_font();
+    let png = stem.with_extension("png");
+    let size = (1000, 260 * variants.len().max(1) as u32);
+    let root = BitMapBackend::new(&png, size).into_drawing_area();
+    let err = |e: String| format!("{}: {e}", png.display());
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    for (area, (name, samples)) in root.split_evenly((variants.len().max(1), 1)).iter().zip(variants) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!("{}: normalized samples of every skill", name.to_uppercase()),
+                ("sans-serif", 18),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-0.5f64..8.5f64, 0f64..1f64)
+            .map_err(|e| err(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .x_labels(9)
+            .x_label_formatter(&|x| {
+                DIMENSIONS
+                    .get(x.round() as usize)
+                    .map_or(String::new(), |d| d.to_string())
+            })
+            .y_desc("normalized value")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+        let color = variant_color(name);
+        // A deterministic pseudo-random jitter spreads each dimension's samples across its strip.
+        let stride = (samples.len() / 3000).max(1);
+        let points = samples.iter().step_by(stride).enumerate().flat_map(|(i, s)| {
+            (0..9).map(move |d| {
+                let jitter = (splitmix((i * 9 + d) as u64) % 10_000) as f64 / 10_000.0 * 0.6 - 0.3;
+                Circle::new((d as f64 + jitter, s[d]), 1, color.mix(0.35).filled())
+            })
+        });
+        chart.draw_series(points).map_err(|e| err(e.to_string()))?;
+    }
+    root.present().map_err(|e| err(e.to_string()))
+}

@@ -1,0 +1,163 @@
+//! Turning skill rollouts into numbers: the coverage row of a run, the per-skill summary,
+//! and a skill's trajectory as CSV.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::config::{CoverageBounds, EvalConfig};
+use super::coverage::{coverage, joint_coverage, Bounds};
+use super::rollout::{EvalError, SkillTrajectory};
+use crate::envs::LEGS;
+
+/// A run's coverage figures (fractions in [0, 1]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoverageRow {
+    /// The paper's metric over every sample of every skill (falling ones up to their fall).
+    pub marginal: f64,
+    /// Mean occupied fraction of the 2-D projections v_x–v_y, v_x–ω_z, g_x–g_y.
+    pub joint: f64,
+    /// Fraction of skills whose trunk touched the ground within the rollout.
+    pub fell: f64,
+    /// The paper's metric over the skills that stayed up, after the first `transient_s`.
+    pub upright_marginal: f64,
+    pub upright_joint: f64,
+}
+
+impl CoverageRow {
+    /// The row names, with the transient the upright figures skip.
+    pub fn names(transient_s: f64) -> [String; 5] {
+        [
+            "coverage (paper's metric)".to_string(),
+            "joint coverage (2-D cells)".to_string(),
+            "skills that fell".to_string(),
+            format!("coverage, upright skills after {transient_s} s"),
+            format!("joint coverage, upright skills after {transient_s} s"),
+        ]
+    }
+
+    pub fn values(&self) -> [f64; 5] {
+        [
+            self.marginal,
+            self.joint,
+            self.fell,
+            self.upright_marginal,
+            self.upright_joint,
+        ]
+    }
+}
+
+/// Every motion sample of every skill.
+pub fn all_samples(trajectories: &[SkillTrajectory]) -> Vec<[f64; 9]> {
+    trajectories.iter().flat_map(|t| t.motion.iter().copied()).collect()
+}
+
+/// The samples of the skills that never fell, after the transient.
+pub fn upright_samples(trajectories: &[SkillTrajectory], transient_s: f64) -> Vec<[f64; 9]> {
+    trajectories
+        .iter()
+        .filter(|t| t.fell_at.is_none())
+        .flat_map(|t| t.motion_after(transient_s).iter().copied())
+        .collect()
+}
+
+/// The normalization bounds of one table: shared by all its runs.
+pub fn table_bounds(eval: &EvalConfig, runs: &[&[SkillTrajectory]]) -> Bounds {
+    match eval.bounds {
+        CoverageBounds::Fixed => Bounds::fixed(eval.fixed_lin_vel, eval.fixed_ang_vel),
+        CoverageBounds::Union => {
+            let samples: Vec<Vec<[f64; 9]>> = runs.iter().map(|r| all_samples(r)).collect();
+            Bounds::union(samples.iter().map(|s| s.as_slice()))
+        }
+    }
+}
+
+pub fn bounds_description(eval: &EvalConfig) -> String {
+    match eval.bounds {
+        CoverageBounds::Union => "each dimension normalized by its min/max over the union of every run in this table \
+            (the paper's normalization: the numbers compare within this table only)"
+            .to_string(),
+        CoverageBounds::Fixed => format!(
+            "each dimension normalized by fixed physical bounds (±{} m/s, ±{} rad/s, ±1 for gravity), so the \
+             numbers compare across tables",
+            eval.fixed_lin_vel, eval.fixed_ang_vel
+        ),
+    }
+}
+
+pub fn coverage_row(trajectories: &[SkillTrajectory], bounds: &Bounds, eval: &EvalConfig) -> CoverageRow {
+    let mean3 = |c: [f64; 3]| c.iter().sum::<f64>() / 3.0;
+    let all = all_samples(trajectories);
+    let upright = upright_samples(trajectories, eval.transient_s);
+    let fell = trajectories.iter().filter(|t| t.fell_at.is_some()).count() as f64 / trajectories.len().max(1) as f64;
+    CoverageRow {
+        marginal: coverage(&all, bounds, eval.bins),
+        joint: mean3(joint_coverage(&all, bounds, eval.bins)),
+        fell,
+        upright_marginal: coverage(&upright, bounds, eval.bins),
+        upright_joint: mean3(joint_coverage(&upright, bounds, eval.bins)),
+    }
+}
+
+/// Per-skill behaviour: mean forward, lateral and yaw velocity, base height, tilt, and the
+/// fraction of time each foot is on the ground.
+pub fn skill_summary(trajectories: &[SkillTrajectory]) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "| skill | v_x (m/s) | v_y (m/s) | ω_z (rad/s) | height (m) | tilt (°) | feet on ground FR/FL/RR/RL | fell at (s) |"
+    );
+    let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|---|---:|");
+    for t in trajectories {
+        let n = t.motion.len().max(1) as f64;
+        let mean = |f: &dyn Fn(usize) -> f64| (0..t.motion.len()).map(f).sum::<f64>() / n;
+        let tilt = mean(&|s| (-t.motion[s][8]).clamp(-1.0, 1.0).acos().to_degrees());
+        let feet: Vec<String> = (0..LEGS.len())
+            .map(|leg| format!("{:.2}", mean(&|s| t.feet[s][leg] as u8 as f64)))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.1} | {} | {} |",
+            t.skill,
+            mean(&|s| t.motion[s][0]),
+            mean(&|s| t.motion[s][1]),
+            mean(&|s| t.motion[s][5]),
+            mean(&|s| t.base_position[s][2]),
+            tilt,
+            feet.join(" / "),
+            t.fell_at.map_or("–".to_string(), |f| format!("{f:.2}"))
+        );
+    }
+    md
+}
+
+/// One skill's trajectory: time, base position, v, ω, g, joint angles, foot contacts.
+pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError> {
+    let io = |source| EvalError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut out = String::from("time_s,x,y,z,v_x,v_y,v_z,w_x,w_y,w_z,g_x,g_y,g_z");
+    for leg in LEGS {
+        for joint in ["hip", "thigh", "calf"] {
+            let _ = write!(out, ",{leg}_{joint}");
+        }
+    }
+    for leg in LEGS {
+        let _ = write!(out, ",{leg}_contact");
+    }
+    out.push('\n');
+    for s in 0..t.motion.len() {
+        let _ = write!(out, "{:.2}", (s + 1) as f64 * t.dt);
+        for v in t.base_position[s].iter().chain(&t.motion[s]).chain(&t.joint_pos[s]) {
+            let _ = write!(out, ",{v:.5}");
+        }
+        for c in t.feet[s] {
+            let _ = write!(out, ",{}", c as u8);
+        }
+        out.push('\n');
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    std::fs::write(path, out).map_err(io)
+}

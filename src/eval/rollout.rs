@@ -1,0 +1,195 @@
+//! Skill rollouts: every skill's deterministic policy (the Gaussian mean), side by side in
+//! parallel envs, from the settled standing pose, with randomization off.
+
+use burn::module::Module;
+use burn::prelude::*;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use std::path::{Path, PathBuf};
+
+use super::config::EvalConfig;
+use crate::algo::{CheckpointError, PolicySnapshot, RunDir, RunningNorm};
+use crate::config::{Config, ConfigError};
+use crate::envs::{A1Config, A1EnvError, A1VecEnv, EnvError, RandomizationConfig, ResetConfig, VecEnv, NUM_JOINTS};
+use crate::models::ActorCritic;
+
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    A1(#[from] A1EnvError),
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    #[error("{path}: {message}")]
+    Policy { path: PathBuf, message: String },
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// A trained run's policy, ready to act.
+pub struct TrainedPolicy {
+    pub config: Config,
+    pub model: ActorCritic,
+    pub obs_norm: RunningNorm,
+    pub iteration: usize,
+    device: Device,
+}
+
+impl TrainedPolicy {
+    /// The policy of the run in `dir` (its `policy.bin`).
+    pub fn load(dir: &Path) -> Result<Self, EvalError> {
+        let path = RunDir::new(dir).policy();
+        if !path.exists() {
+            return Err(EvalError::Usage(format!(
+                "{} has no trained policy ({} is missing): train it first",
+                dir.display(),
+                path.display()
+            )));
+        }
+        let snapshot = PolicySnapshot::load(&path)?;
+        let config = Config::from_toml(&snapshot.config, &path)?;
+        let device = config.train.device.device();
+        let model_config = config
+            .policy
+            .model(snapshot.obs_norm.dims(), config.skills.count, NUM_JOINTS);
+        let bad = |message: String| EvalError::Policy {
+            path: path.clone(),
+            message,
+        };
+        let record =
+            ModuleRecord::from_bytes(Bytes::from_bytes_vec(snapshot.model)).map_err(|e| bad(format!("{e:?}")))?;
+        let model = model_config
+            .init(&device)
+            .try_load_record(record)
+            .map_err(|e| bad(format!("{e:?}")))?;
+        Ok(Self {
+            config,
+            model,
+            obs_norm: snapshot.obs_norm,
+            iteration: snapshot.iteration,
+            device,
+        })
+    }
+
+    /// μ(normalize(o^p), one_hot(k)) for each row of `obs` (N × d_obs) and its skill.
+    pub fn act(&self, obs: &[f32], skills: &[usize]) -> Vec<f32> {
+        let (d_obs, n_k) = (self.obs_norm.dims(), self.config.skills.count);
+        let d_in = d_obs + n_k;
+        let mut input = vec![0.0f32; skills.len() * d_in];
+        for (i, row) in input.chunks_mut(d_in).enumerate() {
+            if self.config.ppo.normalize_observations {
+                self.obs_norm
+                    .normalize_into(&obs[i * d_obs..(i + 1) * d_obs], &mut row[..d_obs]);
+            } else {
+                row[..d_obs].copy_from_slice(&obs[i * d_obs..(i + 1) * d_obs]);
+            }
+            row[d_obs + skills[i]] = 1.0;
+        }
+        let x = Tensor::<2>::from_data(TensorData::new(input, [skills.len(), d_in]), &self.device);
+        self.model
+            .action_mean(x)
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 actions")
+    }
+}
+
+/// What one skill did, step by step, until the end or its fall.
+#[derive(Debug, Clone, Default)]
+pub struct SkillTrajectory {
+    pub skill: usize,
+    /// [v, ω, g] in the body frame (m/s, rad/s, unit vector), the coverage dimensions.
+    pub motion: Vec<[f64; 9]>,
+    pub base_position: Vec<[f64; 3]>,
+    pub joint_pos: Vec<[f64; 12]>,
+    /// Ground contact of the FR, FL, RR, RL feet.
+    pub feet: Vec<[bool; 4]>,
+    /// Seconds into the rollout at which the trunk touched the ground.
+    pub fell_at: Option<f64>,
+    pub dt: f64,
+}
+
+impl SkillTrajectory {
+    /// The motion samples from `from_s` seconds on.
+    pub fn motion_after(&self, from_s: f64) -> &[[f64; 9]] {
+        let start = ((from_s / self.dt).round() as usize).min(self.motion.len());
+        &self.motion[start..]
+    }
+}
+
+/// The env evaluation runs in: one env per skill, nominal physics, no reset noise, and an
+/// episode long enough for settling and the whole rollout.
+pub fn evaluation_env(config: &A1Config, skills: usize, eval: &EvalConfig) -> A1Config {
+    A1Config {
+        num_envs: skills,
+        randomization: RandomizationConfig::default(),
+        reset: ResetConfig {
+            joint_angle_noise: 0.0,
+            base_lin_vel_noise: 0.0,
+            base_ang_vel_noise: 0.0,
+            ..config.reset.clone()
+        },
+        episode_length_s: eval.settle_s + eval.seconds + 1.0,
+        ..config.clone()
+    }
+}
+
+/// Rolls out each skill in `skills` for `eval.seconds` after `eval.settle_s` of standing.
+pub fn rollout_skills(
+    policy: &TrainedPolicy,
+    skills: &[usize],
+    eval: &EvalConfig,
+) -> Result<Vec<SkillTrajectory>, EvalError> {
+    eval.validate()?;
+    if let Some(&bad) = skills.iter().find(|&&k| k >= policy.config.skills.count) {
+        return Err(EvalError::Usage(format!(
+            "skill {bad} does not exist: the run has {} skills (0 … {})",
+            policy.config.skills.count,
+            policy.config.skills.count - 1
+        )));
+    }
+    let config = evaluation_env(&policy.config.env, skills.len(), eval);
+    let mut env = A1VecEnv::new(&config, policy.config.seed)?;
+    let dt = env.step_dt();
+    let zeros = vec![0.0; skills.len() * NUM_JOINTS];
+    for _ in 0..(eval.settle_s / dt).round() as usize {
+        env.step(&zeros)?;
+    }
+    let mut obs = env.refresh_obs().obs_policy.clone();
+    let mut out: Vec<SkillTrajectory> = skills
+        .iter()
+        .map(|&skill| SkillTrajectory {
+            skill,
+            dt,
+            ..Default::default()
+        })
+        .collect();
+    let d_m = env.motion_obs_size();
+    for t in 0..(eval.seconds / dt).round() as usize {
+        let actions = policy.act(&obs, skills);
+        let step = env.step(&actions)?;
+        let (terminated, motion) = (step.terminated.clone(), step.final_obs_motion.clone());
+        obs.copy_from_slice(&step.obs_policy);
+        for (i, traj) in out.iter_mut().enumerate() {
+            if traj.fell_at.is_some() {
+                continue;
+            }
+            if terminated[i] {
+                traj.fell_at = Some((t + 1) as f64 * dt);
+                continue;
+            }
+            let a1 = &env.context().a1;
+            let e = env.env(i);
+            traj.motion.push(std::array::from_fn(|d| motion[i * d_m + d] as f64));
+            traj.base_position.push(e.base_state(a1).position);
+            traj.joint_pos.push(e.joint_pos(a1));
+            traj.feet.push(e.ground_contacts(a1).feet);
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,136 @@
+//! Both ablations run end to end on the smoke config and write every output, parseable and
+//! holding the right rows; rerunning skips finished runs; one cell can be run alone.
+
+use modskill::config::Config;
+use modskill::eval::{report, train_cells, Ablation, AblationPlan};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+
+fn smoke() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")
+}
+
+fn temp_results(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("modskill-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn csv_rows(path: &Path) -> Vec<csv::StringRecord> {
+    let mut reader = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    reader.records().map(|r| r.unwrap()).collect()
+}
+
+fn assert_png(path: &Path) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        bytes.len() > 1000 && bytes.starts_with(b"\x89PNG"),
+        "{} is not a PNG",
+        path.display()
+    );
+}
+
+fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
+    let rows = csv_rows(&dir.join("coverage.csv"));
+    assert_eq!(rows.len(), variants.len(), "one coverage row per run");
+    for (row, variant) in rows.iter().zip(variants) {
+        assert_eq!(&row[0], *variant);
+        for v in row.iter().skip(4) {
+            let v: f64 = v.parse().unwrap();
+            assert!((0.0..=1.0).contains(&v), "coverage fraction {v}");
+        }
+    }
+    let table = std::fs::read_to_string(dir.join("coverage.md")).unwrap();
+    let header = table.lines().find(|l| l.starts_with("| %")).expect("a table header");
+    for v in variants {
+        assert!(header.contains(&v.to_uppercase()), "column {v} in {header}");
+    }
+    assert!(table.contains("command:") && table.contains("machine:") && table.contains("normalized"));
+    assert!(table.contains("skills that fell") && table.contains("upright"));
+    assert_png(&dir.join("reward_curves.png"));
+    assert!(dir.join("reward_curves.svg").exists());
+    assert_png(&dir.join("coverage.png"));
+    for v in variants {
+        let run = dir.join("runs").join(format!("{v}-seed1"));
+        assert_eq!(
+            csv_rows(&run.join("log.csv")).len(),
+            iterations,
+            "{v}: one log row per iteration"
+        );
+        Config::from_file(&run.join("config.toml")).unwrap();
+    }
+}
+
+#[test]
+fn the_discriminator_ablation_runs_from_the_command_line() {
+    let results = temp_results("ablation-discriminator");
+    let run = |extra: &[&str]| {
+        let status = Command::new(env!("CARGO_BIN_EXE_modskill"))
+            .args(["ablation", "discriminator", "--config"])
+            .arg(smoke())
+            .arg("--results")
+            .arg(&results)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+        String::from_utf8_lossy(&status.stdout).to_string()
+    };
+    run(&[]);
+    let dir = results.join("discriminator");
+    check_outputs(&dir, &["sd1", "sd2", "sd3", "md"], 2);
+    let table = std::fs::read_to_string(dir.join("coverage.md")).unwrap();
+    assert!(
+        table.contains("42.9") && table.contains("58.7"),
+        "the paper's numbers beside ours"
+    );
+
+    let log = dir.join("runs/md-seed1/log.csv");
+    let before = std::fs::read_to_string(&log).unwrap();
+    let again = run(&[]);
+    assert!(again.contains("finished, skipped"), "{again}");
+    assert_eq!(
+        std::fs::read_to_string(&log).unwrap(),
+        before,
+        "a finished run is not retrained"
+    );
+    run(&["--report"]);
+    let bad = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .args(["ablation", "discriminator", "--only", "sd9", "--config"])
+        .arg(smoke())
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("sd9"));
+}
+
+#[test]
+fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
+    let results = temp_results("ablation-policy");
+    let base = Config::from_file(&smoke()).unwrap();
+    let plan = AblationPlan {
+        ablation: Ablation::Policy,
+        base: base.clone(),
+        config_label: "configs/smoke.toml".into(),
+        seeds: 1,
+        results: results.clone(),
+        only: None,
+    };
+    train_cells(&plan, &AtomicBool::new(false)).unwrap();
+    report(&plan, "test").unwrap();
+    let dir = results.join("policy");
+    check_outputs(&dir, &["mlp", "moe", "omoe"], 2);
+    let params = std::fs::read_to_string(dir.join("params.md")).unwrap();
+    for arch in ["mlp", "moe", "omoe"] {
+        assert!(params.contains(&format!("| {arch} |")), "{params}");
+    }
+
+    let one = AblationPlan {
+        only: Some(("moe".into(), Some(1))),
+        seeds: 2,
+        ..plan
+    };
+    assert_eq!(one.cells(), vec![("moe", 1)]);
+    assert!(one.run_dir("moe", 1).ends_with("policy/runs/moe-seed2"));
+}
