@@ -8,9 +8,10 @@ CARGO ?= cargo
 setup:
 	@scripts/setup-mujoco.sh
 
-# The main job (for now: the environment check; the ablations once the trainer lands).
+# The main job: the paper's discriminator ablation at the quick config (about 25 minutes on
+# 2 cores), written to results/discriminator/.
 run: setup
-	$(CARGO) run --release -- check
+	$(CARGO) run --release -- ablation discriminator
 
 # The whole test suite, optimized (learning tests train networks).
 test: setup

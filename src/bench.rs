@@ -156,3 +156,100 @@ pub fn physics_markdown(rows: &[PhysicsRow], command: &str, steps: usize) -> Str
     }
     md
 }
+
+/// The whole training loop of one backend at one env count.
+#[derive(Debug, Clone)]
+pub struct LoopRow {
+    pub backend: crate::algo::DeviceKind,
+    pub num_envs: usize,
+    pub rollout: f64,
+    pub update: f64,
+    pub total: f64,
+}
+
+/// Env-steps/s of the training loop (the second of two iterations, after warm-up) with
+/// `base`'s settings at `num_envs` envs on `backend`.
+pub fn training_loop(
+    base: &crate::config::Config,
+    backend: crate::algo::DeviceKind,
+    num_envs: usize,
+) -> Result<LoopRow, crate::run::RunError> {
+    let mut config = base.clone();
+    config.env.num_envs = num_envs;
+    config.train.device = backend;
+    let mut trainer = crate::run::a1_trainer(&config)?;
+    trainer.train_iteration()?;
+    let s = trainer.train_iteration()?;
+    Ok(LoopRow {
+        backend,
+        num_envs,
+        rollout: s.rollout_steps_per_s,
+        update: s.update_steps_per_s,
+        total: s.total_steps_per_s,
+    })
+}
+
+/// The networks and training-loop tables in markdown.
+pub fn networks_markdown(
+    networks: &[crate::bench_networks::NetworkRow],
+    loops: &[LoopRow],
+    physics: &[PhysicsRow],
+    minibatch: usize,
+    envs: usize,
+    config_label: &str,
+) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "\n## Networks (paper sizes: MLP [256, 256, 128], ELU; MD discriminators)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| backend | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn / modskill / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
+    for n in networks {
+        let _ = writeln!(
+            md,
+            "| {} | {:.1} | {:.1} | {:.1} / {:.1} / {:.1} | {:.0} | {:.0} | {:.0} |",
+            n.backend.name(),
+            n.mlp_step_elu_ms,
+            n.mlp_step_relu_ms,
+            n.activation_ms[0],
+            n.activation_ms[1],
+            n.activation_ms[2],
+            n.inference,
+            n.ppo_update,
+            n.discriminator_update
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n## The whole training loop ({config_label}; env-steps/s, second iteration)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|");
+    let physics_at = |n: usize| {
+        physics
+            .iter()
+            .find(|p| p.num_envs == n)
+            .or(physics.last())
+            .map(|p| p.physics_all_threads)
+    };
+    for l in loops {
+        let ratio = physics_at(l.num_envs).map_or("–".to_string(), |p| format!("{:.1}%", 100.0 * l.total / p));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} |",
+            l.backend.name(),
+            l.num_envs,
+            l.rollout,
+            l.update,
+            l.total
+        );
+    }
+    md
+}

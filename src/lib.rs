@@ -3,6 +3,7 @@
 
 pub mod algo;
 pub mod bench;
+pub mod bench_networks;
 pub mod config;
 pub mod envs;
 pub mod eval;

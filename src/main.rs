@@ -5,7 +5,6 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
 use modskill::algo::{ArchName, DeviceKind, RunDir};
-use modskill::bench;
 use modskill::config::Config;
 use modskill::envs::{A1VecEnv, ObsLayout, VecEnv, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
 use modskill::eval::{
@@ -15,6 +14,7 @@ use modskill::eval::{
 use modskill::models::DiscriminatorSpec;
 use modskill::models::{params_markdown, ActorCriticConfig};
 use modskill::run::train_a1;
+use modskill::{bench, bench_networks};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -115,10 +115,29 @@ enum Command {
         #[command(subcommand)]
         what: InfoWhat,
     },
-    /// Measures throughput and writes the table to results/bench.md.
+    /// Measures throughput (physics, networks, the whole training loop, per backend) in one
+    /// run and writes the tables to results/bench.md.
     Bench {
-        #[command(subcommand)]
+        #[arg(value_enum, default_value = "all")]
         what: BenchWhat,
+        /// Config whose training settings the loop measurement uses.
+        #[arg(long, default_value = "configs/quick.toml")]
+        config: PathBuf,
+        /// Env counts of the physics measurement, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [64, 256])]
+        envs: Vec<usize>,
+        /// Env counts of the training-loop measurement, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [64, 256, 1024])]
+        loop_envs: Vec<usize>,
+        /// Policy steps per physics measurement.
+        #[arg(long, default_value_t = 250)]
+        steps: usize,
+        /// Backends of the network and loop measurements.
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [DeviceKind::Flex, DeviceKind::Ndarray])]
+        backends: Vec<DeviceKind>,
+        /// Where to write the markdown tables.
+        #[arg(long, default_value = "results/bench.md")]
+        out: PathBuf,
     },
 }
 
@@ -158,22 +177,14 @@ enum InfoWhat {
     },
 }
 
-#[derive(Subcommand)]
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum BenchWhat {
+    /// Everything below, in one run.
+    All,
     /// Physics alone (1 thread, all threads) vs the vectorized env with random actions.
-    Physics {
-        #[command(flatten)]
-        env: EnvArgs,
-        /// Env counts to measure, comma-separated.
-        #[arg(long, value_delimiter = ',', default_values_t = [64, 256])]
-        envs: Vec<usize>,
-        /// Policy steps per measurement.
-        #[arg(long, default_value_t = 250)]
-        steps: usize,
-        /// Where to write the markdown table.
-        #[arg(long, default_value = "results/bench.md")]
-        out: PathBuf,
-    },
+    Physics,
+    /// The networks and the whole training loop, per backend.
+    Training,
 }
 
 fn main() {
@@ -207,8 +218,14 @@ fn run(cli: Cli) -> Result<()> {
             what: InfoWhat::Models { skills },
         } => info_models(skills),
         Command::Bench {
-            what: BenchWhat::Physics { env, envs, steps, out },
-        } => bench_physics(&env.load()?, &envs, steps, &out),
+            what,
+            config,
+            envs,
+            loop_envs,
+            steps,
+            backends,
+            out,
+        } => bench_all(what, &config, &envs, &loop_envs, steps, &backends, &out),
     }
 }
 
@@ -370,7 +387,6 @@ fn ablation(
         results,
         only: only.map(|variant| (variant, seed)),
     };
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
     if !report_only {
         let stop = stop_on_signal()?;
         train_cells(&plan, &stop)?;
@@ -379,7 +395,7 @@ fn ablation(
             return Ok(());
         }
     }
-    let table = report(&plan, &command)?;
+    let table = report(&plan)?;
     println!("{table}\nwritten to {}", plan.dir().display());
     Ok(())
 }
@@ -456,13 +472,44 @@ fn info_models(n_skills: usize) -> Result<()> {
     Ok(())
 }
 
-fn bench_physics(config: &Config, env_counts: &[usize], steps: usize, out: &Path) -> Result<()> {
-    if env_counts.is_empty() || env_counts.contains(&0) || steps == 0 {
-        bail!("--envs needs positive env counts and --steps a positive number");
+fn bench_all(
+    what: BenchWhat,
+    config_path: &Path,
+    env_counts: &[usize],
+    loop_envs: &[usize],
+    steps: usize,
+    backends: &[DeviceKind],
+    out: &Path,
+) -> Result<()> {
+    if env_counts.is_empty() || env_counts.contains(&0) || loop_envs.contains(&0) || steps == 0 {
+        bail!("--envs and --loop-envs need positive env counts and --steps a positive number");
     }
-    let rows = bench::physics(&config.env, env_counts, steps)?;
+    let config = Config::from_file(config_path)?;
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let md = bench::physics_markdown(&rows, &command, steps);
+    let physics = bench::physics(&config.env, env_counts, steps)?;
+    let mut md = bench::physics_markdown(&physics, &command, steps);
+    if what != BenchWhat::Physics {
+        let envs = config.env.num_envs;
+        let minibatch = envs * config.train.steps_per_env / config.ppo.minibatches;
+        let networks: Vec<_> = backends
+            .iter()
+            .map(|&b| bench_networks::networks(b, envs, minibatch, config.skills.count))
+            .collect();
+        let mut loops = Vec::new();
+        for &b in backends {
+            for &n in loop_envs {
+                loops.push(bench::training_loop(&config, b, n)?);
+            }
+        }
+        md.push_str(&bench::networks_markdown(
+            &networks,
+            &loops,
+            &physics,
+            minibatch,
+            envs,
+            &config_path.display().to_string(),
+        ));
+    }
     print!("{md}");
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

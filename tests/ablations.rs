@@ -118,7 +118,7 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
         only: None,
     };
     train_cells(&plan, &AtomicBool::new(false)).unwrap();
-    report(&plan, "test").unwrap();
+    report(&plan).unwrap();
     let dir = results.join("policy");
     check_outputs(&dir, &["mlp", "moe", "omoe"], 2);
     let params = std::fs::read_to_string(dir.join("params.md")).unwrap();

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::a1_model::{A1Model, GeomRole, TRUNK_BIT};
 use super::config::A1Config;
 use super::randomization::{sample_episode, uniform, EpisodeParams, MAX_ACTION_DELAY};
+use super::vec_env::StepRow;
 
 pub const NUM_JOINTS: usize = 12;
 pub const MOTION_OBS: usize = 33;
@@ -30,18 +31,6 @@ pub const REWARD_TERMS: [&str; 6] = [
 pub struct A1Context {
     pub a1: A1Model,
     pub config: A1Config,
-}
-
-/// One env's rows of the step buffers.
-pub struct StepRow<'a> {
-    pub obs_policy: &'a mut [f32],
-    pub obs_motion: &'a mut [f32],
-    pub final_obs_policy: &'a mut [f32],
-    pub final_obs_motion: &'a mut [f32],
-    pub reward_terms: &'a mut [f32],
-    pub terminated: &'a mut bool,
-    pub truncated: &'a mut bool,
-    pub diverged: &'a mut bool,
 }
 
 /// Contacts between the robot and the ground at one instant.

@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::a1_env::{A1Context, A1Env, A1EnvSnapshot, StepRow, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
+use super::a1_env::{A1Context, A1Env, A1EnvSnapshot, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
 use super::a1_model::{A1Model, ModelError};
 use super::config::A1Config;
 use super::layout::ObsLayout;
@@ -155,46 +155,11 @@ impl VecEnv for A1VecEnv {
     fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError> {
         self.check_actions(actions)?;
         let ctx = &self.ctx;
-        let b = &mut self.buffers;
-        let rows = (
-            self.envs.par_iter_mut(),
-            actions.par_chunks(NUM_JOINTS),
-            b.obs_policy.par_chunks_mut(POLICY_OBS),
-            b.obs_motion.par_chunks_mut(MOTION_OBS),
-            b.final_obs_policy.par_chunks_mut(POLICY_OBS),
-            b.final_obs_motion.par_chunks_mut(MOTION_OBS),
-            b.reward_terms.par_chunks_mut(REWARD_TERMS.len()),
-            b.terminated.par_iter_mut(),
-            b.truncated.par_iter_mut(),
-            b.diverged.par_iter_mut(),
-        );
+        let rows = self.buffers.par_rows_mut();
         self.pool.install(|| {
-            rows.into_par_iter().for_each(
-                |(
-                    env,
-                    action,
-                    obs_policy,
-                    obs_motion,
-                    final_obs_policy,
-                    final_obs_motion,
-                    reward_terms,
-                    terminated,
-                    truncated,
-                    diverged,
-                )| {
-                    let row = StepRow {
-                        obs_policy,
-                        obs_motion,
-                        final_obs_policy,
-                        final_obs_motion,
-                        reward_terms,
-                        terminated,
-                        truncated,
-                        diverged,
-                    };
-                    env.step(ctx, action, row);
-                },
-            )
+            (self.envs.par_iter_mut(), actions.par_chunks(NUM_JOINTS), rows)
+                .into_par_iter()
+                .for_each(|(env, action, row)| env.step(ctx, action, row))
         });
         Ok(&self.buffers)
     }

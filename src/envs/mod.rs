@@ -22,4 +22,4 @@ pub use config::{
 pub use layout::{ObsLayout, ObsSlice};
 pub use point_mass::PointMassVecEnv;
 pub use randomization::{EpisodeParams, MAX_ACTION_DELAY};
-pub use vec_env::{EnvError, StepBuffers, VecEnv};
+pub use vec_env::{EnvError, StepBuffers, StepRow, VecEnv};

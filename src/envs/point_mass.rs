@@ -11,8 +11,9 @@ use serde::{Deserialize, Serialize};
 use super::config::PointMassConfig;
 use super::layout::ObsLayout;
 use super::randomization::uniform;
-use super::vec_env::{EnvError, StepBuffers, VecEnv};
+use super::vec_env::{EnvError, StepBuffers, StepRow, VecEnv};
 use crate::config::ConfigError;
+use rayon::prelude::*;
 
 const MOTION_OBS: usize = 4;
 /// Spread of the start position around the origin, in m.
@@ -93,6 +94,39 @@ fn reset_body(body: &mut Body, rng: &mut ChaCha8Rng, config: &PointMassConfig) {
     };
 }
 
+/// One step of one point mass, its observations, reward and automatic reset.
+fn step_body(c: &PointMassConfig, body: &mut Body, rng: &mut ChaCha8Rng, force: &[f32], row: StepRow) {
+    *row.diverged = !force.iter().all(|f| f.is_finite());
+    if *row.diverged {
+        reset_body(body, rng, c);
+    } else {
+        for (axis, force) in force.iter().enumerate() {
+            let f = (*force as f64).clamp(-c.max_force, c.max_force);
+            body.v[axis] += c.dt * (f - c.drag * body.v[axis]) / c.mass;
+            body.p[axis] += c.dt * body.v[axis];
+            if body.p[axis].abs() > c.arena {
+                body.p[axis] = body.p[axis].clamp(-c.arena, c.arena);
+                body.v[axis] = 0.0;
+            }
+        }
+        body.steps += 1;
+    }
+    body.write_obs(c.goal_reward, row.final_obs_policy, row.final_obs_motion);
+    if c.goal_reward {
+        let distance = ((body.goal[0] - body.p[0]).powi(2) + (body.goal[1] - body.p[1]).powi(2)).sqrt();
+        row.reward_terms[0] = if *row.diverged { 0.0 } else { -distance as f32 };
+    }
+    *row.terminated = *row.diverged;
+    *row.truncated = !*row.diverged && body.steps >= c.episode_steps;
+    if *row.truncated {
+        reset_body(body, rng, c);
+        body.write_obs(c.goal_reward, row.obs_policy, row.obs_motion);
+    } else {
+        row.obs_policy.copy_from_slice(row.final_obs_policy);
+        row.obs_motion.copy_from_slice(row.final_obs_motion);
+    }
+}
+
 impl Body {
     fn write_obs(&self, with_goal: bool, policy: &mut [f32], motion: &mut [f32]) {
         let b = self;
@@ -160,46 +194,16 @@ impl VecEnv for PointMassVecEnv {
 
     fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError> {
         self.check_actions(actions)?;
-        for i in 0..self.bodies.len() {
-            let (p_rows, m_rows) = self.rows(i);
-            let (c, b) = (&self.config, &mut self.buffers);
-            let force = [actions[2 * i], actions[2 * i + 1]];
-            b.diverged[i] = !force.iter().all(|f| f.is_finite());
-            if b.diverged[i] {
-                reset_body(&mut self.bodies[i], &mut self.rngs[i], c);
-            } else {
-                let body = &mut self.bodies[i];
-                for (axis, force) in force.iter().enumerate() {
-                    let f = (*force as f64).clamp(-c.max_force, c.max_force);
-                    body.v[axis] += c.dt * (f - c.drag * body.v[axis]) / c.mass;
-                    body.p[axis] += c.dt * body.v[axis];
-                    if body.p[axis].abs() > c.arena {
-                        body.p[axis] = body.p[axis].clamp(-c.arena, c.arena);
-                        body.v[axis] = 0.0;
-                    }
-                }
-                body.steps += 1;
-            }
-            let body = self.bodies[i];
-            body.write_obs(
-                c.goal_reward,
-                &mut b.final_obs_policy[p_rows.clone()],
-                &mut b.final_obs_motion[m_rows.clone()],
-            );
-            if c.goal_reward {
-                let distance = ((body.goal[0] - body.p[0]).powi(2) + (body.goal[1] - body.p[1]).powi(2)).sqrt();
-                b.reward_terms[i] = if b.diverged[i] { 0.0 } else { -distance as f32 };
-            }
-            b.terminated[i] = b.diverged[i];
-            b.truncated[i] = !b.diverged[i] && body.steps >= c.episode_steps;
-            if b.truncated[i] {
-                reset_body(&mut self.bodies[i], &mut self.rngs[i], c);
-                self.bodies[i].write_obs(c.goal_reward, &mut b.obs_policy[p_rows], &mut b.obs_motion[m_rows]);
-            } else {
-                b.obs_policy[p_rows.clone()].copy_from_slice(&b.final_obs_policy[p_rows]);
-                b.obs_motion[m_rows.clone()].copy_from_slice(&b.final_obs_motion[m_rows]);
-            }
-        }
+        let c = &self.config;
+        let rows = self.buffers.par_rows_mut();
+        (
+            self.bodies.par_iter_mut(),
+            self.rngs.par_iter_mut(),
+            actions.par_chunks(2),
+            rows,
+        )
+            .into_par_iter()
+            .for_each(|(body, rng, force, row)| step_body(c, body, rng, force, row));
         Ok(&self.buffers)
     }
 

@@ -1,5 +1,8 @@
 //! The vectorized-environment interface the trainer sees. It never touches MuJoCo.
 
+use rayon::iter::Either;
+use rayon::prelude::*;
+
 use super::layout::ObsLayout;
 
 /// Everything one `step` produces for all N envs, as flat row-major `f32` buffers.
@@ -29,7 +32,67 @@ pub struct StepBuffers {
     pub diverged: Vec<bool>,
 }
 
+/// One env's rows of the step buffers.
+pub struct StepRow<'a> {
+    pub obs_policy: &'a mut [f32],
+    pub obs_motion: &'a mut [f32],
+    pub final_obs_policy: &'a mut [f32],
+    pub final_obs_motion: &'a mut [f32],
+    pub reward_terms: &'a mut [f32],
+    pub terminated: &'a mut bool,
+    pub truncated: &'a mut bool,
+    pub diverged: &'a mut bool,
+}
+
 impl StepBuffers {
+    /// Every env's rows, to be filled in parallel.
+    pub fn par_rows_mut(&mut self) -> impl IndexedParallelIterator<Item = StepRow<'_>> {
+        let n = self.num_envs();
+        let (p, m, r) = (
+            self.obs_policy.len() / n,
+            self.obs_motion.len() / n,
+            self.reward_terms.len() / n,
+        );
+        (
+            self.obs_policy.par_chunks_mut(p),
+            self.obs_motion.par_chunks_mut(m),
+            self.final_obs_policy.par_chunks_mut(p),
+            self.final_obs_motion.par_chunks_mut(m),
+            // An env without reward terms still has one (empty) row per env.
+            match r {
+                0 => Either::Left((0..n).into_par_iter().map(|_| <&mut [f32]>::default())),
+                _ => Either::Right(self.reward_terms.par_chunks_mut(r)),
+            },
+            self.terminated.par_iter_mut(),
+            self.truncated.par_iter_mut(),
+            self.diverged.par_iter_mut(),
+        )
+            .into_par_iter()
+            .map(
+                |(
+                    obs_policy,
+                    obs_motion,
+                    final_obs_policy,
+                    final_obs_motion,
+                    reward_terms,
+                    terminated,
+                    truncated,
+                    diverged,
+                )| {
+                    StepRow {
+                        obs_policy,
+                        obs_motion,
+                        final_obs_policy,
+                        final_obs_motion,
+                        reward_terms,
+                        terminated,
+                        truncated,
+                        diverged,
+                    }
+                },
+            )
+    }
+
     pub fn new(num_envs: usize, policy_obs: usize, motion_obs: usize, reward_terms: usize) -> Self {
         Self {
             obs_policy: vec![0.0; num_envs * policy_obs],
@@ -106,5 +169,24 @@ pub trait VecEnv: Send {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_cover_every_env_even_without_reward_terms() {
+        for terms in [0, 3] {
+            let mut b = StepBuffers::new(5, 4, 2, terms);
+            b.par_rows_mut().enumerate().for_each(|(i, row)| {
+                row.obs_policy.fill(i as f32);
+                *row.terminated = i % 2 == 0;
+                assert_eq!(row.reward_terms.len(), terms);
+            });
+            assert_eq!(b.obs_policy[4 * 4], 4.0);
+            assert_eq!(b.terminated, vec![true, false, true, false, true]);
+        }
     }
 }

@@ -105,6 +105,20 @@ pub struct AblationPlan {
 }
 
 impl AblationPlan {
+    /// The command that trains and reports this grid (and so reproduces its tables).
+    pub fn command(&self) -> String {
+        let mut command = format!(
+            "modskill ablation {} --config {} --seeds {}",
+            self.ablation.name(),
+            self.config_label,
+            self.seeds
+        );
+        if self.results != Path::new("results") {
+            command.push_str(&format!(" --results {}", self.results.display()));
+        }
+        command
+    }
+
     pub fn dir(&self) -> PathBuf {
         self.results.join(self.ablation.name())
     }
@@ -228,7 +242,8 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
 
 /// Rebuilds the tables and figures of the plan's ablation from every finished run there is.
 /// Returns the markdown of the coverage table.
-pub fn report(plan: &AblationPlan, command: &str) -> Result<String, EvalError> {
+pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
+    let command = plan.command();
     let eval = &plan.base.eval;
     let mut runs = Vec::new();
     for &variant in plan.ablation.variants() {

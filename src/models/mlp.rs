@@ -14,10 +14,19 @@ pub enum Activation {
     Tanh,
 }
 
+/// ELU(x) = x for x > 0, eᕽ − 1 otherwise, written as relu(x) + (e^{min(x, 0)} − 1).
+///
+/// The same function as burn's `activation::elu(x, 1.0)` (values and gradients are tested
+/// equal), built from ops that are cheaper on the CPU backends than burn's comparison and
+/// `mask_where`: about half the time of burn's ELU on flex (`modskill bench`).
+pub fn elu<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    activation::relu(x.clone()) + x.clamp_max(0.0).exp().sub_scalar(1.0)
+}
+
 impl Activation {
     pub fn apply<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         match self {
-            Activation::Elu => activation::elu(x, 1.0),
+            Activation::Elu => elu(x),
             Activation::Relu => activation::relu(x),
             Activation::Tanh => activation::tanh(x),
         }
@@ -76,6 +85,26 @@ impl Mlp {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn our_elu_equals_burns_in_values_and_gradients() {
+        let device = Device::flex().autodiff();
+        let values: Vec<f32> = (-40..=40).map(|i| i as f32 * 0.1).collect();
+        let n = values.len();
+        let x = Tensor::<1>::from_data(TensorData::new(values, [n]), &device).require_grad();
+        let weights = Tensor::<1>::from_data(
+            TensorData::new((0..n).map(|i| 1.0 + i as f32 * 0.01).collect::<Vec<_>>(), [n]),
+            &device,
+        );
+        let ours = elu(x.clone());
+        let theirs = activation::elu(x.clone(), 1.0);
+        let diff = (ours.clone() - theirs.clone()).abs().max().into_scalar::<f32>();
+        assert!(diff < 1e-6, "values differ by {diff}");
+        let g_ours = x.grad(&(ours * weights.clone()).sum().backward()).unwrap();
+        let g_theirs = x.grad(&(theirs * weights).sum().backward()).unwrap();
+        let diff = (g_ours - g_theirs).abs().max().into_scalar::<f32>();
+        assert!(diff < 1e-6, "gradients differ by {diff}");
+    }
 
     #[test]
     fn shapes_and_parameter_count() {

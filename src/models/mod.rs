@@ -15,6 +15,6 @@ pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig,
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
 pub use gaussian::{gaussian_entropy, gaussian_log_prob, sample_gaussian};
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
-pub use mlp::{Activation, Mlp, MlpConfig};
+pub use mlp::{elu, Activation, Mlp, MlpConfig};
 pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
 pub use params::{params_markdown, policy_params, PolicyParams};

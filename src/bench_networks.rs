@@ -1,0 +1,142 @@
+//! Network-side throughput for `modskill bench`: one MLP training step (the same step as
+//! ../shared/reference/torch_mlp_step.py), policy inference, one PPO minibatch update and one
+//! discriminator update, per backend.
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use burn::tensor::Distribution;
+use std::time::Instant;
+
+use crate::algo::DeviceKind;
+use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
+use crate::models::{
+    Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, MlpConfig,
+};
+
+/// Median of `repeats` timings of `f` after `warmup` calls, in milliseconds.
+pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..warmup {
+        f();
+    }
+    let mut times: Vec<f64> = (0..repeats)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(|a, b| a.total_cmp(b));
+    times[times.len() / 2]
+}
+
+/// One training step of the reference MLP 45 → 256 → 256 → 128 → 12 (MSE, Adam) at `batch`.
+pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize) -> f64 {
+    let device = kind.device().autodiff();
+    device.seed(0);
+    let mut mlp = MlpConfig::new(POLICY_OBS, NUM_JOINTS)
+        .with_activation(activation)
+        .init(&device);
+    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let x = Tensor::<2>::random([batch, POLICY_OBS], Distribution::Uniform(-1.0, 1.0), &device);
+    let y = Tensor::<2>::random([batch, NUM_JOINTS], Distribution::Uniform(-1.0, 1.0), &device);
+    median_ms(5, 25, || {
+        let loss = (mlp.forward(x.clone()) - y.clone()).square().mean();
+        let grads = GradientsParams::from_grads(loss.backward(), &mlp);
+        mlp = optim.step(1e-3, mlp.clone(), grads);
+        let _ = loss.into_scalar::<f32>();
+    })
+}
+
+/// Forward + backward of one activation over 4096 × 256 values, in ms: burn's ELU
+/// composition, modskill's, and ReLU.
+pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
+    let device = kind.device().autodiff();
+    device.seed(0);
+    let x = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), &device).require_grad();
+    let time = |f: &dyn Fn(Tensor<2>) -> Tensor<2>| {
+        median_ms(3, 15, || {
+            let _ = f(x.clone()).sum().backward();
+        })
+    };
+    [
+        time(&|x| burn::tensor::activation::elu(x, 1.0)),
+        time(&|x| crate::models::elu(x)),
+        time(&|x| burn::tensor::activation::relu(x)),
+    ]
+}
+
+/// The network measurements of one backend.
+#[derive(Debug, Clone)]
+pub struct NetworkRow {
+    pub backend: DeviceKind,
+    /// ms per MLP training step at B = 4096 with ELU (the paper's activation).
+    pub mlp_step_elu_ms: f64,
+    /// The same with ReLU, for reference (the activation's share of the step).
+    pub mlp_step_relu_ms: f64,
+    /// ms of one ELU forward + backward over 4096 × 256: burn's composition, modskill's, ReLU's.
+    pub activation_ms: [f64; 3],
+    /// Policy inference (actor mean + critic value) samples/s at B = envs.
+    pub inference: f64,
+    /// One PPO minibatch step (forward, backward, Adam) samples/s.
+    pub ppo_update: f64,
+    /// One MD discriminator-set step samples/s.
+    pub discriminator_update: f64,
+}
+
+/// Measures the network side at `envs` parallel envs and `minibatch` samples per update, with
+/// the paper's networks, N_k skills and the MLP policy.
+pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize) -> NetworkRow {
+    let d_in = POLICY_OBS + n_skills;
+    let config = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS);
+    let train_device = kind.device().autodiff();
+    train_device.seed(0);
+    let mut model = config.init(&train_device);
+
+    let policy = model.valid();
+    let plain = kind.device();
+    let obs = Tensor::<2>::random([envs, d_in], Distribution::Normal(0.0, 1.0), &plain);
+    let inference_ms = median_ms(3, 15, || {
+        let mean = policy.action_mean(obs.clone()).into_data();
+        let value = policy.value(obs.clone()).into_data();
+        std::hint::black_box((mean, value));
+    });
+
+    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let x = Tensor::<2>::random([minibatch, d_in], Distribution::Normal(0.0, 1.0), &train_device);
+    let a = Tensor::<2>::random([minibatch, NUM_JOINTS], Distribution::Normal(0.0, 1.0), &train_device);
+    let target = Tensor::<1>::random([minibatch], Distribution::Normal(0.0, 1.0), &train_device);
+    let ppo_ms = median_ms(3, 10, || {
+        // The PPO loss's shape of work: log-prob of the actions, the value, the entropy.
+        let mean = model.action_mean(x.clone());
+        let loss = model.log_prob(mean, a.clone()).mean().neg()
+            + (model.value(x.clone()) - target.clone()).square().mean()
+            - model.entropy().mul_scalar(0.01);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(1e-3, model.clone(), grads);
+    });
+
+    let columns = DiscriminatorSpec::preset("md")
+        .and_then(|s| s.resolve(&ObsLayout::a1_motion()))
+        .expect("md resolves");
+    let mut set = DiscriminatorSetConfig::new(columns, n_skills).init(&train_device);
+    let mut disc_optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let motion = Tensor::<2>::random([minibatch, 33], Distribution::Normal(0.0, 1.0), &train_device);
+    let ids: Vec<i64> = (0..minibatch).map(|i| (i % n_skills) as i64).collect();
+    let skills = Tensor::<1, Int>::from_data(TensorData::new(ids, [minibatch]), &train_device);
+    let disc_ms = median_ms(3, 10, || {
+        let loss = DiscriminatorSet::cross_entropy(&set.judge(motion.clone(), &skills));
+        let grads = GradientsParams::from_grads(loss.backward(), &set);
+        set = disc_optim.step(1e-3, set.clone(), grads);
+    });
+
+    NetworkRow {
+        backend: kind,
+        mlp_step_elu_ms: mlp_train_step_ms(kind, Activation::Elu, 4096),
+        mlp_step_relu_ms: mlp_train_step_ms(kind, Activation::Relu, 4096),
+        activation_ms: activation_ms(kind),
+        inference: envs as f64 / (inference_ms * 1e-3),
+        ppo_update: minibatch as f64 / (ppo_ms * 1e-3),
+        discriminator_update: minibatch as f64 / (disc_ms * 1e-3),
+    }
+}
