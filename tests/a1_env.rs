@@ -175,6 +175,17 @@ fn a_robot_on_its_back_collides_and_terminates() {
 }
 
 #[test]
+fn a_robot_on_its_side_has_fallen() {
+    let mut env = A1VecEnv::new(&quiet_config(1), 1).unwrap();
+    let (e, ctx) = env.env_mut(0);
+    // Rolled 90° about x, resting on its left hips: the narrow trunk box stays in the air.
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    e.set_base(&ctx.a1, [0.0, 0.0, 0.1], [h, h, 0.0, 0.0], [0.0; 3], [0.0; 3]);
+    let step = env.step(&[0.0; 12]).unwrap();
+    assert!(step.terminated[0], "lying on its side ends the episode");
+}
+
+#[test]
 fn episodes_truncate_at_the_time_limit() {
     let config = A1Config {
         episode_length_s: 0.5,

@@ -36,11 +36,21 @@ impl Skills {
         self.count
     }
 
+    /// Whether env `i`'s skill will be redrawn by the next `advance` although its episode goes on.
+    pub fn due(&self, i: usize) -> bool {
+        self.resample_every > 0 && self.steps_held[i] + 1 >= self.resample_every
+    }
+
+    /// Takes the resampling period of the current config (a resumed run keeps its skills).
+    pub fn set_resample_every(&mut self, steps: usize) {
+        self.resample_every = steps;
+    }
+
     /// After a step: a fresh skill for every env whose episode ended or whose skill is due.
     pub fn advance(&mut self, done: impl Fn(usize) -> bool, rng: &mut impl Rng) {
         for i in 0..self.current.len() {
+            let due = self.due(i);
             self.steps_held[i] += 1;
-            let due = self.resample_every > 0 && self.steps_held[i] >= self.resample_every;
             if done(i) || due {
                 self.current[i] = rng.random_range(0..self.count);
                 self.steps_held[i] = 0;

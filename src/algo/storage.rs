@@ -26,7 +26,13 @@ pub struct Rollout {
     pub terms: Vec<f32>,
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
-    /// V(final o^p) of steps that hit the time limit; 0 elsewhere.
+    /// The skill was redrawn after this step while the episode went on (`resample_every`):
+    /// for GAE the old skill's trajectory ends here, bootstrapped like a time-out.
+    pub switched: Vec<bool>,
+    /// The env diverged and was reset: no skill reward for this step.
+    pub diverged: Vec<bool>,
+    /// V(final o^p) (with the skill in effect) of steps that hit the time limit or switched
+    /// skill; 0 elsewhere.
     pub bootstrap: Vec<f32>,
     /// V(s_T) of the observation after the last step: N.
     pub last_values: Vec<f32>,
@@ -59,6 +65,8 @@ impl Rollout {
             terms: vec![0.0; n * n_terms],
             terminated: vec![false; n],
             truncated: vec![false; n],
+            switched: vec![false; n],
+            diverged: vec![false; n],
             bootstrap: vec![0.0; n],
             last_values: vec![0.0; envs],
             skill_rewards: vec![0.0; n],
@@ -78,6 +86,12 @@ impl Rollout {
 
     /// Fills `advantages` and `returns` from `rewards` and the values.
     pub fn compute_gae(&mut self, gamma: f64, lambda: f64) {
+        let cut: Vec<bool> = self
+            .truncated
+            .iter()
+            .zip(&self.switched)
+            .map(|(t, s)| *t || *s)
+            .collect();
         let (advantages, returns) = gae(
             &GaeInputs {
                 steps: self.steps,
@@ -85,7 +99,7 @@ impl Rollout {
                 rewards: &self.rewards,
                 values: &self.values,
                 terminated: &self.terminated,
-                truncated: &self.truncated,
+                truncated: &cut,
                 bootstrap: &self.bootstrap,
                 last_values: &self.last_values,
             },
@@ -181,6 +195,19 @@ mod tests {
             );
             assert!((ret[t] - (expected[t] + values[t])).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn a_skill_switch_cuts_the_trajectory_like_a_time_out() {
+        let mut r = Rollout::new(2, 1, 1, 1, 1, 0);
+        r.rewards = vec![1.0, 1.0];
+        r.values = vec![0.0, 0.0];
+        r.switched = vec![true, false];
+        r.bootstrap = vec![4.0, 0.0];
+        r.last_values = vec![8.0];
+        r.compute_gae(0.5, 1.0);
+        // t=1: δ = 1 + 0.5·8 = 5; t=0: the old skill's trajectory ends, δ = 1 + 0.5·4 = 3, no carry.
+        assert_eq!(r.advantages, vec![3.0, 5.0]);
     }
 
     #[test]

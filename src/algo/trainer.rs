@@ -296,6 +296,7 @@ impl<E: VecEnv> Trainer<E> {
             r.motion[rows.start * d_m..rows.end * d_m].copy_from_slice(&step.final_obs_motion);
             r.terminated[rows.clone()].copy_from_slice(&step.terminated);
             r.truncated[rows.clone()].copy_from_slice(&step.truncated);
+            r.diverged[rows.clone()].copy_from_slice(&step.diverged);
             for i in 0..n {
                 let (terms, weighted) = (
                     &step.reward_terms[i * n_terms..(i + 1) * n_terms],
@@ -308,23 +309,21 @@ impl<E: VecEnv> Trainer<E> {
             }
             falls += step.terminated.iter().filter(|&&d| d).count();
             timeouts += step.truncated.iter().filter(|&&d| d).count();
-            let truncated: Vec<usize> = (0..n).filter(|&i| step.truncated[i]).collect();
-            let final_obs = (!truncated.is_empty()).then(|| step.final_obs_policy.clone());
             let done: Vec<bool> = (0..n).map(|i| step.done(i)).collect();
+            let switched: Vec<bool> = (0..n).map(|i| !done[i] && self.skills.due(i)).collect();
+            // Bootstrapping through time-outs (and skill switches): V of the observation the
+            // trajectory ended on, with the skill it was collected under.
+            let cut: Vec<usize> = (0..n).filter(|&i| step.truncated[i] || switched[i]).collect();
+            let final_obs = (!cut.is_empty()).then(|| step.final_obs_policy.clone());
             self.obs.copy_from_slice(&step.obs_policy);
-
-            // Bootstrapping through time-outs: V of the observation the episode ended on.
+            self.rollout.switched[rows.clone()].copy_from_slice(&switched);
+            self.rollout.bootstrap[rows.clone()].fill(0.0);
             if let Some(final_obs) = final_obs {
-                let inputs = self.inputs_of(&final_obs, &truncated);
-                let v = policy.value(tensor2(inputs, truncated.len(), d_in, &plain));
+                let inputs = self.inputs_of(&final_obs, &cut);
+                let v = policy.value(tensor2(inputs, cut.len(), d_in, &plain));
                 let v = v.into_data().try_into_vec::<f32>().expect("f32 values");
-                for (&i, v) in truncated.iter().zip(v) {
+                for (&i, v) in cut.iter().zip(v) {
                     self.rollout.bootstrap[rows.start + i] = v;
-                }
-            }
-            for i in 0..n {
-                if !self.rollout.truncated[rows.start + i] {
-                    self.rollout.bootstrap[rows.start + i] = 0.0;
                 }
             }
             self.skills.advance(|i| done[i], &mut self.rng);
@@ -364,6 +363,9 @@ impl<E: VecEnv> Trainer<E> {
         let skill_weight = self.config.skills.skill_weight;
         let n_terms = self.term_weights.len();
         for k in 0..r.len() {
+            if r.diverged[k] {
+                r.skill_rewards[k] = 0.0;
+            }
             let skill = skill_weight * r.skill_rewards[k] as f64;
             r.rewards[k] = (skill + r.regularization[k] as f64) as f32;
             let terms = r.terms[k * n_terms..(k + 1) * n_terms].iter().map(|&x| x as f64);
@@ -510,6 +512,7 @@ impl<E: VecEnv> Trainer<E> {
         self.motion_norm = checkpoint.motion_norm;
         self.rng = checkpoint.rng;
         self.skills = checkpoint.skills;
+        self.skills.set_resample_every(self.config.skills.resample_every);
         self.episodes = checkpoint.episodes;
         self.obs = checkpoint.obs;
         self.iteration = checkpoint.iteration;

@@ -40,11 +40,18 @@ pub struct GroundContacts {
     pub penalized_bodies: u16,
     /// Which feet (FR, FL, RR, RL) touch the ground.
     pub feet: [bool; 4],
+    /// A hip touches the ground.
+    pub hip: bool,
 }
 
 impl GroundContacts {
     pub fn trunk(&self) -> bool {
         self.penalized_bodies & (1 << TRUNK_BIT) != 0
+    }
+
+    /// The robot fell: its trunk or a hip is on the ground.
+    pub fn fallen(&self) -> bool {
+        self.trunk() || self.hip
     }
 
     /// n_collision of Table I.
@@ -258,6 +265,10 @@ impl A1Env {
         // SAFETY: randomization writes values of existing model entries; no size changes.
         let model = unsafe { self.data.model_mut() };
         self.episode = sample_episode(&config.randomization, a1, model, &mut self.rng);
+        if config.randomization.changes_model() {
+            // Masses changed: recompute the derived constants (subtree masses, inverse weights).
+            self.data.set_const();
+        }
 
         let reset = &config.reset;
         let rng = &mut self.rng;
@@ -340,6 +351,7 @@ impl A1Env {
             match robot {
                 GeomRole::Penalized { body_bit } => contacts.penalized_bodies |= 1 << body_bit,
                 GeomRole::Foot { leg } => contacts.feet[leg as usize] = true,
+                GeomRole::Hip => contacts.hip = true,
                 GeomRole::Ground | GeomRole::Other => {}
             }
         }
@@ -423,7 +435,7 @@ impl A1Env {
         row.reward_terms.copy_from_slice(&terms);
         self.prev_joint_vel = joint_vel;
 
-        *row.terminated = contacts.trunk();
+        *row.terminated = contacts.fallen();
         *row.truncated = !*row.terminated && self.steps >= config.max_episode_steps();
         *row.diverged = false;
         if *row.terminated || *row.truncated {

@@ -36,7 +36,11 @@ pub enum GeomRole {
     /// A trunk (bit 0), thigh (bits 1–4) or calf (bits 5–8) geom: touching the ground counts as a
     /// collision of that body; bit 0 also ends the episode.
     Penalized { body_bit: u8 },
-    /// Anything else (hips, visual geoms).
+    /// A hip geom. The spec's trunk box is only 0.04 m half-wide, so a robot on its side rests on
+    /// its hip cylinders with the trunk in the air: a hip on the ground ends the episode as a
+    /// trunk contact does (Table I's collision count stays trunk/thigh/calf).
+    Hip,
+    /// Anything else (visual geoms, other bodies).
     Other,
 }
 
@@ -130,6 +134,10 @@ impl A1Model {
             LEGS.map(|leg| body(&model, &format!("{leg}_thigh"))),
             LEGS.map(|leg| body(&model, &format!("{leg}_calf"))),
         );
+        let hips: Vec<usize> = LEGS
+            .map(|leg| body(&model, &format!("{leg}_hip")))
+            .into_iter()
+            .collect::<Result<_, _>>()?;
         let thighs: Vec<usize> = thighs.into_iter().collect::<Result<_, _>>()?;
         let calves: Vec<usize> = calves.into_iter().collect::<Result<_, _>>()?;
         let body_bit = |b: usize| -> Option<u8> {
@@ -147,6 +155,8 @@ impl A1Model {
                     GeomRole::Ground
                 } else if let Some(leg) = calves.iter().position(|&c| c == b).filter(|_| is_sphere(g)) {
                     GeomRole::Foot { leg: leg as u8 }
+                } else if hips.contains(&b) {
+                    GeomRole::Hip
                 } else {
                     body_bit(b).map_or(GeomRole::Other, |body_bit| GeomRole::Penalized { body_bit })
                 }

@@ -249,9 +249,11 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
     for &variant in plan.ablation.variants() {
         for seed in 0..plan.seeds {
             let dir = plan.run_dir(variant, seed);
-            let Ok(policy) = TrainedPolicy::load(&dir) else {
-                continue;
-            };
+            let iterations = plan.ablation.configure(&plan.base, variant, seed)?.train.iterations;
+            if !finished(&dir, iterations) {
+                continue; // not trained, or still training: no half-trained run in the table
+            }
+            let policy = TrainedPolicy::load(&dir)?;
             let skills: Vec<usize> = (0..policy.config.skills.count).collect();
             let trajectories = rollout_skills(&policy, &skills, eval)?;
             let log = read_log(&RunDir::new(&dir).log())?;
