@@ -92,6 +92,14 @@ pub fn physics(config: &A1Config, env_counts: &[usize], steps: usize) -> Result<
         .collect()
 }
 
+/// This process's command line, as `modskill …` whatever path started it.
+pub fn command_line() -> String {
+    std::iter::once("modskill".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// The machine a measurement ran on: core count and CPU model.
 pub fn machine_description() -> String {
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
@@ -205,7 +213,7 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn / modskill / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
+        "| backend | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn's / relu-based / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
     for n in networks {

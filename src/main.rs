@@ -130,7 +130,7 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_values_t = [64, 256, 1024])]
         loop_envs: Vec<usize>,
         /// Policy steps per physics measurement.
-        #[arg(long, default_value_t = 250)]
+        #[arg(long, default_value_t = 1000)]
         steps: usize,
         /// Backends of the network and loop measurements.
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [DeviceKind::Flex, DeviceKind::Ndarray])]
@@ -138,6 +138,10 @@ enum Command {
         /// Where to write the markdown tables.
         #[arg(long, default_value = "results/bench.md")]
         out: PathBuf,
+        /// A Python with PyTorch: also run the reference training step
+        /// (../shared/reference/torch_mlp_step.py, B = 4096) in this run, for the ratio.
+        #[arg(long)]
+        torch: Option<PathBuf>,
     },
 }
 
@@ -225,7 +229,17 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             backends,
             out,
-        } => bench_all(what, &config, &envs, &loop_envs, steps, &backends, &out),
+            torch,
+        } => bench_all(
+            what,
+            &config,
+            &envs,
+            &loop_envs,
+            steps,
+            &backends,
+            &out,
+            torch.as_deref(),
+        ),
     }
 }
 
@@ -400,6 +414,53 @@ fn ablation(
     Ok(())
 }
 
+/// Runs the PyTorch side of the MLP training step and states the ratio to ours.
+fn torch_reference(python: &Path, networks: &[bench_networks::NetworkRow]) -> Result<String> {
+    let script = Path::new("../shared/reference/torch_mlp_step.py");
+    if !script.exists() {
+        bail!(
+            "--torch: the reference script {} is not there (run from the project root)",
+            script.display()
+        );
+    }
+    let output = std::process::Command::new(python)
+        .arg(script)
+        .arg("4096")
+        .output()
+        .with_context(|| format!("cannot run {}", python.display()))?;
+    if !output.status.success() {
+        bail!(
+            "{} {} failed: {}",
+            python.display(),
+            script.display(),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    let text = String::from_utf8_lossy(&output.stdout).to_string();
+    let torch_ms: f64 = text
+        .lines()
+        .find(|l| l.starts_with("train B=  4096"))
+        .and_then(|l| l.split_whitespace().nth(3))
+        .and_then(|v| v.parse().ok())
+        .context("the reference script printed no `train B=  4096` line")?;
+    let mut md = format!(
+        "\n## PyTorch reference, same run (`{} {} 4096`)\n\n```\n{}```\n\n",
+        python.display(),
+        script.display(),
+        text
+    );
+    for n in networks {
+        md.push_str(&format!(
+            "- {}: MLP train step at B = 4096 {:.1} ms vs PyTorch {:.1} ms → {:.2}× PyTorch's time\n",
+            n.backend.name(),
+            n.mlp_step_elu_ms,
+            torch_ms,
+            n.mlp_step_elu_ms / torch_ms
+        ));
+    }
+    Ok(md)
+}
+
 fn evaluate(run: &Path) -> Result<()> {
     let policy = TrainedPolicy::load(run)?;
     let eval = policy.config.eval.clone();
@@ -480,12 +541,13 @@ fn bench_all(
     steps: usize,
     backends: &[DeviceKind],
     out: &Path,
+    torch: Option<&Path>,
 ) -> Result<()> {
     if env_counts.is_empty() || env_counts.contains(&0) || loop_envs.contains(&0) || steps == 0 {
         bail!("--envs and --loop-envs need positive env counts and --steps a positive number");
     }
     let config = Config::from_file(config_path)?;
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let command = bench::command_line();
     let physics = bench::physics(&config.env, env_counts, steps)?;
     let mut md = bench::physics_markdown(&physics, &command, steps);
     if what != BenchWhat::Physics {
@@ -500,6 +562,9 @@ fn bench_all(
             for &n in loop_envs {
                 loops.push(bench::training_loop(&config, b, n)?);
             }
+        }
+        if let Some(python) = torch {
+            md.push_str(&torch_reference(python, &networks)?);
         }
         md.push_str(&bench::networks_markdown(
             &networks,

@@ -14,6 +14,22 @@ fn shipped_configs_load() {
     }
     let paper = Config::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml")).unwrap();
     assert_eq!(paper.env.num_envs, 4096);
+    assert_eq!(
+        (paper.train.iterations, paper.train.steps_per_env, paper.skills.count),
+        (10_000, 24, 100)
+    );
+    assert_eq!(
+        (paper.policy.arch, paper.policy.experts),
+        (modskill::algo::ArchName::Omoe, 6)
+    );
+    assert_eq!(
+        paper
+            .discriminator
+            .resolve(&modskill::envs::ObsLayout::a1_motion())
+            .unwrap()
+            .len(),
+        3
+    );
     assert!(paper.env.randomization.push.enabled);
 }
 

@@ -14,13 +14,20 @@ pub enum Activation {
     Tanh,
 }
 
-/// ELU(x) = x for x > 0, eᕽ − 1 otherwise, written as relu(x) + (e^{min(x, 0)} − 1).
+/// ELU(x) = x for x > 0, eˣ − 1 otherwise (α = 1).
 ///
-/// The same function as burn's `activation::elu(x, 1.0)` (values and gradients are tested
-/// equal), built from ops that are cheaper on the CPU backends than burn's comparison and
-/// `mask_where`: about half the time of burn's ELU on flex (`modskill bench`).
+/// burn composes it from a comparison, exp and `mask_where`; on flex (the default backend) the
+/// same function as relu(x) + (e^{min(x, 0)} − 1) takes about half the time, on ndarray about
+/// twice (`modskill bench`, "ELU fwd+bwd"). So each backend gets its faster form; values and
+/// gradients are tested equal.
 pub fn elu<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    activation::relu(x.clone()) + x.clamp_max(0.0).exp().sub_scalar(1.0)
+    #[allow(deprecated)]
+    let ndarray = x.device() == Device::ndarray();
+    if ndarray {
+        activation::elu(x, 1.0)
+    } else {
+        activation::relu(x.clone()) + x.clamp_max(0.0).exp().sub_scalar(1.0)
+    }
 }
 
 impl Activation {
@@ -83,12 +90,14 @@ impl Mlp {
 }
 
 #[cfg(test)]
+#[allow(deprecated)]
 mod tests {
     use super::*;
 
     #[test]
     fn our_elu_equals_burns_in_values_and_gradients() {
         let device = Device::flex().autodiff();
+        assert_ne!(device, Device::ndarray().autodiff(), "flex takes the relu form");
         let values: Vec<f32> = (-40..=40).map(|i| i as f32 * 0.1).collect();
         let n = values.len();
         let x = Tensor::<1>::from_data(TensorData::new(values, [n]), &device).require_grad();
