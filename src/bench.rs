@@ -213,7 +213,7 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn's / relu-based / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
+        "| backend | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn's / modskill's fused / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
     for n in networks {

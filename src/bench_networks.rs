@@ -49,7 +49,7 @@ pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize)
 }
 
 /// Forward + backward of one activation over 4096 × 256 values, in ms: burn's ELU
-/// composition, the relu-based one (`models::elu` picks the faster per backend), and ReLU.
+/// composition, modskill's fused ELU (`models::elu`), and ReLU.
 pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
     let device = kind.device().autodiff();
     device.seed(0);
@@ -61,7 +61,7 @@ pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
     };
     [
         time(&|x| burn::tensor::activation::elu(x, 1.0)),
-        time(&|x| burn::tensor::activation::relu(x.clone()) + x.clamp_max(0.0).exp().sub_scalar(1.0)),
+        time(&|x| crate::models::elu(x)),
         time(&|x| burn::tensor::activation::relu(x)),
     ]
 }

@@ -8,32 +8,16 @@ use burn::tensor::activation;
 /// The hidden-layer nonlinearity.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
 pub enum Activation {
-    /// ELU (α = 1), rsl_rl's default for legged locomotion.
+    /// ELU (α = 1), rsl_rl's default for legged locomotion (`models::elu`: one fused pass).
     Elu,
     Relu,
     Tanh,
 }
 
-/// ELU(x) = x for x > 0, eˣ − 1 otherwise (α = 1).
-///
-/// burn composes it from a comparison, exp and `mask_where`; on flex (the default backend) the
-/// same function as relu(x) + (e^{min(x, 0)} − 1) takes about half the time, on ndarray about
-/// twice (`modskill bench`, "ELU fwd+bwd"). So each backend gets its faster form; values and
-/// gradients are tested equal.
-pub fn elu<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    #[allow(deprecated)]
-    let ndarray = x.device() == Device::ndarray();
-    if ndarray {
-        activation::elu(x, 1.0)
-    } else {
-        activation::relu(x.clone()) + x.clamp_max(0.0).exp().sub_scalar(1.0)
-    }
-}
-
 impl Activation {
     pub fn apply<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         match self {
-            Activation::Elu => elu(x),
+            Activation::Elu => super::elu::elu(x),
             Activation::Relu => activation::relu(x),
             Activation::Tanh => activation::tanh(x),
         }
@@ -90,30 +74,8 @@ impl Mlp {
 }
 
 #[cfg(test)]
-#[allow(deprecated)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn our_elu_equals_burns_in_values_and_gradients() {
-        let device = Device::flex().autodiff();
-        assert_ne!(device, Device::ndarray().autodiff(), "flex takes the relu form");
-        let values: Vec<f32> = (-40..=40).map(|i| i as f32 * 0.1).collect();
-        let n = values.len();
-        let x = Tensor::<1>::from_data(TensorData::new(values, [n]), &device).require_grad();
-        let weights = Tensor::<1>::from_data(
-            TensorData::new((0..n).map(|i| 1.0 + i as f32 * 0.01).collect::<Vec<_>>(), [n]),
-            &device,
-        );
-        let ours = elu(x.clone());
-        let theirs = activation::elu(x.clone(), 1.0);
-        let diff = (ours.clone() - theirs.clone()).abs().max().into_scalar::<f32>();
-        assert!(diff < 1e-6, "values differ by {diff}");
-        let g_ours = x.grad(&(ours * weights.clone()).sum().backward()).unwrap();
-        let g_theirs = x.grad(&(theirs * weights).sum().backward()).unwrap();
-        let diff = (g_ours - g_theirs).abs().max().into_scalar::<f32>();
-        assert!(diff < 1e-6, "gradients differ by {diff}");
-    }
 
     #[test]
     fn shapes_and_parameter_count() {

@@ -4,6 +4,7 @@
 mod actor_critic;
 mod discriminator;
 mod discriminator_spec;
+mod elu;
 mod gaussian;
 mod gram_schmidt;
 mod mlp;
@@ -13,8 +14,9 @@ mod params;
 pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
 pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
+pub use elu::elu;
 pub use gaussian::{gaussian_entropy, gaussian_log_prob, sample_gaussian};
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
-pub use mlp::{elu, Activation, Mlp, MlpConfig};
+pub use mlp::{Activation, Mlp, MlpConfig};
 pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
 pub use params::{params_markdown, policy_params, PolicyParams};
