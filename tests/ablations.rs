@@ -59,6 +59,15 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
             "{v}: one log row per iteration"
         );
         Config::from_file(&run.join("config.toml")).unwrap();
+        let skills = std::fs::read_to_string(run.join("skills.md")).unwrap();
+        assert_eq!(
+            skills
+                .lines()
+                .filter(|l| l.starts_with("| ") && !l.starts_with("| skill"))
+                .count(),
+            4,
+            "{skills}"
+        );
     }
 }
 

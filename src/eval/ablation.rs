@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
-use super::report::{bounds_description, coverage_row, table_bounds, CoverageRow};
+use super::report::{bounds_description, coverage_row, skill_summary, table_bounds, CoverageRow};
 use super::rollout::{rollout_skills, EvalError, SkillTrajectory, TrainedPolicy};
 use crate::algo::{PolicySnapshot, RunDir};
 use crate::bench::{machine_description, today};
@@ -257,6 +257,14 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
             let skills: Vec<usize> = (0..policy.config.skills.count).collect();
             let trajectories = rollout_skills(&policy, &skills, eval)?;
             let log = read_log(&RunDir::new(&dir).log())?;
+            let summary = format!(
+                "# {variant}, seed {}: what each skill does ({} s from the settled standing pose)\n\n{}",
+                policy.config.seed,
+                eval.seconds,
+                skill_summary(&trajectories)
+            );
+            let path = dir.join("skills.md");
+            std::fs::write(&path, summary).map_err(|source| EvalError::Io { path, source })?;
             runs.push(EvaluatedRun {
                 variant,
                 seed: policy.config.seed,

@@ -48,7 +48,14 @@ fn elu_with_derivative(x: &[f32]) -> (Vec<f32>, Vec<f32>) {
 }
 
 /// ELU(x) = x for x > 0, eˣ − 1 otherwise, differentiable through autodiff.
+///
+/// On ndarray, reading a tensor out and back costs more than burn's own composition saves
+/// (`modskill bench`, "ELU fwd+bwd"), so there it is burn's `activation::elu`.
 pub fn elu<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    #[allow(deprecated)]
+    if x.device() == Device::ndarray() {
+        return burn::tensor::activation::elu(x, 1.0);
+    }
     let (device, shape) = (x.device(), x.shape());
     let values = x
         .clone()
