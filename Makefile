@@ -18,4 +18,4 @@ test: setup
 	$(CARGO) test --release
 
 bench: setup
-	$(CARGO) run --release -- bench physics
+	$(CARGO) run --release -- bench

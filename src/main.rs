@@ -117,32 +117,7 @@ enum Command {
     },
     /// Measures throughput (physics, networks, the whole training loop, per backend) in one
     /// run and writes the tables to results/bench.md.
-    Bench {
-        #[arg(value_enum, default_value = "all")]
-        what: BenchWhat,
-        /// Config whose training settings the loop measurement uses.
-        #[arg(long, default_value = "configs/quick.toml")]
-        config: PathBuf,
-        /// Env counts of the physics measurement, comma-separated.
-        #[arg(long, value_delimiter = ',', default_values_t = [64, 256])]
-        envs: Vec<usize>,
-        /// Env counts of the training-loop measurement, comma-separated.
-        #[arg(long, value_delimiter = ',', default_values_t = [64, 256, 1024])]
-        loop_envs: Vec<usize>,
-        /// Policy steps per physics measurement.
-        #[arg(long, default_value_t = 1000)]
-        steps: usize,
-        /// Backends of the network and loop measurements.
-        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [DeviceKind::Flex, DeviceKind::Ndarray])]
-        backends: Vec<DeviceKind>,
-        /// Where to write the markdown tables.
-        #[arg(long, default_value = "results/bench.md")]
-        out: PathBuf,
-        /// A Python with PyTorch: also run the reference training step
-        /// (../shared/reference/torch_mlp_step.py, B = 4096) in this run, for the ratio.
-        #[arg(long)]
-        torch: Option<PathBuf>,
-    },
+    Bench(BenchArgs),
 }
 
 #[derive(clap::Args)]
@@ -169,6 +144,34 @@ struct TrainArgs {
     /// Continue the run in this folder from its checkpoint, with its config.
     #[arg(long, conflicts_with = "out")]
     resume: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    #[arg(value_enum, default_value = "all")]
+    what: BenchWhat,
+    /// Config whose training settings the loop measurement uses.
+    #[arg(long, default_value = "configs/quick.toml")]
+    config: PathBuf,
+    /// Env counts of the physics measurement, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [64, 256])]
+    envs: Vec<usize>,
+    /// Env counts of the training-loop measurement, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [64, 256, 1024])]
+    loop_envs: Vec<usize>,
+    /// Policy steps per physics measurement.
+    #[arg(long, default_value_t = 1000)]
+    steps: usize,
+    /// Backends of the network and loop measurements.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [DeviceKind::Flex, DeviceKind::Ndarray])]
+    backends: Vec<DeviceKind>,
+    /// Where to write the markdown tables.
+    #[arg(long, default_value = "results/bench.md")]
+    out: PathBuf,
+    /// A Python with PyTorch: also run the reference training step
+    /// (../shared/reference/torch_mlp_step.py, B = 4096) in this run, for the ratio.
+    #[arg(long)]
+    torch: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -221,25 +224,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info {
             what: InfoWhat::Models { skills },
         } => info_models(skills),
-        Command::Bench {
-            what,
-            config,
-            envs,
-            loop_envs,
-            steps,
-            backends,
-            out,
-            torch,
-        } => bench_all(
-            what,
-            &config,
-            &envs,
-            &loop_envs,
-            steps,
-            &backends,
-            &out,
-            torch.as_deref(),
-        ),
+        Command::Bench(args) => bench_all(&args),
     }
 }
 
@@ -409,6 +394,10 @@ fn ablation(
             return Ok(());
         }
     }
+    if plan.only.is_some() && !report_only {
+        println!("cell trained; build the tables with --report once every cell has finished");
+        return Ok(());
+    }
     let table = report(&plan)?;
     println!("{table}\nwritten to {}", plan.dir().display());
     Ok(())
@@ -533,16 +522,18 @@ fn info_models(n_skills: usize) -> Result<()> {
     Ok(())
 }
 
-fn bench_all(
-    what: BenchWhat,
-    config_path: &Path,
-    env_counts: &[usize],
-    loop_envs: &[usize],
-    steps: usize,
-    backends: &[DeviceKind],
-    out: &Path,
-    torch: Option<&Path>,
-) -> Result<()> {
+fn bench_all(args: &BenchArgs) -> Result<()> {
+    let BenchArgs {
+        what,
+        config: config_path,
+        envs: env_counts,
+        loop_envs,
+        steps,
+        backends,
+        out,
+        torch,
+    } = args;
+    let (what, steps, torch) = (*what, *steps, torch.as_deref());
     if env_counts.is_empty() || env_counts.contains(&0) || loop_envs.contains(&0) || steps == 0 {
         bail!("--envs and --loop-envs need positive env counts and --steps a positive number");
     }

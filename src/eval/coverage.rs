@@ -27,9 +27,9 @@ impl Bounds {
         };
         for set in sets {
             for s in set {
-                for d in 0..9 {
-                    b.lo[d] = b.lo[d].min(s[d]);
-                    b.hi[d] = b.hi[d].max(s[d]);
+                for ((lo, hi), x) in b.lo.iter_mut().zip(b.hi.iter_mut()).zip(s) {
+                    *lo = lo.min(*x);
+                    *hi = hi.max(*x);
                 }
             }
         }
