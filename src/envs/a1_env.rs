@@ -139,7 +139,6 @@ pub struct A1EnvSnapshot {
     body_inertia: Vec<[f64; 3]>,
     rng: ChaCha8Rng,
     episode: EpisodeParams,
-    last_action: [f32; 12],
     action_queue: Vec<[f32; 12]>,
     queue_head: usize,
     prev_joint_vel: [f64; 12],
@@ -155,9 +154,7 @@ pub struct A1Env {
     data: MjData<Box<MjModel>>,
     rng: ChaCha8Rng,
     episode: EpisodeParams,
-    /// a_{t−1}: the policy's latest (clipped) action, part of o^p.
-    last_action: [f32; 12],
-    /// The last MAX_ACTION_DELAY + 1 actions, newest at `queue_head`.
+    /// The last MAX_ACTION_DELAY + 1 actions, newest at `queue_head`: that one is a_{t−1} of o^p.
     action_queue: [[f32; 12]; MAX_ACTION_DELAY + 1],
     queue_head: usize,
     prev_joint_vel: [f64; 12],
@@ -177,7 +174,6 @@ impl A1Env {
             data,
             rng,
             episode: EpisodeParams::default(),
-            last_action: [0.0; 12],
             action_queue: [[0.0; 12]; MAX_ACTION_DELAY + 1],
             queue_head: 0,
             prev_joint_vel: [0.0; 12],
@@ -200,7 +196,6 @@ impl A1Env {
             body_inertia: model.body_inertia().to_vec(),
             rng: self.rng.clone(),
             episode: self.episode,
-            last_action: self.last_action,
             action_queue: self.action_queue.to_vec(),
             queue_head: self.queue_head,
             prev_joint_vel: self.prev_joint_vel,
@@ -234,7 +229,6 @@ impl A1Env {
         self.data.forward();
         self.rng = snapshot.rng.clone();
         self.episode = snapshot.episode;
-        self.last_action = snapshot.last_action;
         self.action_queue.copy_from_slice(&snapshot.action_queue);
         self.queue_head = snapshot.queue_head;
         self.prev_joint_vel = snapshot.prev_joint_vel;
@@ -292,7 +286,6 @@ impl A1Env {
         }
         self.data.forward();
 
-        self.last_action = [0.0; 12];
         self.action_queue = [[0.0; 12]; MAX_ACTION_DELAY + 1];
         self.prev_joint_vel = self.joint_vel(a1);
         self.last_torque = [0.0; 12];
@@ -372,7 +365,7 @@ impl A1Env {
     /// o^p (Eq. 2): o^m followed by the previous action.
     fn write_policy_obs(&self, motion: &[f32], out: &mut [f32]) {
         out[..MOTION_OBS].copy_from_slice(motion);
-        out[MOTION_OBS..].copy_from_slice(&self.last_action);
+        out[MOTION_OBS..].copy_from_slice(&self.action_queue[self.queue_head]);
     }
 
     fn write_reset_obs(&mut self, ctx: &A1Context, row: &mut StepRow) {
@@ -417,7 +410,6 @@ impl A1Env {
         }
 
         self.write_motion_obs(ctx, row.final_obs_motion);
-        self.last_action = action;
         self.write_policy_obs(row.final_obs_motion, row.final_obs_policy);
         let base = self.base_state(a1);
         let joint_vel = self.joint_vel(a1);
