@@ -48,21 +48,23 @@ pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize)
     })
 }
 
-/// Forward + backward of one activation over 4096 × 256 values, in ms: burn's ELU
-/// composition, modskill's fused ELU (`models::elu`), and ReLU.
+/// Forward + backward of σ(z + b) over 4096 × 256 values, in ms: burn's ELU composition,
+/// modskill's fused bias + ELU op (`models::bias_elu`), and ReLU. Each call gets a fresh
+/// z = z₀ · 1, as a layer gets a fresh product to activate.
 pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
     let device = kind.device().autodiff();
     device.seed(0);
-    let x = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), &device).require_grad();
-    let time = |f: &dyn Fn(Tensor<2>) -> Tensor<2>| {
+    let z = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), &device).require_grad();
+    let b = Tensor::<1>::random([256], Distribution::Normal(0.0, 1.0), &device).require_grad();
+    let time = |f: &dyn Fn(Tensor<2>, Tensor<1>) -> Tensor<2>| {
         median_ms(3, 15, || {
-            let _ = f(x.clone()).sum().backward();
+            let _ = f(z.clone() * 1.0, b.clone()).sum().backward();
         })
     };
     [
-        time(&|x| burn::tensor::activation::elu(x, 1.0)),
-        time(&|x| crate::models::elu(x)),
-        time(&|x| burn::tensor::activation::relu(x)),
+        time(&|z, b| burn::tensor::activation::elu(z + b.unsqueeze(), 1.0)),
+        time(&|z, b| crate::models::bias_elu(z, b)),
+        time(&|z, b| burn::tensor::activation::relu(z + b.unsqueeze())),
     ]
 }
 

@@ -2,6 +2,7 @@
 //! trained with PPO) for the Unitree A1 in MuJoCo.
 
 pub mod algo;
+pub mod allocator;
 pub mod bench;
 pub mod bench_networks;
 pub mod config;

@@ -195,6 +195,7 @@ enum BenchWhat {
 }
 
 fn main() {
+    modskill::allocator::keep_freed_memory();
     if let Err(err) = run(Cli::parse()) {
         eprintln!("error: {err:#}");
         std::process::exit(1);

@@ -4,7 +4,7 @@
 mod actor_critic;
 mod discriminator;
 mod discriminator_spec;
-mod elu;
+mod fused;
 mod gaussian;
 mod gram_schmidt;
 mod mlp;
@@ -14,7 +14,7 @@ mod params;
 pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
 pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
-pub use elu::elu;
+pub use fused::{bias_elu, linear_elu, BiasEluOps};
 pub use gaussian::{gaussian_entropy, gaussian_log_prob, sample_gaussian};
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
 pub use mlp::{Activation, Mlp, MlpConfig};

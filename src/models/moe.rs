@@ -79,6 +79,11 @@ impl ExpertLayer {
     fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         x.matmul(self.weight.val()) + self.bias.val()
     }
+
+    /// σ(x W + b), the activation fused with the bias where it can be.
+    fn forward_activated(&self, x: Tensor<3>, activation: Activation) -> Tensor<3> {
+        activation.biased(x.matmul(self.weight.val()), self.bias.val())
+    }
 }
 
 #[derive(Module, Debug)]
@@ -143,15 +148,16 @@ impl Moe {
         let [batch, d_input] = x.dims();
         let e = self.n_experts;
         // u_i = E_i(o^p, k): every expert's hidden layers as one batched product per depth.
-        let h = self.activation.apply(self.expert_input.forward(x.clone()));
+        let h = self.activation.linear(&self.expert_input, x.clone());
         let width = h.dims()[1] / e;
         let mut h3 = h.reshape([batch, e, width]).swap_dims(0, 1); // [E, B, h₀]
         let last = self.expert_layers.len() - 1;
         for (i, layer) in self.expert_layers.iter().enumerate() {
-            h3 = layer.forward(h3);
-            if i < last {
-                h3 = self.activation.apply(h3);
-            }
+            h3 = if i < last {
+                layer.forward_activated(h3, self.activation)
+            } else {
+                layer.forward(h3)
+            };
         }
         let experts = h3.swap_dims(0, 1); // [B, E, F]
         let features = if self.orthogonal {
