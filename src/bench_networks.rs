@@ -49,7 +49,7 @@ pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize)
 }
 
 /// Forward + backward of σ(z + b) over 4096 × 256 values, in ms: burn's ELU composition,
-/// modskill's fused bias + ELU op (`models::bias_elu`), and ReLU. Each call gets a fresh
+/// modskill's fused bias + ELU op (`Activation::biased`), and ReLU. Each call gets a fresh
 /// z = z₀ · 1, as a layer gets a fresh product to activate.
 pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
     let device = kind.device().autodiff();
@@ -63,7 +63,7 @@ pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
     };
     [
         time(&|z, b| burn::tensor::activation::elu(z + b.unsqueeze(), 1.0)),
-        time(&|z, b| crate::models::bias_elu(z, b)),
+        time(&|z, b| Activation::Elu.biased(z, b)),
         time(&|z, b| burn::tensor::activation::relu(z + b.unsqueeze())),
     ]
 }

@@ -6,7 +6,8 @@ use burn::module::Param;
 use burn::prelude::*;
 
 use super::gaussian::{gaussian_entropy, gaussian_log_prob};
-use super::mlp::{Activation, Mlp, MlpConfig};
+use super::activation::Activation;
+use super::mlp::{Mlp, MlpConfig};
 use super::moe::{ExpertWeighting, Moe, MoeConfig};
 
 /// The policy architecture of the paper's second ablation (Section V-B).

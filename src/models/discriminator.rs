@@ -4,7 +4,8 @@
 use burn::prelude::*;
 use burn::tensor::activation;
 
-use super::mlp::{Activation, Mlp, MlpConfig};
+use super::activation::Activation;
+use super::mlp::{Mlp, MlpConfig};
 
 #[derive(Config, Debug)]
 pub struct DiscriminatorSetConfig {

@@ -1,59 +1,41 @@
-//! The hidden layer h = ELU(x W + b) with the bias and the activation as one backend op.
+//! σ(z + b) as one burn backend op with its own backward, for the hidden layers h = σ(x W + b).
 //!
-//! burn's CPU backends compose ELU from five element-wise tensor ops (and `exp` is a scalar loop),
-//! and add the bias as a sixth: in an MLP training step these cost as much as the matrix
-//! products. Here the product x W stays burn's `linear` op, and `bias_elu` is a burn backend
-//! extension op with its own backward:
+//! burn's CPU backends add the bias as one element-wise tensor op and compose ELU from five more
+//! (with `exp` a scalar loop): in an MLP training step these cost as much as the matrix products.
+//! Here the product x W stays burn's `linear` op, and `bias_activation` is a backend extension
+//! op:
 //!
-//! - forward, one parallel pass in place over z = x W: y = ELU(z + b);
-//! - backward, one pass: ∂z = ∂y ⊙ ELU'(z + b), where ELU'(z + b) = min(y, 0) + 1 is read
-//!   from the saved output y; ∂b = Σ_rows ∂z.
+//! - forward, one parallel pass in place over z = x W: y = σ(z + b);
+//! - backward, one pass: ∂z = ∂y ⊙ σ'(z + b), with σ' read from the saved output y
+//!   (ELU: min(y, 0) + 1; ReLU: [y > 0]; tanh: 1 − y²); ∂b = Σ_rows ∂z.
 //!
-//! The op runs on the Flex backend (and its autodiff wrapper). Every other device takes burn's
-//! composition, which is also the reference the tests compare values and gradients with.
+//! It runs on the Flex backend and its autodiff wrapper; `Activation::biased` gives every other
+//! device burn's composition, which is also what the tests compare values and gradients with.
 
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{backend_extension, Autodiff, Backend, Dispatch, Flex, TensorMetadata};
-use burn::nn::Linear;
-use burn::prelude::*;
-use burn::tensor::module::linear;
-use burn::tensor::{activation, DType, Shape};
+use burn::backend::{backend_extension, Autodiff, Backend, Flex, TensorMetadata};
+use burn::tensor::{DType, Shape};
 use rayon::prelude::*;
+
+use super::activation::Activation;
 
 /// Elements per parallel task: large enough that rayon's overhead is noise.
 const CHUNK: usize = 16_384;
 
-/// ELU(z + b) with the bias broadcast over the rows of z: z is [.., R, C] and b is [C], or b is
-/// [G.., 1, C] with one bias row per leading index of z (the experts of `moe::ExpertLayer`).
-pub fn bias_elu<const D: usize, const DB: usize>(z: Tensor<D>, bias: Tensor<DB>) -> Tensor<D> {
-    if z.device() == Device::flex() && z.dtype() == DType::F32 && bias.dtype() == DType::F32 {
-        Tensor::from_dispatch(<Dispatch as BiasEluOps>::bias_elu(z.into_dispatch(), bias.into_dispatch()))
-    } else {
-        activation::elu(z + bias.unsqueeze::<D>(), 1.0)
-    }
-}
-
-/// ELU(x W + b) of one `Linear` layer.
-pub fn linear_elu<const D: usize>(layer: &Linear, x: Tensor<D>) -> Tensor<D> {
-    match &layer.bias {
-        Some(bias) => bias_elu(linear(x, layer.weight.val(), None), bias.val()),
-        None => activation::elu(layer.forward(x), 1.0),
-    }
-}
-
-/// ELU(z + b), b broadcast over the rows of z as in [`bias_elu`].
+/// σ(z + b) with the bias broadcast over the rows of z: z is [.., R, C] and b is [C], or b is
+/// [G, 1, C] with one bias row per leading index of z (the experts of `moe::ExpertLayer`).
 #[backend_extension(Flex, Autodiff)]
-pub trait BiasEluOps: Backend {
-    fn bias_elu(z: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self>;
+pub trait BiasActivationOps: Backend {
+    fn bias_activation(z: FloatTensor<Self>, bias: FloatTensor<Self>, activation: Activation) -> FloatTensor<Self>;
 }
 
-/// ∂z = ∂y ⊙ (min(y, 0) + 1): ELU's derivative from its output y.
-pub trait EluBackward: Backend {
-    fn elu_backward(y: FloatTensor<Self>, grad_y: FloatTensor<Self>) -> FloatTensor<Self>;
+/// ∂z = ∂y ⊙ σ'(z + b), σ' computed from the output y = σ(z + b).
+pub trait ActivationBackward: Backend {
+    fn activation_backward(y: FloatTensor<Self>, grad_y: FloatTensor<Self>, activation: Activation) -> FloatTensor<Self>;
 }
 
 /// eˣ for x ≤ 0, to about 1 ulp: x = n ln 2 + r with |r| ≤ ln 2 / 2, eʳ by its Taylor polynomial
@@ -79,6 +61,7 @@ fn exp_nonpositive(x: f32) -> f32 {
     p * two_to_n
 }
 
+/// ELU (α = 1): x for x > 0, eˣ − 1 otherwise.
 #[inline(always)]
 fn elu(x: f32) -> f32 {
     let negative = exp_nonpositive(x.min(0.0)) - 1.0;
@@ -89,36 +72,58 @@ fn elu(x: f32) -> f32 {
     }
 }
 
-/// rows ← ELU(rows + b), for each row of `rows`.
+/// tanh x = sign(x) (1 − e^(−2|x|)) / (1 + e^(−2|x|)).
 #[inline(always)]
-fn bias_elu_rows(rows: &mut [f32], bias: &[f32]) {
+fn tanh(x: f32) -> f32 {
+    let e = exp_nonpositive(-2.0 * x.abs());
+    ((1.0 - e) / (1.0 + e)).copysign(x)
+}
+
+#[inline(always)]
+fn relu(x: f32) -> f32 {
+    x.max(0.0)
+}
+
+/// rows ← σ(rows + b), for each row of `rows`.
+#[inline(always)]
+fn bias_activation_rows(rows: &mut [f32], bias: &[f32], sigma: impl Fn(f32) -> f32) {
     for row in rows.chunks_exact_mut(bias.len()) {
         for (v, &b) in row.iter_mut().zip(bias) {
-            *v = elu(*v + b);
+            *v = sigma(*v + b);
         }
     }
 }
 
-/// ∂y ← ∂y ⊙ (min(y, 0) + 1).
+/// ∂y ← ∂y ⊙ σ'(y), σ' as a function of the output.
 #[inline(always)]
-fn elu_backward_values(grad: &mut [f32], y: &[f32]) {
+fn backward_values(grad: &mut [f32], y: &[f32], derivative: impl Fn(f32) -> f32) {
     for (g, &y) in grad.iter_mut().zip(y) {
-        *g *= y.min(0.0) + 1.0;
+        *g *= derivative(y);
     }
 }
 
-/// `kernel(a, b)`, compiled for AVX2 + FMA when the CPU has them (the default x86-64 target
-/// vectorizes for SSE2 only: 4 lanes instead of 8).
+/// `kernel(a, b)`, compiled for AVX-512 or AVX2 + FMA when the CPU has them (the default
+/// x86-64 target vectorizes for SSE2 only: 4 lanes instead of 16 or 8).
 #[inline(always)]
-fn with_avx2<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
+fn with_simd<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    {
+        #[target_feature(enable = "avx512f")]
+        fn avx512<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
+            kernel(a, b)
+        }
         #[target_feature(enable = "avx2,fma")]
         fn avx2<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
             kernel(a, b)
         }
-        // SAFETY: the CPU was just found to have both features.
-        return unsafe { avx2(kernel, a, b) };
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU was just found to have the feature.
+            return unsafe { avx512(kernel, a, b) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: as above.
+            return unsafe { avx2(kernel, a, b) };
+        }
     }
     kernel(a, b)
 }
@@ -144,8 +149,8 @@ fn contiguous_f32(tensor: FlexTensor) -> FlexTensor {
     }
 }
 
-impl BiasEluOps for Flex {
-    fn bias_elu(z: FlexTensor, bias: FlexTensor) -> FlexTensor {
+impl BiasActivationOps for Flex {
+    fn bias_activation(z: FlexTensor, bias: FlexTensor, activation: Activation) -> FlexTensor {
         let cols = *z.shape().last().expect("z has a last dimension");
         let bias = contiguous_f32(bias);
         let bias = bias.as_slice::<f32>().expect("f32");
@@ -154,46 +159,55 @@ impl BiasEluOps for Flex {
         let groups = bias.len() / cols;
         assert!(
             groups > 0 && bias.len().is_multiple_of(cols) && values.len().is_multiple_of(groups * cols),
-            "bias_elu: a bias of {} values does not broadcast over z's rows of {cols}",
+            "bias_activation: a bias of {} values does not broadcast over z's rows of {cols}",
             bias.len()
         );
         let rows_per_task = (CHUNK / cols).max(1);
         let group_len = values.len() / groups;
         for (group, bias) in values.chunks_exact_mut(group_len).zip(bias.chunks_exact(cols)) {
-            group
-                .par_chunks_mut(rows_per_task * cols)
-                .for_each(|rows| with_avx2(bias_elu_rows, rows, bias));
+            group.par_chunks_mut(rows_per_task * cols).for_each(|rows| match activation {
+                Activation::Elu => with_simd(|r, b| bias_activation_rows(r, b, elu), rows, bias),
+                Activation::Relu => with_simd(|r, b| bias_activation_rows(r, b, relu), rows, bias),
+                Activation::Tanh => with_simd(|r, b| bias_activation_rows(r, b, tanh), rows, bias),
+            });
         }
         z
     }
 }
 
-impl EluBackward for Flex {
-    fn elu_backward(y: FlexTensor, grad_y: FlexTensor) -> FlexTensor {
+impl ActivationBackward for Flex {
+    fn activation_backward(y: FlexTensor, grad_y: FlexTensor, activation: Activation) -> FlexTensor {
         let y = contiguous_f32(y);
         let y = y.as_slice::<f32>().expect("y is f32");
         let mut grad = owned_f32(grad_y);
         let values = grad.try_storage_mut::<f32>().expect("owned");
-        assert_eq!(values.len(), y.len(), "ELU backward: ∂y and y have one shape");
+        assert_eq!(values.len(), y.len(), "activation backward: ∂y and y have one shape");
+        let elu_prime = |y: f32| y.min(0.0) + 1.0;
+        let relu_prime = |y: f32| if y > 0.0 { 1.0 } else { 0.0 };
+        let tanh_prime = |y: f32| 1.0 - y * y;
         values
             .par_chunks_mut(CHUNK)
             .zip(y.par_chunks(CHUNK))
-            .for_each(|(g, y)| with_avx2(elu_backward_values, g, y));
+            .for_each(|(g, y)| match activation {
+                Activation::Elu => with_simd(|g, y| backward_values(g, y, elu_prime), g, y),
+                Activation::Relu => with_simd(|g, y| backward_values(g, y, relu_prime), g, y),
+                Activation::Tanh => with_simd(|g, y| backward_values(g, y, tanh_prime), g, y),
+            });
         grad
     }
 }
 
 #[derive(Debug)]
-struct BiasElu;
+struct BiasActivation;
 
-impl<B: Backend + EluBackward> Backward<B, 2> for BiasElu {
-    /// The output y and the bias's shape.
-    type State = (B::FloatTensorPrimitive, Shape);
+impl<B: Backend + ActivationBackward> Backward<B, 2> for BiasActivation {
+    /// The output y, the bias's shape, σ.
+    type State = (B::FloatTensorPrimitive, Shape, Activation);
 
     fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let [z_node, bias_node] = ops.parents;
-        let (y, bias_shape) = ops.state;
-        let grad_z = B::elu_backward(y, grads.consume::<B>(&ops.node));
+        let (y, bias_shape, activation) = ops.state;
+        let grad_z = B::activation_backward(y, grads.consume::<B>(&ops.node), activation);
         if let Some(node) = bias_node {
             // ∂b = Σ over the rows that each bias row was added to.
             let (cols, bias_len) = (*grad_z.shape().last().unwrap(), bias_shape.num_elements());
@@ -208,18 +222,18 @@ impl<B: Backend + EluBackward> Backward<B, 2> for BiasElu {
     }
 }
 
-impl<B: Backend + BiasEluOps + EluBackward, C: CheckpointStrategy> BiasEluOps for Autodiff<B, C> {
-    fn bias_elu(z: FloatTensor<Self>, bias: FloatTensor<Self>) -> FloatTensor<Self> {
+impl<B: Backend + BiasActivationOps + ActivationBackward, C: CheckpointStrategy> BiasActivationOps for Autodiff<B, C> {
+    fn bias_activation(z: FloatTensor<Self>, bias: FloatTensor<Self>, activation: Activation) -> FloatTensor<Self> {
         // Taking z apart leaves its buffer to this op alone, so the forward runs in place.
         let ((z, z_node), (bias, bias_node)) = (z.into_parts(), bias.into_parts());
         let bias_shape = bias.shape();
-        let y = B::bias_elu(z, bias);
-        match BiasElu
+        let y = B::bias_activation(z, bias, activation);
+        match BiasActivation
             .prepare::<C>([z_node, bias_node])
             .compute_bound()
             .stateful()
         {
-            OpsKind::Tracked(prep) => prep.finish((y.clone(), bias_shape), y),
+            OpsKind::Tracked(prep) => prep.finish((y.clone(), bias_shape, activation), y),
             OpsKind::UnTracked(prep) => prep.finish(y),
         }
     }
@@ -228,8 +242,6 @@ impl<B: Backend + BiasEluOps + EluBackward, C: CheckpointStrategy> BiasEluOps fo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::nn::LinearConfig;
-    use burn::tensor::Distribution;
 
     #[test]
     fn exp_is_accurate_over_the_negative_range() {
@@ -242,81 +254,12 @@ mod tests {
         assert!(worst < 5e-7, "worst relative error {worst}");
     }
 
-    fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
-        (a - b).abs().max().into_scalar::<f32>()
-    }
-
-    /// Values and the gradients of x, W and b equal burn's `elu(layer.forward(x))`, in 2-D and
-    /// 3-D, with the input both tracked and constant.
     #[test]
-    fn values_and_gradients_equal_burns_composition() {
-        let device = Device::flex().autodiff();
-        device.seed(3);
-        let layer = LinearConfig::new(40, 70).init(&device);
-        for x in [
-            Tensor::<2>::random([33, 40], Distribution::Normal(0.0, 2.0), &device).require_grad(),
-            Tensor::<2>::random([5000, 40], Distribution::Normal(0.0, 2.0), &device),
-        ] {
-            let w = Tensor::<2>::random([x.dims()[0], 70], Distribution::Normal(0.0, 1.0), &device);
-            let ours = linear_elu(&layer, x.clone());
-            let theirs = activation::elu(layer.forward(x.clone()), 1.0);
-            assert!(max_abs_diff(ours.clone(), theirs.clone()) < 1e-5);
-            let g_ours = (ours * w.clone()).sum().backward();
-            let g_theirs = (theirs * w).sum().backward();
-            let weight = layer.weight.val();
-            let bias = layer.bias.as_ref().unwrap().val();
-            assert!(max_abs_diff(weight.grad(&g_ours).unwrap(), weight.grad(&g_theirs).unwrap()) < 1e-3);
-            assert!(max_abs_diff(bias.grad(&g_ours).unwrap(), bias.grad(&g_theirs).unwrap()) < 1e-3);
-            if x.is_require_grad() {
-                assert!(max_abs_diff(x.grad(&g_ours).unwrap(), x.grad(&g_theirs).unwrap()) < 1e-4);
-            }
-        }
-        let x3 = Tensor::<3>::random([4, 9, 40], Distribution::Normal(0.0, 2.0), &device);
-        let diff = max_abs_diff(linear_elu(&layer, x3.clone()), activation::elu(layer.forward(x3), 1.0));
-        assert!(diff < 1e-5, "3-D values differ by {diff}");
-    }
-
-    /// One bias row per expert: z [E, B, C] with b [E, 1, C], as `moe::ExpertLayer` uses it.
-    #[test]
-    fn per_group_bias_values_and_gradients_equal_burns_composition() {
-        let device = Device::flex().autodiff();
-        device.seed(5);
-        let z = Tensor::<3>::random([3, 50, 64], Distribution::Normal(0.0, 2.0), &device).require_grad();
-        let b = Tensor::<3>::random([3, 1, 64], Distribution::Normal(0.0, 1.0), &device).require_grad();
-        let w = Tensor::<3>::random([3, 50, 64], Distribution::Normal(0.0, 1.0), &device);
-        let ours = bias_elu(z.clone() * 1.0, b.clone());
-        let theirs = activation::elu(z.clone() + b.clone(), 1.0);
-        assert!(max_abs_diff(ours.clone(), theirs.clone()) < 1e-5);
-        let (g_ours, g_theirs) = ((ours * w.clone()).sum().backward(), (theirs * w).sum().backward());
-        assert!(max_abs_diff(z.grad(&g_ours).unwrap(), z.grad(&g_theirs).unwrap()) < 1e-5);
-        assert!(max_abs_diff(b.grad(&g_ours).unwrap(), b.grad(&g_theirs).unwrap()) < 1e-4);
-    }
-
-    #[test]
-    fn plain_devices_and_other_backends_give_the_same_values() {
-        #[allow(deprecated)]
-        let devices = [Device::flex(), Device::ndarray(), Device::ndarray().autodiff()];
-        for device in devices {
-            device.seed(4);
-            let layer = LinearConfig::new(6, 5).init(&device);
-            let x = Tensor::<2>::random([7, 6], Distribution::Normal(0.0, 2.0), &device);
-            let diff = max_abs_diff(linear_elu(&layer, x.clone()), activation::elu(layer.forward(x), 1.0));
-            assert!(diff < 1e-6, "{device:?}: values differ by {diff}");
-        }
-    }
-
-    /// The input tensor of the op must not be overwritten when something else still holds it.
-    #[test]
-    fn a_shared_input_is_left_alone() {
-        let device = Device::flex();
-        let z = Tensor::<2>::from_floats([[-1.0, 2.0]], &device);
-        let bias = Tensor::<1>::from_floats([0.5, -3.0], &device);
-        let y = Tensor::<2>::from_dispatch(<Dispatch as BiasEluOps>::bias_elu(
-            z.clone().into_dispatch(),
-            bias.into_dispatch(),
-        ));
-        let y = y.into_data().try_into_vec::<f32>().unwrap();
-        assert!((y[0] - ((-0.5f32).exp() - 1.0)).abs() < 1e-6 && (y[1] - ((-1f32).exp() - 1.0)).abs() < 1e-6);
-        assert_eq!(z.into_data().try_into_vec::<f32>().unwrap(), vec![-1.0, 2.0]);
+    fn tanh_is_accurate() {
+        let worst = (-20_000..=20_000)
+            .map(|i| i as f32 / 1000.0)
+            .map(|x| (tanh(x) as f64 - (x as f64).tanh()).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-7, "worst absolute error {worst}");
     }
 }

@@ -3,39 +3,8 @@
 
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation;
 
-use super::fused;
-
-/// The hidden-layer nonlinearity.
-#[derive(Config, Debug, Copy, PartialEq, Eq)]
-pub enum Activation {
-    /// ELU (α = 1), rsl_rl's default for legged locomotion (with the bias, one fused op: `fused`).
-    Elu,
-    Relu,
-    Tanh,
-}
-
-impl Activation {
-    /// σ(z + b), the bias broadcast over the rows of z ([C], or [G.., 1, C]: see `fused::bias_elu`).
-    pub fn biased<const D: usize, const DB: usize>(&self, z: Tensor<D>, bias: Tensor<DB>) -> Tensor<D> {
-        match self {
-            Activation::Elu => fused::bias_elu(z, bias),
-            Activation::Relu => activation::relu(z + bias.unsqueeze::<D>()),
-            Activation::Tanh => activation::tanh(z + bias.unsqueeze::<D>()),
-        }
-    }
-
-    /// σ(x W + b) of one linear layer.
-    pub fn linear<const D: usize>(&self, layer: &Linear, x: Tensor<D>) -> Tensor<D> {
-        match (self, &layer.bias) {
-            (Activation::Elu, _) => fused::linear_elu(layer, x),
-            (_, Some(bias)) => self.biased(burn::tensor::module::linear(x, layer.weight.val(), None), bias.val()),
-            (Activation::Relu, None) => activation::relu(layer.forward(x)),
-            (Activation::Tanh, None) => activation::tanh(layer.forward(x)),
-        }
-    }
-}
+use super::activation::Activation;
 
 #[derive(Config, Debug)]
 pub struct MlpConfig {

@@ -1,6 +1,7 @@
 //! burn modules, written once for every backend: MLP, MoE / OMoE (Gram–Schmidt), the
 //! actor-critic, and discriminator sets over named observation slices.
 
+mod activation;
 mod actor_critic;
 mod discriminator;
 mod discriminator_spec;
@@ -14,9 +15,10 @@ mod params;
 pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
 pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
-pub use fused::{bias_elu, linear_elu, BiasEluOps};
+pub use fused::BiasActivationOps;
 pub use gaussian::{gaussian_entropy, gaussian_log_prob, sample_gaussian};
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
-pub use mlp::{Activation, Mlp, MlpConfig};
+pub use activation::Activation;
+pub use mlp::{Mlp, MlpConfig};
 pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
 pub use params::{params_markdown, policy_params, PolicyParams};

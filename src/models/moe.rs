@@ -10,7 +10,7 @@ use burn::prelude::*;
 use burn::tensor::activation;
 
 use super::gram_schmidt::gram_schmidt;
-use super::mlp::Activation;
+use super::activation::Activation;
 
 /// How the task encoder T weighs the experts.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
