@@ -13,9 +13,10 @@ setup:
 run: setup
 	$(CARGO) run --release -- ablation discriminator
 
-# The whole test suite, optimized (learning tests train networks).
+# The whole test suite, optimized (learning tests train networks), with the wgpu backend: its
+# test needs a Vulkan driver (a GPU's, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers).
 test: setup
-	$(CARGO) test --release
+	$(CARGO) test --release --features wgpu
 
 bench: setup
 	$(CARGO) run --release -- bench

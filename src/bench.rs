@@ -173,6 +173,21 @@ pub struct LoopRow {
     pub rollout: f64,
     pub update: f64,
     pub total: f64,
+    /// Floating-point operations of the networks per env step: inference, the discriminators'
+    /// reward and update, PPO's epochs (see `network_flops_per_env_step`).
+    pub flops_per_env_step: f64,
+}
+
+/// The network work of one env step of the training loop, in FLOPs, counting a multiply-add
+/// per weight for a forward pass and two more for its backward (a sample costs 2·P forward and
+/// 6·P forward + backward for a network of P weights; biases and activations are left out):
+/// the policy's and the discriminators' forward passes in the rollout, then every epoch of the
+/// discriminator and PPO updates.
+pub fn network_flops_per_env_step(config: &crate::config::Config, policy_weights: f64, disc_weights: f64) -> f64 {
+    let rollout = 2.0 * policy_weights + 2.0 * disc_weights;
+    let updates =
+        6.0 * disc_weights * config.discriminator.epochs as f64 + 6.0 * policy_weights * config.ppo.epochs as f64;
+    rollout + updates
 }
 
 /// Env-steps/s of the training loop (the second of two iterations, after warm-up) with
@@ -188,12 +203,15 @@ pub fn training_loop(
     let mut trainer = crate::run::a1_trainer(&config)?;
     trainer.train_iteration()?;
     let s = trainer.train_iteration()?;
+    let policy_weights = burn::module::Module::num_params(trainer.model()) as f64;
+    let disc_weights = burn::module::Module::num_params(trainer.discriminators()) as f64;
     Ok(LoopRow {
         backend,
         num_envs,
         rollout: s.rollout_steps_per_s,
         update: s.update_steps_per_s,
         total: s.total_steps_per_s,
+        flops_per_env_step: network_flops_per_env_step(&config, policy_weights, disc_weights),
     })
 }
 
@@ -213,14 +231,15 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn's / modskill's fused / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
+        "| backend | matmul [4096, 256] × [256, 256] (GFLOP/s) | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn's / modskill's fused / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
     for n in networks {
         let _ = writeln!(
             md,
-            "| {} | {:.1} | {:.1} | {:.1} / {:.1} / {:.1} | {:.0} | {:.0} | {:.0} |",
+            "| {} | {:.0} | {:.1} | {:.1} | {:.1} / {:.1} / {:.1} | {:.0} | {:.0} | {:.0} |",
             n.backend.name(),
+            n.matmul_gflops,
             n.mlp_step_elu_ms,
             n.mlp_step_relu_ms,
             n.activation_ms[0],
@@ -237,9 +256,9 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | envs | rollout | update | total | total / physics alone (all threads) |"
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling: physics + network FLOPs at the matmul rate |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
     let physics_at = |n: usize| {
         physics
             .iter()
@@ -248,16 +267,27 @@ pub fn networks_markdown(
             .map(|p| p.physics_all_threads)
     };
     for l in loops {
-        let ratio = physics_at(l.num_envs).map_or("–".to_string(), |p| format!("{:.1}%", 100.0 * l.total / p));
+        let physics = physics_at(l.num_envs);
+        let ratio = physics.map_or("–".to_string(), |p| format!("{:.1}%", 100.0 * l.total / p));
+        let matmul = networks.iter().find(|n| n.backend == l.backend).map(|n| n.matmul_gflops);
+        let ceiling = match (physics, matmul) {
+            (Some(p), Some(g)) => format!("{:.0}", 1.0 / (1.0 / p + l.flops_per_env_step / (g * 1e9))),
+            _ => "–".to_string(),
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} |",
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} |",
             l.backend.name(),
             l.num_envs,
             l.rollout,
             l.update,
-            l.total
+            l.total,
+            l.flops_per_env_step * 1e3 / 1e9,
         );
     }
+    let _ = writeln!(
+        md,
+        "\nThe ceiling is what the loop would reach if it cost nothing but the physics (its measured rate on all threads) and the networks' multiply-adds at the measured matrix-product rate: a bound on any implementation on this machine."
+    );
     md
 }

@@ -32,7 +32,7 @@ pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
 
 /// One training step of the reference MLP 45 → 256 → 256 → 128 → 12 (MSE, Adam) at `batch`.
 pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize) -> f64 {
-    let device = kind.device().autodiff();
+    let device = kind.open().expect("bench backends are opened by the caller").autodiff();
     device.seed(0);
     let mut mlp = MlpConfig::new(POLICY_OBS, NUM_JOINTS)
         .with_activation(activation)
@@ -52,7 +52,7 @@ pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize)
 /// modskill's fused bias + ELU op (`Activation::biased`), and ReLU. Each call gets a fresh
 /// z = z₀ · 1, as a layer gets a fresh product to activate.
 pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
-    let device = kind.device().autodiff();
+    let device = kind.open().expect("bench backends are opened by the caller").autodiff();
     device.seed(0);
     let z = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), &device).require_grad();
     let b = Tensor::<1>::random([256], Distribution::Normal(0.0, 1.0), &device).require_grad();
@@ -68,10 +68,24 @@ pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
     ]
 }
 
+/// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest.
+pub fn matmul_gflops(kind: DeviceKind) -> f64 {
+    let device = kind.open().expect("bench backends are opened by the caller");
+    device.seed(0);
+    let a = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), &device);
+    let b = Tensor::<2>::random([256, 256], Distribution::Normal(0.0, 1.0), &device);
+    let ms = median_ms(3, 25, || {
+        std::hint::black_box(a.clone().matmul(b.clone()).into_data());
+    });
+    2.0 * 4096.0 * 256.0 * 256.0 / (ms * 1e-3) / 1e9
+}
+
 /// The network measurements of one backend.
 #[derive(Debug, Clone)]
 pub struct NetworkRow {
     pub backend: DeviceKind,
+    /// GFLOP/s of one [4096, 256] × [256, 256] matrix product.
+    pub matmul_gflops: f64,
     /// ms per MLP training step at B = 4096 with ELU (the paper's activation).
     pub mlp_step_elu_ms: f64,
     /// The same with ReLU, for reference (the activation's share of the step).
@@ -91,12 +105,12 @@ pub struct NetworkRow {
 pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize) -> NetworkRow {
     let d_in = POLICY_OBS + n_skills;
     let config = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS);
-    let train_device = kind.device().autodiff();
+    let train_device = kind.open().expect("bench backends are opened by the caller").autodiff();
     train_device.seed(0);
     let mut model = config.init(&train_device);
 
     let policy = model.valid();
-    let plain = kind.device();
+    let plain = train_device.clone().inner();
     let obs = Tensor::<2>::random([envs, d_in], Distribution::Normal(0.0, 1.0), &plain);
     let inference_ms = median_ms(3, 15, || {
         let mean = policy.action_mean(obs.clone()).into_data();
@@ -134,6 +148,7 @@ pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize
 
     NetworkRow {
         backend: kind,
+        matmul_gflops: matmul_gflops(kind),
         mlp_step_elu_ms: mlp_train_step_ms(kind, Activation::Elu, 4096),
         mlp_step_relu_ms: mlp_train_step_ms(kind, Activation::Relu, 4096),
         activation_ms: activation_ms(kind),

@@ -539,6 +539,9 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
         bail!("--envs and --loop-envs need positive env counts and --steps a positive number");
     }
     let config = Config::from_file(config_path)?;
+    for backend in backends {
+        backend.open()?;
+    }
     let command = bench::command_line();
     let physics = bench::physics(&config.env, env_counts, steps)?;
     let mut md = bench::physics_markdown(&physics, &command, steps);

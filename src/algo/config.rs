@@ -1,38 +1,12 @@
 //! Settings of the learning side: `[train]`, `[ppo]`, `[policy]` and `[skills]`. Defaults are
 //! the paper's (Sections III–V) and rsl_rl's PPO values.
 
-use burn::prelude::Device;
 use serde::{Deserialize, Serialize};
 
+pub use super::device::DeviceKind;
+use super::device::BUILD_WITH_WGPU;
 use crate::config::{check, ConfigError};
 use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch};
-
-/// The burn backend a run computes on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum DeviceKind {
-    /// burn's flex CPU backend (the maintained successor of ndarray; fastest here, see bench).
-    Flex,
-    /// burn's ndarray CPU backend.
-    Ndarray,
-}
-
-impl DeviceKind {
-    pub fn device(&self) -> Device {
-        match self {
-            DeviceKind::Flex => Device::flex(),
-            #[allow(deprecated)]
-            DeviceKind::Ndarray => Device::ndarray(),
-        }
-    }
-
-    pub fn name(&self) -> &'static str {
-        match self {
-            DeviceKind::Flex => "flex",
-            DeviceKind::Ndarray => "ndarray",
-        }
-    }
-}
 
 /// The outer loop (`[train]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,6 +42,11 @@ impl TrainConfig {
             self.checkpoint_every > 0,
             "train.checkpoint_every",
             "must be at least 1",
+        )?;
+        check(
+            self.device.compiled_in(),
+            "train.device",
+            &format!("is {}, which this binary was built without: {}", self.device.name(), BUILD_WITH_WGPU),
         )
     }
 }

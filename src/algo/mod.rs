@@ -3,6 +3,7 @@
 
 mod checkpoint;
 mod config;
+mod device;
 mod episodes;
 mod grad_clip;
 mod log;
@@ -16,6 +17,7 @@ pub use checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
 pub use config::{
     ActivationName, ArchName, DeviceKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig, WeightingName,
 };
+pub use device::DeviceError;
 pub use episodes::EpisodeTracker;
 pub use grad_clip::clip_global_grad_norm;
 pub use log::{LogError, MetricsLog};

@@ -35,6 +35,8 @@ pub enum TrainError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error(transparent)]
+    Device(#[from] super::DeviceError),
+    #[error(transparent)]
     Env(#[from] EnvError),
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
@@ -107,7 +109,7 @@ impl<E: VecEnv> Trainer<E> {
                 env.reward_terms().join(", ")
             )));
         }
-        let device = config.train.device.device().autodiff();
+        let device = config.train.device.open()?.autodiff();
         let (n, n_k) = (env.num_envs(), config.skills.count);
         let (d_obs, d_motion, d_action) = (env.policy_obs_size(), env.motion_obs_size(), env.action_size());
         let model_config = config.policy.model(d_obs, n_k, d_action);
@@ -118,13 +120,16 @@ impl<E: VecEnv> Trainer<E> {
         let (model, discriminators) = {
             // burn draws parameters from one stream per backend, shared by the process, and
             // lazily: seed it and draw everything now, in a fixed order, holding the stream.
+            // They are drawn on flex whatever the device, so a seed gives the same initial
+            // networks on every backend.
             static PARAMETER_STREAM: Mutex<()> = Mutex::new(());
             let _held = PARAMETER_STREAM.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-            device.seed(config.seed);
-            let model = model_config.init(&device);
-            let discriminators = disc_config.init(&device);
+            let draw = Device::flex().autodiff();
+            draw.seed(config.seed);
+            let model = model_config.init(&draw);
+            let discriminators = disc_config.init(&draw);
             let _ = (model.clone().into_record(), discriminators.clone().into_record());
-            (model, discriminators)
+            (model.fork(&device), discriminators.fork(&device))
         };
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(u64::MAX); // apart from the envs' streams

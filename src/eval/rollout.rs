@@ -53,7 +53,8 @@ impl TrainedPolicy {
         }
         let snapshot = PolicySnapshot::load(&path)?;
         let config = Config::from_toml(&snapshot.config, &path)?;
-        let device = config.train.device.device();
+        // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.
+        let device = Device::flex();
         let model_config = config
             .policy
             .model(snapshot.obs_norm.dims(), config.skills.count, NUM_JOINTS);
