@@ -40,7 +40,7 @@ pub trait ActivationBackward: Backend {
 
 /// eˣ for x ≤ 0, to about 1 ulp: x = n ln 2 + r with |r| ≤ ln 2 / 2, eʳ by its Taylor polynomial
 /// to degree 7, 2ⁿ from the exponent bits. Branch-free and without float-to-int conversions
-/// (those do not vectorize), so the loops over it run 8 lanes wide.
+/// (those do not vectorize), so the loops over it run in full vector lanes.
 #[inline(always)]
 fn exp_nonpositive(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
@@ -130,7 +130,7 @@ fn with_simd<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
 
 /// The tensor's f32 values in a buffer that this tensor alone owns, copied if shared or strided.
 fn owned_f32(mut tensor: FlexTensor) -> FlexTensor {
-    assert_eq!(tensor.dtype(), DType::F32, "the fused ELU takes f32 (bias_elu checks)");
+    assert_eq!(tensor.dtype(), DType::F32, "the fused activation takes f32 (Activation::biased checks)");
     let n = tensor.shape().num_elements();
     let whole = tensor.layout().contiguous_offsets() == Some((0, n));
     if whole && tensor.try_storage_mut::<f32>().is_some_and(|s| s.len() == n) {
