@@ -8,7 +8,7 @@ CARGO ?= cargo
 setup:
 	@scripts/setup-mujoco.sh
 
-# The main job: the paper's discriminator ablation at the quick config (about 25 minutes on
+# The main job: the paper's discriminator ablation at the quick config (about 40 minutes on
 # 2 cores), written to results/discriminator/.
 run: setup
 	$(CARGO) run --release -- ablation discriminator

@@ -1,7 +1,7 @@
 //! glibc's malloc hands large freed blocks back to the kernel, so every training step faults
-//! its multi-megabyte tensors in again, page by page. Keeping freed memory in the heap instead
-//! took the MLP training step at B = 4096 on flex from about 50 to 39 ms on this 2-core machine
-//! (before the fused bias + ELU op; same binary, with and without this call).
+//! its multi-megabyte tensors in again, page by page: in a `perf` profile of the MLP training
+//! step, the page faults were the largest cost after the matrix products. Keeping freed memory
+//! in the heap removes them.
 
 /// Keeps freed memory in the process for reuse: every allocation up to 256 MiB comes from the
 /// heap, and the heap is not trimmed below 1 GiB of free space.
