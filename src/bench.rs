@@ -269,7 +269,10 @@ pub fn networks_markdown(
     for l in loops {
         let physics = physics_at(l.num_envs);
         let ratio = physics.map_or("–".to_string(), |p| format!("{:.1}%", 100.0 * l.total / p));
-        let matmul = networks.iter().find(|n| n.backend == l.backend).map(|n| n.matmul_gflops);
+        let matmul = networks
+            .iter()
+            .find(|n| n.backend == l.backend)
+            .map(|n| n.matmul_gflops);
         let ceiling = match (physics, matmul) {
             (Some(p), Some(g)) => format!("{:.0}", 1.0 / (1.0 / p + l.flops_per_env_step / (g * 1e9))),
             _ => "–".to_string(),

@@ -13,8 +13,8 @@ fn one_iteration(device: DeviceKind) -> IterationStats {
     let mut config = Config::from_file(&path).unwrap();
     config.train.device = device;
     let env = A1VecEnv::new(&config.env, config.seed).unwrap();
-    let mut trainer = Trainer::new(&config, env, modskill::run::a1_term_weights(&config))
-        .unwrap_or_else(|e| panic!("{e}"));
+    let mut trainer =
+        Trainer::new(&config, env, modskill::run::a1_term_weights(&config)).unwrap_or_else(|e| panic!("{e}"));
     trainer.train_iteration().unwrap()
 }
 

@@ -46,7 +46,11 @@ impl TrainConfig {
         check(
             self.device.compiled_in(),
             "train.device",
-            &format!("is {}, which this binary was built without: {}", self.device.name(), BUILD_WITH_WGPU),
+            &format!(
+                "is {}, which this binary was built without: {}",
+                self.device.name(),
+                BUILD_WITH_WGPU
+            ),
         )
     }
 }

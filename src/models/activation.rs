@@ -133,7 +133,11 @@ mod tests {
         let device = Device::flex();
         let z = Tensor::<2>::from_floats([[-1.0, 2.0]], &device);
         let bias = Tensor::<1>::from_floats([0.5, -3.0], &device);
-        let y = Activation::Elu.biased(z.clone(), bias).into_data().try_into_vec::<f32>().unwrap();
+        let y = Activation::Elu
+            .biased(z.clone(), bias)
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap();
         assert!((y[0] - ((-0.5f32).exp() - 1.0)).abs() < 1e-6 && (y[1] - ((-1f32).exp() - 1.0)).abs() < 1e-6);
         assert_eq!(z.into_data().try_into_vec::<f32>().unwrap(), vec![-1.0, 2.0]);
     }

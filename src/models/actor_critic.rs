@@ -5,8 +5,8 @@
 use burn::module::Param;
 use burn::prelude::*;
 
-use super::gaussian::{gaussian_entropy, gaussian_log_prob};
 use super::activation::Activation;
+use super::gaussian::{gaussian_entropy, gaussian_log_prob};
 use super::mlp::{Mlp, MlpConfig};
 use super::moe::{ExpertWeighting, Moe, MoeConfig};
 

@@ -35,7 +35,11 @@ pub trait BiasActivationOps: Backend {
 
 /// ∂z = ∂y ⊙ σ'(z + b), σ' computed from the output y = σ(z + b).
 pub trait ActivationBackward: Backend {
-    fn activation_backward(y: FloatTensor<Self>, grad_y: FloatTensor<Self>, activation: Activation) -> FloatTensor<Self>;
+    fn activation_backward(
+        y: FloatTensor<Self>,
+        grad_y: FloatTensor<Self>,
+        activation: Activation,
+    ) -> FloatTensor<Self>;
 }
 
 /// eˣ for x ≤ 0, to about 1 ulp: x = n ln 2 + r with |r| ≤ ln 2 / 2, eʳ by its Taylor polynomial
@@ -130,7 +134,11 @@ fn with_simd<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
 
 /// The tensor's f32 values in a buffer that this tensor alone owns, copied if shared or strided.
 fn owned_f32(mut tensor: FlexTensor) -> FlexTensor {
-    assert_eq!(tensor.dtype(), DType::F32, "the fused activation takes f32 (Activation::biased checks)");
+    assert_eq!(
+        tensor.dtype(),
+        DType::F32,
+        "the fused activation takes f32 (Activation::biased checks)"
+    );
     let n = tensor.shape().num_elements();
     let whole = tensor.layout().contiguous_offsets() == Some((0, n));
     if whole && tensor.try_storage_mut::<f32>().is_some_and(|s| s.len() == n) {
@@ -165,11 +173,13 @@ impl BiasActivationOps for Flex {
         let rows_per_task = (CHUNK / cols).max(1);
         let group_len = values.len() / groups;
         for (group, bias) in values.chunks_exact_mut(group_len).zip(bias.chunks_exact(cols)) {
-            group.par_chunks_mut(rows_per_task * cols).for_each(|rows| match activation {
-                Activation::Elu => with_simd(|r, b| bias_activation_rows(r, b, elu), rows, bias),
-                Activation::Relu => with_simd(|r, b| bias_activation_rows(r, b, relu), rows, bias),
-                Activation::Tanh => with_simd(|r, b| bias_activation_rows(r, b, tanh), rows, bias),
-            });
+            group
+                .par_chunks_mut(rows_per_task * cols)
+                .for_each(|rows| match activation {
+                    Activation::Elu => with_simd(|r, b| bias_activation_rows(r, b, elu), rows, bias),
+                    Activation::Relu => with_simd(|r, b| bias_activation_rows(r, b, relu), rows, bias),
+                    Activation::Tanh => with_simd(|r, b| bias_activation_rows(r, b, tanh), rows, bias),
+                });
         }
         z
     }

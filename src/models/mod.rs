@@ -12,13 +12,13 @@ mod mlp;
 mod moe;
 mod params;
 
+pub use activation::Activation;
 pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
 pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
 pub use fused::BiasActivationOps;
 pub use gaussian::{gaussian_entropy, gaussian_log_prob, sample_gaussian};
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
-pub use activation::Activation;
 pub use mlp::{Mlp, MlpConfig};
 pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
 pub use params::{params_markdown, policy_params, PolicyParams};

@@ -9,8 +9,8 @@ use burn::nn::{Initializer, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation;
 
-use super::gram_schmidt::gram_schmidt;
 use super::activation::Activation;
+use super::gram_schmidt::gram_schmidt;
 
 /// How the task encoder T weighs the experts.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
