@@ -8,7 +8,7 @@ use burn::prelude::*;
 use burn::tensor::Distribution;
 use std::time::Instant;
 
-use crate::algo::DeviceKind;
+use crate::algo::{DeviceError, DeviceKind};
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use crate::models::{
     Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, MlpConfig,
@@ -31,8 +31,8 @@ pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
 }
 
 /// One training step of the reference MLP 45 → 256 → 256 → 128 → 12 (MSE, Adam) at `batch`.
-pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize) -> f64 {
-    let device = kind.open().expect("bench backends are opened by the caller").autodiff();
+pub fn mlp_train_step_ms(plain: &Device, activation: Activation, batch: usize) -> f64 {
+    let device = plain.clone().autodiff();
     device.seed(0);
     let mut mlp = MlpConfig::new(POLICY_OBS, NUM_JOINTS)
         .with_activation(activation)
@@ -51,8 +51,8 @@ pub fn mlp_train_step_ms(kind: DeviceKind, activation: Activation, batch: usize)
 /// Forward + backward of σ(z + b) over 4096 × 256 values, in ms: burn's ELU composition,
 /// modskill's fused bias + ELU op (`Activation::biased`), and ReLU. Each call gets a fresh
 /// z = z₀ · 1, as a layer gets a fresh product to activate.
-pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
-    let device = kind.open().expect("bench backends are opened by the caller").autodiff();
+pub fn activation_ms(plain: &Device) -> [f64; 3] {
+    let device = plain.clone().autodiff();
     device.seed(0);
     let z = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), &device).require_grad();
     let b = Tensor::<1>::random([256], Distribution::Normal(0.0, 1.0), &device).require_grad();
@@ -69,11 +69,10 @@ pub fn activation_ms(kind: DeviceKind) -> [f64; 3] {
 }
 
 /// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest.
-pub fn matmul_gflops(kind: DeviceKind) -> f64 {
-    let device = kind.open().expect("bench backends are opened by the caller");
+pub fn matmul_gflops(device: &Device) -> f64 {
     device.seed(0);
-    let a = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), &device);
-    let b = Tensor::<2>::random([256, 256], Distribution::Normal(0.0, 1.0), &device);
+    let a = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), device);
+    let b = Tensor::<2>::random([256, 256], Distribution::Normal(0.0, 1.0), device);
     let ms = median_ms(3, 25, || {
         std::hint::black_box(a.clone().matmul(b.clone()).into_data());
     });
@@ -102,15 +101,15 @@ pub struct NetworkRow {
 
 /// Measures the network side at `envs` parallel envs and `minibatch` samples per update, with
 /// the paper's networks, N_k skills and the MLP policy.
-pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize) -> NetworkRow {
+pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize) -> Result<NetworkRow, DeviceError> {
     let d_in = POLICY_OBS + n_skills;
     let config = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS);
-    let train_device = kind.open().expect("bench backends are opened by the caller").autodiff();
+    let plain = kind.open()?;
+    let train_device = plain.clone().autodiff();
     train_device.seed(0);
     let mut model = config.init(&train_device);
 
     let policy = model.valid();
-    let plain = train_device.clone().inner();
     let obs = Tensor::<2>::random([envs, d_in], Distribution::Normal(0.0, 1.0), &plain);
     let inference_ms = median_ms(3, 15, || {
         let mean = policy.action_mean(obs.clone()).into_data();
@@ -146,14 +145,14 @@ pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize
         set = disc_optim.step(1e-3, set.clone(), grads);
     });
 
-    NetworkRow {
+    Ok(NetworkRow {
         backend: kind,
-        matmul_gflops: matmul_gflops(kind),
-        mlp_step_elu_ms: mlp_train_step_ms(kind, Activation::Elu, 4096),
-        mlp_step_relu_ms: mlp_train_step_ms(kind, Activation::Relu, 4096),
-        activation_ms: activation_ms(kind),
+        matmul_gflops: matmul_gflops(&plain),
+        mlp_step_elu_ms: mlp_train_step_ms(&plain, Activation::Elu, 4096),
+        mlp_step_relu_ms: mlp_train_step_ms(&plain, Activation::Relu, 4096),
+        activation_ms: activation_ms(&plain),
         inference: envs as f64 / (inference_ms * 1e-3),
         ppo_update: minibatch as f64 / (ppo_ms * 1e-3),
         discriminator_update: minibatch as f64 / (disc_ms * 1e-3),
-    }
+    })
 }

@@ -540,7 +540,7 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
     }
     let config = Config::from_file(config_path)?;
     for backend in backends {
-        backend.open()?;
+        backend.open()?; // fail before the physics runs, not after
     }
     let command = bench::command_line();
     let physics = bench::physics(&config.env, env_counts, steps)?;
@@ -551,7 +551,7 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
         let networks: Vec<_> = backends
             .iter()
             .map(|&b| bench_networks::networks(b, envs, minibatch, config.skills.count))
-            .collect();
+            .collect::<Result<_, _>>()?;
         let mut loops = Vec::new();
         for &b in backends {
             for &n in loop_envs {
