@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use crate::envs::{A1Config, A1Context, A1Env, A1EnvError, A1VecEnv, VecEnv, NUM_JOINTS};
+use crate::envs::{A1Config, A1Context, A1Env, A1EnvError, A1VecEnv, ContactConfig, FrictionCone, VecEnv, NUM_JOINTS};
 
 /// One row of the physics table.
 #[derive(Debug, Clone)]
@@ -90,6 +90,71 @@ pub fn physics(config: &A1Config, env_counts: &[usize], steps: usize) -> Result<
             })
         })
         .collect()
+}
+
+/// Physics under each friction cone MuJoCo offers, at one env count: what the choice costs.
+pub fn contact_settings(
+    config: &A1Config,
+    num_envs: usize,
+    steps: usize,
+) -> Result<Vec<(&'static str, PhysicsRow)>, A1EnvError> {
+    let settings = [
+        (
+            "pyramidal cone, impratio 1 (the built-in model)",
+            FrictionCone::Pyramidal,
+            1.0,
+        ),
+        ("elliptic cone, impratio 1", FrictionCone::Elliptic, 1.0),
+        (
+            "elliptic cone, impratio 100 (Menagerie's A1)",
+            FrictionCone::Elliptic,
+            100.0,
+        ),
+    ];
+    settings
+        .into_iter()
+        .map(|(label, cone, impratio)| {
+            let contact = ContactConfig {
+                cone: Some(cone),
+                impratio: Some(impratio),
+            };
+            let row = physics(
+                &A1Config {
+                    contact,
+                    ..config.clone()
+                },
+                &[num_envs],
+                steps,
+            )?
+            .remove(0);
+            Ok((label, row))
+        })
+        .collect()
+}
+
+pub fn contact_markdown(rows: &[(&str, PhysicsRow)]) -> String {
+    let mut md = String::new();
+    let base = rows[0].1.physics_all_threads;
+    let _ = writeln!(
+        md,
+        "\n## Contact settings (policy steps/s at {} envs, {} threads, same run)\n",
+        rows[0].1.num_envs, rows[0].1.threads
+    );
+    let _ = writeln!(
+        md,
+        "| contact | physics | vec env | physics relative to the first row |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|");
+    for (label, r) in rows {
+        let _ = writeln!(
+            md,
+            "| {label} | {:.0} | {:.0} | {:.2}× |",
+            r.physics_all_threads,
+            r.vec_env,
+            r.physics_all_threads / base
+        );
+    }
+    md
 }
 
 /// This process's command line, as `modskill …` whatever path started it.

@@ -90,6 +90,57 @@ impl Config {
         Self::from_toml(&text, path)
     }
 
+    /// The config in `path` (or the defaults) with `overrides` applied, each `section.key=value`
+    /// with a TOML value (`skills.clip_total_at_zero=false`, `env.motor.kind="ideal"`; a bare
+    /// word is taken as a string), as if written in the file.
+    pub fn with_overrides(path: Option<&Path>, overrides: &[String]) -> Result<Self, ConfigError> {
+        let (text, origin) = match path {
+            Some(p) => (
+                std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
+                    path: p.to_path_buf(),
+                    source,
+                })?,
+                p.to_path_buf(),
+            ),
+            None => (String::new(), PathBuf::from("the defaults")),
+        };
+        if overrides.is_empty() {
+            return Self::from_toml(&text, &origin);
+        }
+        let parse_error = |message: String| ConfigError::Parse {
+            path: origin.clone(),
+            message,
+        };
+        let mut root: toml::Table = toml::from_str(&text).map_err(|e| parse_error(e.to_string()))?;
+        for assignment in overrides {
+            let invalid = |problem: &str| ConfigError::Invalid {
+                field: assignment.clone(),
+                problem: problem.to_string(),
+            };
+            let (key, value) = assignment
+                .split_once('=')
+                .ok_or_else(|| invalid("is not of the form section.key=value"))?;
+            let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
+            let path: Vec<&str> = key.trim().split('.').collect();
+            let (last, sections) = path.split_last().ok_or_else(|| invalid("names no key"))?;
+            let mut table = &mut root;
+            for section in sections {
+                table = table
+                    .entry(section.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                    .as_table_mut()
+                    .ok_or_else(|| invalid(&format!("`{section}` is a value, not a section")))?;
+            }
+            table.insert(last.to_string(), value);
+        }
+        let text = toml::to_string(&root).map_err(|e| parse_error(e.to_string()))?;
+        let described = format!("{} with --set {}", origin.display(), overrides.join(" --set "));
+        Self::from_toml(&text, Path::new(&described))
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate()?;
         self.point_mass.validate()?;
@@ -188,6 +239,36 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("discriminator.groups[1]"), "{err}");
+    }
+
+    #[test]
+    fn overrides_set_nested_fields_and_name_bad_ones() {
+        let set = |items: &[&str]| {
+            let items: Vec<String> = items.iter().map(|s| s.to_string()).collect();
+            Config::with_overrides(None, &items)
+        };
+        let config = set(&[
+            "skills.clip_total_at_zero=false",
+            "env.motor.kind=\"ideal\"",
+            "env.num_envs=7",
+        ])
+        .unwrap();
+        assert!(!config.skills.clip_total_at_zero);
+        assert_eq!(config.env.motor.kind, crate::envs::MotorKind::Ideal);
+        assert_eq!(config.env.num_envs, 7);
+        assert_eq!(
+            set(&["env.contact.cone=elliptic"]).unwrap().env.contact.cone,
+            Some(crate::envs::FrictionCone::Elliptic)
+        );
+        let err = set(&["skills.clip_total=false"]).unwrap_err().to_string();
+        assert!(err.contains("clip_total"), "{err}");
+        let err = set(&["skills.count"]).unwrap_err().to_string();
+        assert!(
+            err.contains("skills.count") && err.contains("section.key=value"),
+            "{err}"
+        );
+        let err = set(&["seed.x=1"]).unwrap_err().to_string();
+        assert!(err.contains("seed.x=1") && err.contains("expected u64"), "{err}");
     }
 
     #[test]

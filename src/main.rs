@@ -6,12 +6,13 @@ use std::path::{Path, PathBuf};
 
 use modskill::algo::{ArchName, DeviceKind, RunDir};
 use modskill::config::Config;
+use modskill::envs::FrictionCone;
 use modskill::envs::{A1VecEnv, ObsLayout, VecEnv, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
 use modskill::eval::{
-    bounds_description, coverage_row, report, rollout_skills, skill_summary, table_bounds, train_cells,
-    write_trajectory_csv, Ablation, AblationPlan, CoverageRow, TrainedPolicy,
+    bounds_description, compare_runs, comparison_markdown, coverage_row, report, rollout_skills, table_bounds,
+    train_cells, write_file, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills,
+    OtherPhysics, TrainedPolicy,
 };
-use modskill::models::DiscriminatorSpec;
 use modskill::models::{params_markdown, ActorCriticConfig};
 use modskill::run::train_a1;
 use modskill::{bench, bench_networks};
@@ -38,14 +39,15 @@ struct EnvArgs {
     /// MJCF model to use instead of the built-in A1 (same joint and body names).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// Overrides a config field, as if written in the file: `--set skills.clip_total_at_zero=false`
+    /// (repeatable; TOML values, bare words taken as strings).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    overrides: Vec<String>,
 }
 
 impl EnvArgs {
     fn load(&self) -> Result<Config> {
-        let mut config = match &self.config {
-            Some(path) => Config::from_file(path)?,
-            None => Config::default(),
-        };
+        let mut config = Config::with_overrides(self.config.as_deref(), &self.overrides)?;
         if let Some(model) = &self.model {
             config.env.model = Some(model.clone());
         }
@@ -91,11 +93,36 @@ enum Command {
         #[arg(long, default_value = "results")]
         results: PathBuf,
     },
-    /// Evaluates a trained run: its coverage row and a per-skill summary.
+    /// Evaluates a trained run: its coverage row, a per-skill summary and physics audit
+    /// (<run>/skills.md, audit.csv). With --model, --cone or --impratio: sim-to-sim, the same in
+    /// other physics beside the training physics (<run>/sim2sim-<label>/).
     Eval {
         /// The run folder (holding policy.bin and config.toml).
         #[arg(long)]
         run: PathBuf,
+        /// Another MJCF with the A1's joint and body names (e.g. MuJoCo Menagerie's
+        /// unitree_a1/scene.xml), simulated with its own damping, friction and contact settings.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Friction cone to evaluate with instead of the model's.
+        #[arg(long, value_enum)]
+        cone: Option<FrictionCone>,
+        /// MuJoCo impratio to evaluate with instead of the model's.
+        #[arg(long)]
+        impratio: Option<f64>,
+    },
+    /// Evaluates several runs side by side (coverage under shared bounds, physics audit, reward
+    /// balance) and writes the table to --out.
+    Compare {
+        /// A run folder; repeat for each run.
+        #[arg(long = "run", required = true)]
+        runs: Vec<PathBuf>,
+        /// Where the markdown table goes.
+        #[arg(long)]
+        out: PathBuf,
+        /// A config whose [eval] settings to use (default: the first run's).
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Rolls out one skill of a trained run and writes its trajectory as CSV.
     Play {
@@ -215,7 +242,13 @@ fn run(cli: Cli) -> Result<()> {
             report,
             results,
         } => ablation(which, &config, seeds, only, seed, report, results),
-        Command::Eval { run } => evaluate(&run),
+        Command::Eval {
+            run,
+            model,
+            cone,
+            impratio,
+        } => evaluate(&run, &OtherPhysics { model, cone, impratio }),
+        Command::Compare { runs, out, config } => compare(&runs, &out, config.as_deref()),
         Command::Play {
             run,
             skill,
@@ -247,6 +280,25 @@ fn check(config: &Config, num_envs: usize) -> Result<()> {
         a1.model.nbody(),
         total_mass,
         a1.model.nu()
+    );
+    let motor = &standing.motor;
+    println!(
+        "motors: {:?}, effort limit {} N·m, saturation effort {} N·m, velocity limit {} rad/s; joint damping {}, \
+         frictionloss {}; cone {}, impratio {}",
+        motor.kind,
+        motor.effort_limit,
+        motor.saturation_effort,
+        motor.velocity_limit,
+        motor.joint_damping.map_or("the model's".to_string(), |d| d.to_string()),
+        motor
+            .joint_frictionloss
+            .map_or("the model's".to_string(), |f| f.to_string()),
+        if a1.model.opt().cone == 1 {
+            "elliptic"
+        } else {
+            "pyramidal"
+        },
+        a1.model.opt().impratio
     );
     println!(
         "physics dt {} s × {} = policy dt {} s; episode {} steps",
@@ -313,6 +365,9 @@ fn check(config: &Config, num_envs: usize) -> Result<()> {
 }
 
 fn train(args: TrainArgs) -> Result<()> {
+    if args.resume.is_some() && !args.env.overrides.is_empty() {
+        bail!("--set cannot change a run being resumed: it continues with its own config.toml");
+    }
     let mut config = match (&args.resume, &args.env.config) {
         (Some(dir), None) => Config::from_file(&RunDir::new(dir).config())?,
         _ => args.env.load()?,
@@ -321,7 +376,8 @@ fn train(args: TrainArgs) -> Result<()> {
         config.env.model = Some(model.clone());
     }
     if let Some(preset) = &args.discriminator {
-        config.discriminator = DiscriminatorSpec::preset(preset)?;
+        // The preset's set, the config's training settings for it ([discriminator] epochs, …).
+        config.discriminator = config.discriminator.with_preset(preset)?;
     }
     if let Some(arch) = args.policy {
         config.policy.arch = arch;
@@ -451,23 +507,69 @@ fn torch_reference(python: &Path, networks: &[bench_networks::NetworkRow]) -> Re
     Ok(md)
 }
 
-fn evaluate(run: &Path) -> Result<()> {
+fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
     let policy = TrainedPolicy::load(run)?;
     let eval = policy.config.eval.clone();
-    let skills: Vec<usize> = (0..policy.config.skills.count).collect();
-    let trajectories = rollout_skills(&policy, &skills, &eval)?;
-    let bounds = table_bounds(&eval, &[trajectories.as_slice()]);
-    let row = coverage_row(&trajectories, &bounds, &eval);
-    println!(
-        "{} after {} iterations; {}",
-        run.display(),
-        policy.iteration,
-        bounds_description(&eval)
+    let trained = EvaluatedSkills::new(&policy, &policy.config.env, &eval)?;
+    let title = format!("{} after {} iterations", run.display(), policy.iteration);
+    if other.is_empty() {
+        let bounds = table_bounds(&eval, &[trained.trajectories.as_slice()]);
+        print_coverage(
+            &title,
+            &coverage_row(&trained.trajectories, &trained.audits, &bounds, &eval),
+            &eval,
+        );
+        trained.write(run, &title, &eval)?;
+        println!("\n{}", trained.markdown(&title, &eval));
+        println!(
+            "written to {} and {}",
+            run.join("skills.md").display(),
+            run.join("audit.csv").display()
+        );
+        return Ok(());
+    }
+    let elsewhere = EvaluatedSkills::new(&policy, &other.env(&policy.config.env), &eval)?;
+    let bounds = table_bounds(
+        &eval,
+        &[trained.trajectories.as_slice(), elsewhere.trajectories.as_slice()],
     );
-    for (name, value) in CoverageRow::names(eval.transient_s).iter().zip(row.values()) {
+    for (which, skills) in [("training physics", &trained), ("other physics", &elsewhere)] {
+        let row = coverage_row(&skills.trajectories, &skills.audits, &bounds, &eval);
+        print_coverage(&format!("{title}, {which} ({})", skills.physics), &row, &eval);
+    }
+    let dir = run.join(format!("sim2sim-{}", other.label()));
+    elsewhere.write(&dir, &format!("{title}, sim-to-sim"), &eval)?;
+    let comparison = comparison_markdown(&trained, &elsewhere);
+    write_file(
+        &dir.join("comparison.md"),
+        &format!(
+            "# {title}: sim-to-sim\n\n- command: `{}`\n{comparison}",
+            bench::command_line()
+        ),
+    )?;
+    println!("\n{comparison}\nwritten to {}", dir.display());
+    Ok(())
+}
+
+fn print_coverage(title: &str, row: &CoverageRow, eval: &EvalConfig) {
+    println!("{title}; {}", bounds_description(eval));
+    for (name, value) in CoverageRow::names(eval).iter().zip(row.values()) {
         println!("  {name}: {:.1}%", 100.0 * value);
     }
-    println!("\n{}", skill_summary(&trajectories));
+}
+
+fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>) -> Result<()> {
+    let eval = match config {
+        Some(path) => Config::from_file(path)?.eval,
+        None => TrainedPolicy::load(&runs[0])?.config.eval,
+    };
+    let md = compare_runs(runs, &eval, &bench::command_line())?;
+    print!("{md}");
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    write_file(out, &md)?;
+    println!("\nwritten to {}", out.display());
     Ok(())
 }
 
@@ -545,6 +647,12 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
     let command = bench::command_line();
     let physics = bench::physics(&config.env, env_counts, steps)?;
     let mut md = bench::physics_markdown(&physics, &command, steps);
+    let largest = env_counts.iter().copied().max().unwrap_or(256);
+    md.push_str(&bench::contact_markdown(&bench::contact_settings(
+        &config.env,
+        largest,
+        steps,
+    )?));
     if what != BenchWhat::Physics {
         let envs = config.env.num_envs;
         let minibatch = envs * config.train.steps_per_env / config.ppo.minibatches;

@@ -1,7 +1,9 @@
 //! The MuJoCo A1 environment: it stands, it falls, it observes what the paper says, it is
 //! deterministic, and bad numbers never leave it.
 
-use modskill::envs::{A1Config, A1VecEnv, ResetConfig, VecEnv, A1_MJCF, MOTION_OBS, POLICY_OBS, REWARD_TERMS};
+use modskill::envs::{
+    A1Config, A1VecEnv, MotorConfig, MotorKind, ResetConfig, VecEnv, A1_MJCF, MOTION_OBS, POLICY_OBS, REWARD_TERMS,
+};
 
 fn quiet_config(num_envs: usize) -> A1Config {
     A1Config {
@@ -334,6 +336,110 @@ fn a_position_servo_model_with_the_same_names_is_driven_by_our_pd() {
         model: Some(path),
         ..quiet_config(1)
     };
+    let mut env = A1VecEnv::new(&config, 1).unwrap();
+    assert_stands_for_5s(&mut env);
+}
+
+/// The built-in model floating without gravity, 1 m up: the legs swing freely.
+fn floating_model(dir: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("a1_floating.xml");
+    let xml = A1_MJCF
+        .replace("integrator=\"Euler\"", "integrator=\"Euler\" gravity=\"0 0 0\"")
+        .replace(
+            "<body name=\"trunk\" pos=\"0 0 0.42\">",
+            "<body name=\"trunk\" pos=\"0 0 1.5\">",
+        );
+    std::fs::write(&path, xml).unwrap();
+    path
+}
+
+/// The FR thigh: its 5.2 rad range gives the longest free swing.
+const SWUNG: usize = 1;
+
+/// Peak |q̇| of the FR thigh over every physics step while its target flips between the ends
+/// of its range (action ±100 → q* = q_default ± 25 rad, so the PD law always saturates) and
+/// every other joint holds its default angle. (With all twelve swinging at once the joints
+/// drive each other through the floating trunk past v_max even at zero motor torque: the DC
+/// model, like Isaac Lab's, gives no torque forward at v_max but does not brake there.)
+fn peak_joint_speed_swinging(motor: MotorConfig) -> f64 {
+    let config = A1Config {
+        model: Some(floating_model("modskill-swing-test")),
+        motor,
+        reset: ResetConfig {
+            base_height: 1.5,
+            ..quiet_config(1).reset
+        },
+        ..quiet_config(1)
+    };
+    let mut env = A1VecEnv::new(&config, 1).unwrap();
+    env.env_mut(0).0.record_physics(true);
+    let mut peak: f64 = 0.0;
+    for t in 0..100 {
+        let mut action = [0.0; 12];
+        action[SWUNG] = if (t / 10) % 2 == 0 { 100.0 } else { -100.0 };
+        env.step(&action).unwrap();
+        for sample in env.env_mut(0).0.take_physics_samples() {
+            peak = peak.max(sample.joint_vel[SWUNG].abs());
+        }
+    }
+    peak
+}
+
+#[test]
+fn dc_motors_keep_a_free_swinging_leg_at_the_velocity_limit() {
+    let dc = peak_joint_speed_swinging(MotorConfig::default());
+    // At v_max the motor gives no more forward torque, but (as in Isaac Lab's model and
+    // a1-spec.md) it does not brake either: the knee's PD torque and the floating trunk still
+    // push the thigh a little past it (22.5 rad/s here, measured; an ideal motor: over 30).
+    assert!(
+        dc <= 21.0 * 1.1,
+        "DC motors: peak joint speed {dc:.2} rad/s, over 10 % above 21 rad/s"
+    );
+    assert!(
+        dc > 15.0,
+        "the saturating targets should drive the joints near the limit: {dc:.2} rad/s"
+    );
+    let ideal = peak_joint_speed_swinging(MotorConfig {
+        kind: MotorKind::Ideal,
+        ..MotorConfig::default()
+    });
+    assert!(
+        ideal > 30.0,
+        "an ideal ±33.5 N·m source should swing past 30 rad/s: {ideal:.2}"
+    );
+}
+
+#[test]
+fn motor_and_contact_overrides_reach_mujoco() {
+    use modskill::envs::{A1Model, ContactConfig, FrictionCone};
+    let config = A1Config {
+        motor: MotorConfig {
+            joint_damping: Some(1.5),
+            joint_frictionloss: Some(0.2),
+            ..MotorConfig::default()
+        },
+        contact: ContactConfig {
+            cone: Some(FrictionCone::Elliptic),
+            impratio: Some(100.0),
+        },
+        ..quiet_config(1)
+    };
+    let a1 = A1Model::for_config(&config).unwrap();
+    for &d in &a1.joint_dof_adr {
+        assert_eq!(a1.model.dof_damping()[d], 1.5);
+        assert_eq!(a1.model.dof_frictionloss()[d], 0.2);
+    }
+    // The free joint's six dofs are left alone.
+    assert!((0..6).all(|i| a1.model.dof_damping()[a1.free_dof_adr + i] == 0.0));
+    assert_eq!(a1.model.opt().cone, 1, "elliptic");
+    assert_eq!(a1.model.opt().impratio, 100.0);
+    // Unset: the model file's own values (built-in: none, pyramidal).
+    let a1 = A1Model::for_config(&quiet_config(1)).unwrap();
+    assert!(a1.joint_dof_adr.iter().all(|&d| a1.model.dof_damping()[d] == 0.0));
+    assert_eq!(a1.model.opt().cone, 0, "pyramidal");
+    // The damped, elliptic A1 still stands.
     let mut env = A1VecEnv::new(&config, 1).unwrap();
     assert_stands_for_5s(&mut env);
 }

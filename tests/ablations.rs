@@ -48,6 +48,7 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
     }
     assert!(table.contains("command:") && table.contains("machine:") && table.contains("normalized"));
     assert!(table.contains("skills that fell") && table.contains("upright"));
+    assert!(table.contains("skills flagged by the physics audit") && table.contains("skills that move"));
     assert_png(&dir.join("reward_curves.png"));
     assert!(dir.join("reward_curves.svg").exists());
     assert_png(&dir.join("coverage.png"));
@@ -65,9 +66,12 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
                 .lines()
                 .filter(|l| l.starts_with("| ") && !l.starts_with("| skill"))
                 .count(),
-            4,
-            "{skills}"
+            2 * 4,
+            "4 skills in the behaviour table and 4 in the physics audit: {skills}"
         );
+        assert!(skills.contains("Physics audit"), "{skills}");
+        let audit = csv_rows(&run.join("audit.csv"));
+        assert_eq!(audit.len(), 4, "one audit row per skill");
     }
 }
 
@@ -105,6 +109,7 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
         "a finished run is not retrained"
     );
     run(&["--report"]);
+    sim_to_sim_on_a_damped_model(&dir.join("runs/md-seed1"), &results);
     let bad = Command::new(env!("CARGO_BIN_EXE_modskill"))
         .args(["ablation", "discriminator", "--only", "sd9", "--config"])
         .arg(smoke())
@@ -142,4 +147,57 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
     };
     assert_eq!(one.cells(), vec![("moe", 1)]);
     assert!(one.run_dir("moe", 1).ends_with("policy/runs/moe-seed2"));
+}
+
+/// `eval --model` on the built-in A1 with passive joint damping and friction written into the
+/// file: the same skills in both, a comparison per skill, and physics that really differ.
+fn sim_to_sim_on_a_damped_model(run: &Path, results: &Path) {
+    let model = results.join("a1_damped.xml");
+    let xml = modskill::envs::A1_MJCF.replace(
+        "<joint armature=\"0.01\" damping=\"0\" frictionloss=\"0\"/>",
+        "<joint armature=\"0.01\" damping=\"2\" frictionloss=\"0.5\"/>",
+    );
+    assert_ne!(xml, modskill::envs::A1_MJCF, "the test must change the model");
+    std::fs::write(&model, xml).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .args(["eval", "--run"])
+        .arg(run)
+        .arg("--model")
+        .arg(&model)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        stdout.contains("training physics") && stdout.contains("other physics"),
+        "{stdout}"
+    );
+    let dir = run.join("sim2sim-a1_damped");
+    let comparison = std::fs::read_to_string(dir.join("comparison.md")).unwrap();
+    let rows: Vec<&str> = comparison
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| skill"))
+        .collect();
+    assert_eq!(rows.len(), 4, "one comparison row per skill: {comparison}");
+    assert!(comparison.contains("a1_damped.xml"), "{comparison}");
+    // Damping and friction change what the same actions do: some skill's figures differ.
+    assert!(
+        rows.iter().any(|r| {
+            let cells: Vec<&str> = r.split('|').collect();
+            cells[2..6].iter().any(|c| {
+                let pair: Vec<&str> = c.split(" / ").map(str::trim).collect();
+                pair.len() == 2 && pair[0] != pair[1]
+            })
+        }),
+        "the damped model gave the same figures as the training model: {comparison}"
+    );
+    assert_eq!(csv_rows(&dir.join("audit.csv")).len(), 4);
+    let missing = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .args(["eval", "--run"])
+        .arg(run)
+        .args(["--model", "/nonexistent/scene.xml"])
+        .output()
+        .unwrap();
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent/scene.xml"));
 }

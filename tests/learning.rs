@@ -24,6 +24,10 @@ fn point_mass_config(goal_reward: bool, skills: usize) -> Config {
     c.policy.critic_hidden = vec![64, 64];
     c.policy.init_std = 0.5;
     c.skills.count = skills;
+    // Eq. 3 as plain sums: the goal reward −|p − goal| is negative everywhere, so the A1's
+    // remedy for termination bias (the total clipped at zero) would leave nothing to learn.
+    c.skills.scale_by_dt = false;
+    c.skills.clip_total_at_zero = false;
     c.discriminator = DiscriminatorSpec {
         preset: "custom".into(),
         groups: vec![vec!["position".into()]],

@@ -293,6 +293,18 @@ pub struct SkillsConfig {
     pub skill_weight: f64,
     /// ω^R, weight of the regularization reward r^R (paper Eq. 3: 1).
     pub regularization_weight: f64,
+    /// Multiply r^S by the policy dt (0.02 s) as `[env.rewards] scale_by_dt` does Table I's
+    /// weights: with both on, every term of Eq. 3 is scaled as legged_gym and Isaac Lab scale
+    /// their task and penalty terms alike, so r^R weighs against r^S as Table I prints it.
+    /// Off: r^S per step against Table I × dt, 50× weaker penalties.
+    pub scale_by_dt: bool,
+    /// Clip the total reward of each step at zero (legged_gym's `only_positive_rewards`): a
+    /// step whose penalties outweigh its skill reward gives 0, not a negative reward that
+    /// ending the episode early would avoid (termination bias).
+    pub clip_total_at_zero: bool,
+    /// Added to the reward of a step that ends in a fall (after the clip, as legged_gym adds
+    /// its termination term), in the units of the per-step reward; 0: none.
+    pub termination_penalty: f64,
 }
 
 impl Default for SkillsConfig {
@@ -302,6 +314,9 @@ impl Default for SkillsConfig {
             resample_every: 0,
             skill_weight: 1.0,
             regularization_weight: 1.0,
+            scale_by_dt: true,
+            clip_total_at_zero: true,
+            termination_penalty: 0.0,
         }
     }
 }
@@ -314,6 +329,11 @@ impl SkillsConfig {
             self.regularization_weight.is_finite(),
             "skills.regularization_weight",
             "must be a number",
+        )?;
+        check(
+            self.termination_penalty.is_finite() && self.termination_penalty <= 0.0,
+            "skills.termination_penalty",
+            "must be zero or a negative number (a penalty)",
         )
     }
 }

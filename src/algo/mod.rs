@@ -23,6 +23,6 @@ pub use grad_clip::clip_global_grad_norm;
 pub use log::{LogError, MetricsLog};
 pub use normalizer::RunningNorm;
 pub use ppo::{Ppo, PpoStats};
-pub use skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, Skills};
+pub use skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 pub use storage::{gae, GaeInputs, Rollout};
 pub use trainer::{log_columns, log_row, run, IterationStats, RunDir, TrainError, Trainer};

@@ -8,6 +8,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::config::SkillsConfig;
 use super::ppo::{gather_rows, tensor2};
 use crate::models::{DiscriminatorSet, DiscriminatorSpec};
 
@@ -73,6 +74,39 @@ pub fn skill_reward(log_q: &[Vec<f32>], n_skills: usize) -> Vec<f32> {
     (0..log_q[0].len())
         .map(|s| (log_q.iter().map(|q| q[s] as f64).sum::<f64>() / n_d - log_p) as f32)
         .collect()
+}
+
+/// Paper Eq. 3, r = ω^S r^S + ω^R r^R, with `[skills]`' reading of its scale and the
+/// remedies for termination bias.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardMix {
+    /// ω^S, times the policy dt when `scale_by_dt`.
+    pub skill_weight: f64,
+    pub clip_total_at_zero: bool,
+    pub termination_penalty: f64,
+}
+
+impl RewardMix {
+    pub fn new(config: &SkillsConfig, policy_dt: f64) -> Self {
+        let scale = if config.scale_by_dt { policy_dt } else { 1.0 };
+        Self {
+            skill_weight: config.skill_weight * scale,
+            clip_total_at_zero: config.clip_total_at_zero,
+            termination_penalty: config.termination_penalty,
+        }
+    }
+
+    /// The reward of one step from its weighted skill reward ω^S r^S, its weighted
+    /// regularization ω^R r^R, and whether it ended in a fall.
+    pub fn total(&self, weighted_skill: f64, weighted_regularization: f64, fell: bool) -> f64 {
+        let r = weighted_skill + weighted_regularization;
+        let r = if self.clip_total_at_zero { r.max(0.0) } else { r };
+        if fell {
+            r + self.termination_penalty
+        } else {
+            r
+        }
+    }
 }
 
 /// How each discriminator did on a rollout it had not been trained on.
@@ -180,6 +214,29 @@ impl DiscriminatorTrainer {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn reward_mix_scales_clips_and_penalizes_as_configured() {
+        let mut config = SkillsConfig {
+            skill_weight: 2.0,
+            scale_by_dt: true,
+            clip_total_at_zero: true,
+            termination_penalty: -5.0,
+            ..SkillsConfig::default()
+        };
+        let mix = RewardMix::new(&config, 0.02);
+        assert!((mix.skill_weight - 0.04).abs() < 1e-15);
+        // Penalties above the skill reward: clipped to 0; a fall adds the penalty after the clip.
+        assert_eq!(mix.total(0.05, -0.2, false), 0.0);
+        assert_eq!(mix.total(0.05, -0.2, true), -5.0);
+        assert!((mix.total(0.3, -0.1, false) - 0.2).abs() < 1e-12);
+        config.scale_by_dt = false;
+        config.clip_total_at_zero = false;
+        config.termination_penalty = 0.0;
+        let mix = RewardMix::new(&config, 0.02);
+        assert_eq!(mix.skill_weight, 2.0);
+        assert!((mix.total(0.05, -0.2, true) + 0.15).abs() < 1e-12);
+    }
 
     #[test]
     fn skill_reward_is_equation_7() {

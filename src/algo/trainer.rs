@@ -24,7 +24,7 @@ use super::episodes::EpisodeTracker;
 use super::log::{LogError, MetricsLog};
 use super::normalizer::RunningNorm;
 use super::ppo::{normalize_advantages, tensor2, Ppo, PpoStats};
-use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, Skills};
+use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 use super::storage::Rollout;
 use crate::config::{Config, ConfigError};
 use crate::envs::{EnvError, VecEnv};
@@ -365,14 +365,15 @@ impl<E: VecEnv> Trainer<E> {
         );
         let r = &mut self.rollout;
         r.skill_rewards = skill_reward(&log_q, self.skills.count());
-        let skill_weight = self.config.skills.skill_weight;
+        let mix = RewardMix::new(&self.config.skills, self.env.step_dt());
         let n_terms = self.term_weights.len();
         for k in 0..r.len() {
             if r.diverged[k] {
                 r.skill_rewards[k] = 0.0;
             }
-            let skill = skill_weight * r.skill_rewards[k] as f64;
-            r.rewards[k] = (skill + r.regularization[k] as f64) as f32;
+            let skill = mix.skill_weight * r.skill_rewards[k] as f64;
+            let fell = r.terminated[k] && !r.diverged[k];
+            r.rewards[k] = mix.total(skill, r.regularization[k] as f64, fell) as f32;
             let terms = r.terms[k * n_terms..(k + 1) * n_terms].iter().map(|&x| x as f64);
             let values = [r.rewards[k] as f64, skill].into_iter().chain(terms);
             self.episodes.add(k % r.envs, values, r.terminated[k] || r.truncated[k]);

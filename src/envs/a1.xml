@@ -1,8 +1,10 @@
 <!--
   Unitree A1 for modskill, written from ../shared/a1-spec.md (the Menagerie / Unitree URDF figures):
   primitive collision geometry, no meshes.
-  - Torque motors (gear 1, +-33.5 N m): modskill runs its own PD controller (Kp 20, Kd 0.5) in Rust.
-  - No passive joint damping or frictionloss (the PD's Kd is the only damping); armature 0.01.
+  - Torque motors (gear 1): modskill runs its own PD controller (Kp 20, Kd 0.5) and the DC motor model
+    of [env.motor] (torque falling with joint speed to zero at 21 rad/s, at most 33.5 N m) in Rust.
+  - No passive joint damping or frictionloss, as Isaac Lab's A1 (friction 0; the PD's Kd is the only
+    damping); [env.motor] joint_damping / joint_frictionloss write other values; armature 0.01.
   - Pyramidal friction cone, condim 3 everywhere (an elliptic cone costs ~4x per step here).
   - Robot geoms have contype 0 / conaffinity 1 and the floor contype 1 / conaffinity 0, so the robot
     collides with the floor only: no leg-leg or leg-trunk self-collision.

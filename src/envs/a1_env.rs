@@ -120,6 +120,19 @@ pub fn rotate_into_body(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|i| v[i] - 2.0 * w * uv[i] + 2.0 * uuv[i])
 }
 
+/// One physics step as the motors and the feet saw it: what the physics audit is made of.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhysicsSample {
+    /// q̇ at which the motors computed their torque (rad/s).
+    pub joint_vel: [f64; 12],
+    /// The torque applied (N·m).
+    pub torque: [f64; 12],
+    /// The PD law asked for more than the motor had at that speed.
+    pub saturated: [bool; 12],
+    /// Ground contact of the FR, FL, RR, RL feet after the step.
+    pub feet: [bool; 4],
+}
+
 /// Warnings after which MuJoCo's state can no longer be trusted.
 const DIVERGENCE_WARNINGS: [mjtWarning; 4] = [
     mjtWarning::mjWARN_BADQPOS,
@@ -162,6 +175,8 @@ pub struct A1Env {
     steps: usize,
     divergence_warnings: i32,
     divergences: u64,
+    /// Every physics step since the last `take_physics_samples`, while recording is on.
+    physics_samples: Option<Vec<PhysicsSample>>,
 }
 
 impl A1Env {
@@ -181,6 +196,7 @@ impl A1Env {
             steps: 0,
             divergence_warnings: 0,
             divergences: 0,
+            physics_samples: None,
         };
         env.reset(ctx);
         env
@@ -238,6 +254,16 @@ impl A1Env {
         // MuJoCo's warning counters are not state: count from where this data's stand.
         self.divergence_warnings = self.divergence_warning_count();
         Ok(())
+    }
+
+    /// Starts (or stops) keeping a `PhysicsSample` of every physics step, for the audit.
+    pub fn record_physics(&mut self, on: bool) {
+        self.physics_samples = on.then(Vec::new);
+    }
+
+    /// The physics steps recorded since the last call (empty when recording is off).
+    pub fn take_physics_samples(&mut self) -> Vec<PhysicsSample> {
+        self.physics_samples.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     pub fn data(&self) -> &MjData<Box<MjModel>> {
@@ -440,22 +466,36 @@ impl A1Env {
     }
 
     /// The physics of one policy step: `decimation` MuJoCo steps, each under the PD law toward
-    /// q* = q_default + action_scale · a. This alone is what `bench physics` calls the floor.
+    /// q* = q_default + action_scale · a behind the motor model. This alone is what
+    /// `bench physics` calls the floor.
     pub fn simulate(&mut self, ctx: &A1Context, action: &[f32; 12]) {
         let (a1, config) = (&ctx.a1, &ctx.config);
         let target: [f64; 12] =
             std::array::from_fn(|j| config.default_joint_angles[j] + config.action_scale * action[j] as f64);
         for _ in 0..config.decimation {
             let (q, qd) = (self.joint_pos(a1), self.joint_vel(a1));
+            let mut saturated = [false; 12];
             let ctrl = self.data.ctrl_mut();
             for j in 0..NUM_JOINTS {
-                // τ = Kp (q* − q) − Kd q̇, scaled by the motor's strength, clipped to the limit.
-                let tau = self.episode.motor_strength[j] * (config.kp * (target[j] - q[j]) - config.kd * qd[j]);
-                let tau = tau.clamp(-config.torque_limit, config.torque_limit);
-                ctrl[a1.joint_ctrl_adr[j]] = tau;
-                self.last_torque[j] = tau;
+                // τ = Kp (q* − q) − Kd q̇, then what the motor can give at q̇.
+                let tau_pd = config.kp * (target[j] - q[j]) - config.kd * qd[j];
+                let out = config.motor.apply(tau_pd, qd[j], self.episode.motor_strength[j]);
+                ctrl[a1.joint_ctrl_adr[j]] = out.torque;
+                self.last_torque[j] = out.torque;
+                saturated[j] = out.saturated;
             }
             self.data.step();
+            if self.physics_samples.is_some() {
+                let sample = PhysicsSample {
+                    joint_vel: qd,
+                    torque: self.last_torque,
+                    saturated,
+                    feet: self.ground_contacts(a1).feet,
+                };
+                if let Some(samples) = &mut self.physics_samples {
+                    samples.push(sample);
+                }
+            }
         }
     }
 

@@ -1,10 +1,12 @@
 //! The A1's MuJoCo model: the built-in MJCF (or a user's), and the indices the env needs,
 //! resolved once by name so that any MJCF with the same joint and body names works.
 
-use mujoco_rs::mujoco_c::{mjtBias, mjtGain, mjtJoint, mjtTrn};
+use mujoco_rs::mujoco_c::{mjtBias, mjtCone, mjtGain, mjtJoint, mjtTrn};
 use mujoco_rs::prelude::*;
 use std::path::Path;
 use std::sync::Once;
+
+use super::config::{A1Config, FrictionCone};
 
 /// The built-in model, written from ../shared/a1-spec.md.
 pub const A1_MJCF: &str = include_str!("a1.xml");
@@ -80,6 +82,31 @@ impl A1Model {
         })?;
         model.opt_mut().timestep = sim_dt;
         Self::resolve(model, origin)
+    }
+
+    /// The model `config` names, with the config's physics written into it: the timestep, the
+    /// passive joint damping and friction of `[env.motor]`, the contact settings of
+    /// `[env.contact]` (each only where the config sets it; otherwise the model file's own).
+    pub fn for_config(config: &A1Config) -> Result<Self, ModelError> {
+        let mut a1 = Self::load(config.model.as_deref(), config.sim_dt)?;
+        let dofs = a1.joint_dof_adr;
+        if let Some(damping) = config.motor.joint_damping {
+            dofs.iter().for_each(|&d| a1.model.dof_damping_mut()[d] = damping);
+        }
+        if let Some(friction) = config.motor.joint_frictionloss {
+            dofs.iter().for_each(|&d| a1.model.dof_frictionloss_mut()[d] = friction);
+        }
+        let opt = a1.model.opt_mut();
+        if let Some(cone) = config.contact.cone {
+            opt.cone = match cone {
+                FrictionCone::Pyramidal => mjtCone::mjCONE_PYRAMIDAL,
+                FrictionCone::Elliptic => mjtCone::mjCONE_ELLIPTIC,
+            } as i32;
+        }
+        if let Some(impratio) = config.contact.impratio {
+            opt.impratio = impratio;
+        }
+        Ok(a1)
     }
 
     fn resolve(mut model: MjModel, origin: String) -> Result<Self, ModelError> {

@@ -30,7 +30,7 @@ pub struct A1VecEnv {
 impl A1VecEnv {
     pub fn new(config: &A1Config, seed: u64) -> Result<Self, A1EnvError> {
         config.validate()?;
-        let a1 = A1Model::load(config.model.as_deref(), config.sim_dt)?;
+        let a1 = A1Model::for_config(config)?;
         let ctx = A1Context {
             a1,
             config: config.clone(),

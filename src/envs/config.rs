@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
+use super::motor::MotorConfig;
 use crate::config::{check, ConfigError};
 
 /// The MuJoCo A1 environment (`[env]`).
@@ -32,8 +33,11 @@ pub struct A1Config {
     pub kp: f64,
     /// PD damping Kd in N·m·s/rad (paper: 0.5).
     pub kd: f64,
-    /// Motor torque limit in N·m (A1: 33.5).
-    pub torque_limit: f64,
+    /// The motors behind the PD law: a DC motor's torque–speed limits, passive joint damping
+    /// and friction (`[env.motor]`).
+    pub motor: MotorConfig,
+    /// MuJoCo's contact settings (`[env.contact]`).
+    pub contact: ContactConfig,
     /// Reference pose q_default in rad, order FR, FL, RR, RL × (hip, thigh, calf).
     pub default_joint_angles: [f64; 12],
     /// Where episodes start.
@@ -57,7 +61,8 @@ impl Default for A1Config {
             action_clip: 100.0,
             kp: 20.0,
             kd: 0.5,
-            torque_limit: 33.5,
+            motor: MotorConfig::default(),
+            contact: ContactConfig::default(),
             default_joint_angles: [
                 -0.1, 0.8, -1.5, // FR
                 0.1, 0.8, -1.5, // FL
@@ -101,7 +106,8 @@ impl A1Config {
             "env.kp / env.kd",
             "PD gains must be non-negative",
         )?;
-        check(self.torque_limit > 0.0, "env.torque_limit", "must be positive")?;
+        self.motor.validate()?;
+        self.contact.validate()?;
         check(
             self.default_joint_angles.iter().all(|q| q.is_finite()),
             "env.default_joint_angles",
@@ -109,6 +115,37 @@ impl A1Config {
         )?;
         self.reset.validate()?;
         self.randomization.validate()
+    }
+}
+
+/// MuJoCo's friction cone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionCone {
+    /// Linearized with 2·(condim − 1) edges: cheaper, slightly anisotropic.
+    Pyramidal,
+    /// The exact friction cone (Menagerie's A1 uses it, with impratio 100).
+    Elliptic,
+}
+
+/// `[env.contact]`: overrides of the model file's contact settings. Unset fields keep the
+/// model's own (the built-in A1: pyramidal cone, impratio 1).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContactConfig {
+    pub cone: Option<FrictionCone>,
+    /// Ratio of frictional to normal constraint impedance (MuJoCo's `impratio`, ≥ 1 in practice;
+    /// large values make friction harder, against slipping).
+    pub impratio: Option<f64>,
+}
+
+impl ContactConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.impratio.is_none_or(|r| r > 0.0 && r.is_finite()),
+            "env.contact.impratio",
+            "must be a positive number",
+        )
     }
 }
 
@@ -254,7 +291,8 @@ pub struct RandomizationConfig {
     pub link_mass_scale: Randomized,
     /// Action delay in whole policy steps, drawn from {low, …, high}.
     pub action_delay_steps: Randomized,
-    /// Scale of every motor's torque (one draw per motor).
+    /// Scale of every motor's saturation effort (one draw per motor; for an ideal motor, of its
+    /// effort limit).
     pub motor_strength: Randomized,
     /// Random base-velocity pushes.
     pub push: PushConfig,

@@ -8,13 +8,14 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
-use super::report::{bounds_description, coverage_row, skill_summary, table_bounds, CoverageRow};
-use super::rollout::{rollout_skills, EvalError, SkillTrajectory, TrainedPolicy};
+use super::report::{bounds_description, coverage_row, table_bounds, CoverageRow};
+use super::rollout::{EvalError, TrainedPolicy};
+use super::skills::{write_file, EvaluatedSkills};
 use crate::algo::{PolicySnapshot, RunDir};
 use crate::bench::{machine_description, today};
 use crate::config::Config;
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
-use crate::models::{params_markdown, DiscriminatorSpec};
+use crate::models::params_markdown;
 use crate::run::{train_a1, RunError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -52,15 +53,7 @@ impl Ablation {
     pub fn configure(&self, base: &Config, variant: &str, seed_index: usize) -> Result<Config, EvalError> {
         let mut config = base.clone();
         config.seed = base.seed + seed_index as u64;
-        let preset = |name: &str| -> Result<DiscriminatorSpec, EvalError> {
-            let set = DiscriminatorSpec::preset(name)?;
-            Ok(DiscriminatorSpec {
-                preset: set.preset,
-                groups: set.groups,
-                disjoint: set.disjoint,
-                ..base.discriminator.clone()
-            })
-        };
+        let preset = |name: &str| base.discriminator.with_preset(name);
         match self {
             Ablation::Discriminator => {
                 config.discriminator = preset(variant)?;
@@ -180,7 +173,7 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), RunErro
 struct EvaluatedRun {
     variant: &'static str,
     seed: u64,
-    trajectories: Vec<SkillTrajectory>,
+    skills: EvaluatedSkills,
     log: Vec<LogRow>,
     iterations: usize,
 }
@@ -254,21 +247,13 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
                 continue; // not trained, or still training: no half-trained run in the table
             }
             let policy = TrainedPolicy::load(&dir)?;
-            let skills: Vec<usize> = (0..policy.config.skills.count).collect();
-            let trajectories = rollout_skills(&policy, &skills, eval)?;
+            let skills = EvaluatedSkills::new(&policy, &policy.config.env, eval)?;
+            skills.write(&dir, &format!("{variant}, seed {}", policy.config.seed), eval)?;
             let log = read_log(&RunDir::new(&dir).log())?;
-            let summary = format!(
-                "# {variant}, seed {}: what each skill does ({} s from the settled standing pose)\n\n{}",
-                policy.config.seed,
-                eval.seconds,
-                skill_summary(&trajectories)
-            );
-            let path = dir.join("skills.md");
-            std::fs::write(&path, summary).map_err(|source| EvalError::Io { path, source })?;
             runs.push(EvaluatedRun {
                 variant,
                 seed: policy.config.seed,
-                trajectories,
+                skills,
                 log,
                 iterations: policy.iteration,
             });
@@ -287,26 +272,35 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
     })?;
     let bounds = table_bounds(
         eval,
-        &runs.iter().map(|r| r.trajectories.as_slice()).collect::<Vec<_>>(),
+        &runs
+            .iter()
+            .map(|r| r.skills.trajectories.as_slice())
+            .collect::<Vec<_>>(),
     );
     let rows: Vec<(&EvaluatedRun, CoverageRow)> = runs
         .iter()
-        .map(|r| (r, coverage_row(&r.trajectories, &bounds, eval)))
+        .map(|r| (r, coverage_row(&r.skills.trajectories, &r.skills.audits, &bounds, eval)))
         .collect();
 
     // coverage.csv: one row per run.
-    let mut csv = String::from("variant,seed,iterations,env_steps,coverage,joint_coverage,fell_fraction,upright_coverage,upright_joint_coverage\n");
+    let mut csv = format!(
+        "variant,seed,iterations,env_steps,{}\n",
+        CoverageRow::CSV_NAMES.join(",")
+    );
     for (r, row) in &rows {
         let steps = r.log.last().map_or(0.0, |l| l.env_steps);
-        let v = row.values();
+        let values: Vec<String> = row.values().iter().map(|v| format!("{v:.4}")).collect();
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4}",
-            r.variant, r.seed, r.iterations, steps, v[0], v[1], v[2], v[3], v[4]
+            "{},{},{},{},{}",
+            r.variant,
+            r.seed,
+            r.iterations,
+            steps,
+            values.join(",")
         );
     }
-    let csv_path = out.join("coverage.csv");
-    std::fs::write(&csv_path, csv).map_err(|source| EvalError::Io { path: csv_path, source })?;
+    write_file(&out.join("coverage.csv"), &csv)?;
 
     // coverage.md: the paper's Table II layout, one column per variant.
     let variants: Vec<&str> = plan
@@ -350,8 +344,15 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
     let _ = writeln!(
         md,
         "- \"upright\" rows use only the skills that never fell, after their first {} s: falls and transients do not \
-         pass for diversity there\n",
+         pass for diversity there",
         eval.transient_s
+    );
+    let _ = writeln!(
+        md,
+        "- physics audit (runs/<variant>-seed<seed>/skills.md, audit.csv): a skill is flagged when the 95th percentile \
+         of its joint speeds exceeds the motors' velocity limit or its joints are at the torque limit in more than \
+         {:.0} % of physics steps\n",
+        100.0 * eval.saturated_fraction
     );
     let _ = writeln!(
         md,
@@ -367,7 +368,7 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
         "|---|{}|",
         variants.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
     );
-    for (m, name) in CoverageRow::names(eval.transient_s).iter().enumerate() {
+    for (m, name) in CoverageRow::names(eval).iter().enumerate() {
         let cells: Vec<String> = variants
             .iter()
             .map(|v| {
@@ -437,7 +438,7 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
             let samples = runs
                 .iter()
                 .filter(|r| r.variant == *v)
-                .flat_map(|r| r.trajectories.iter().flat_map(|t| t.motion.iter()))
+                .flat_map(|r| r.skills.trajectories.iter().flat_map(|t| t.motion.iter()))
                 .map(|s| std::array::from_fn(|d| bounds.normalize(d, s[d])))
                 .collect();
             (v.to_string(), samples)

@@ -33,6 +33,12 @@ pub struct EvalConfig {
     pub fixed_ang_vel: f64,
     /// The "stayed up" coverage ignores the first seconds of every rollout.
     pub transient_s: f64,
+    /// The physics audit counts a skill as moving when its net world speed (start-to-end
+    /// displacement over the rollout time) exceeds this, in m/s.
+    pub moving_speed: f64,
+    /// The physics audit flags a skill whose joints are at the motor's torque limit in more
+    /// than this fraction of (joint, physics step) pairs.
+    pub saturated_fraction: f64,
 }
 
 impl Default for EvalConfig {
@@ -45,6 +51,8 @@ impl Default for EvalConfig {
             fixed_lin_vel: 3.0,
             fixed_ang_vel: 6.0,
             transient_s: 2.0,
+            moving_speed: 0.1,
+            saturated_fraction: 0.5,
         }
     }
 }
@@ -56,6 +64,16 @@ impl EvalConfig {
         check(self.bins > 0, "eval.bins", "must be at least 1")?;
         check(self.fixed_lin_vel > 0.0, "eval.fixed_lin_vel", "must be positive")?;
         check(self.fixed_ang_vel > 0.0, "eval.fixed_ang_vel", "must be positive")?;
+        check(
+            self.moving_speed >= 0.0,
+            "eval.moving_speed",
+            "must be non-negative (m/s)",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.saturated_fraction),
+            "eval.saturated_fraction",
+            "must lie in [0, 1]",
+        )?;
         check(
             self.transient_s >= 0.0 && self.transient_s < self.seconds,
             "eval.transient_s",

@@ -1,13 +1,18 @@
 //! Evaluation: skill rollouts, the coverage metric, the figures, and the two ablations.
 
 mod ablation;
+mod audit;
+mod compare;
 mod config;
 mod coverage;
 mod plots;
 mod report;
 mod rollout;
+mod skills;
 
 pub use ablation::{finished, report, train_cells, Ablation, AblationPlan};
+pub use audit::{audit_csv, audit_markdown, audit_skill, AuditFlag, AuditLimits, SkillAudit};
+pub use compare::{compare_runs, reward_balance, RewardBalance};
 pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
 pub use plots::{plot_coverage, plot_panels, variant_color, Curve, Panel};
@@ -15,4 +20,7 @@ pub use report::{
     all_samples, bounds_description, coverage_row, skill_summary, table_bounds, upright_samples, write_trajectory_csv,
     CoverageRow,
 };
-pub use rollout::{evaluation_env, rollout_skills, EvalError, SkillTrajectory, TrainedPolicy};
+pub use rollout::{
+    audit_limits, evaluation_env, rollout_skills, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy,
+};
+pub use skills::{comparison_markdown, write_file, EvaluatedSkills, OtherPhysics};

@@ -4,6 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use super::audit::SkillAudit;
 use super::config::{CoverageBounds, EvalConfig};
 use super::coverage::{coverage, joint_coverage, Bounds};
 use super::rollout::{EvalError, SkillTrajectory};
@@ -21,27 +22,46 @@ pub struct CoverageRow {
     /// The paper's metric over the skills that stayed up, after the first `transient_s`.
     pub upright_marginal: f64,
     pub upright_joint: f64,
+    /// Fraction of skills the physics audit flagged (over-speed or torque-bound).
+    pub flagged: f64,
+    /// Fraction of skills whose net world speed is above `eval.moving_speed`.
+    pub moving: f64,
 }
 
 impl CoverageRow {
     /// The row names, with the transient the upright figures skip.
-    pub fn names(transient_s: f64) -> [String; 5] {
+    pub fn names(eval: &EvalConfig) -> [String; 7] {
         [
             "coverage (paper's metric)".to_string(),
             "joint coverage (2-D cells)".to_string(),
             "skills that fell".to_string(),
-            format!("coverage, upright skills after {transient_s} s"),
-            format!("joint coverage, upright skills after {transient_s} s"),
+            format!("coverage, upright skills after {} s", eval.transient_s),
+            format!("joint coverage, upright skills after {} s", eval.transient_s),
+            "skills flagged by the physics audit".to_string(),
+            format!("skills that move (net world speed > {} m/s)", eval.moving_speed),
         ]
     }
 
-    pub fn values(&self) -> [f64; 5] {
+    /// Column names of the same values in CSV files.
+    pub const CSV_NAMES: [&str; 7] = [
+        "coverage",
+        "joint_coverage",
+        "fell_fraction",
+        "upright_coverage",
+        "upright_joint_coverage",
+        "flagged_fraction",
+        "moving_fraction",
+    ];
+
+    pub fn values(&self) -> [f64; 7] {
         [
             self.marginal,
             self.joint,
             self.fell,
             self.upright_marginal,
             self.upright_joint,
+            self.flagged,
+            self.moving,
         ]
     }
 }
@@ -84,17 +104,25 @@ pub fn bounds_description(eval: &EvalConfig) -> String {
     }
 }
 
-pub fn coverage_row(trajectories: &[SkillTrajectory], bounds: &Bounds, eval: &EvalConfig) -> CoverageRow {
+pub fn coverage_row(
+    trajectories: &[SkillTrajectory],
+    audits: &[SkillAudit],
+    bounds: &Bounds,
+    eval: &EvalConfig,
+) -> CoverageRow {
     let mean3 = |c: [f64; 3]| c.iter().sum::<f64>() / 3.0;
     let all = all_samples(trajectories);
     let upright = upright_samples(trajectories, eval.transient_s);
-    let fell = trajectories.iter().filter(|t| t.fell_at.is_some()).count() as f64 / trajectories.len().max(1) as f64;
+    let fraction = |n: usize| n as f64 / trajectories.len().max(1) as f64;
+    let fell = fraction(trajectories.iter().filter(|t| t.fell_at.is_some()).count());
     CoverageRow {
         marginal: coverage(&all, bounds, eval.bins),
         joint: mean3(joint_coverage(&all, bounds, eval.bins)),
         fell,
         upright_marginal: coverage(&upright, bounds, eval.bins),
         upright_joint: mean3(joint_coverage(&upright, bounds, eval.bins)),
+        flagged: fraction(audits.iter().filter(|a| !a.flags.is_empty()).count()),
+        moving: fraction(audits.iter().filter(|a| a.moves).count()),
     }
 }
 

@@ -7,10 +7,14 @@ use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
 use std::path::{Path, PathBuf};
 
+use super::audit::AuditLimits;
 use super::config::EvalConfig;
 use crate::algo::{CheckpointError, PolicySnapshot, RunDir, RunningNorm};
 use crate::config::{Config, ConfigError};
-use crate::envs::{A1Config, A1EnvError, A1VecEnv, EnvError, RandomizationConfig, ResetConfig, VecEnv, NUM_JOINTS};
+use crate::envs::{
+    A1Config, A1EnvError, A1Model, A1VecEnv, EnvError, PhysicsSample, RandomizationConfig, ResetConfig, VecEnv,
+    NUM_JOINTS,
+};
 use crate::models::ActorCritic;
 
 #[derive(Debug, thiserror::Error)]
@@ -107,12 +111,16 @@ pub struct SkillTrajectory {
     /// [v, ω, g] in the body frame (m/s, rad/s, unit vector), the coverage dimensions.
     pub motion: Vec<[f64; 9]>,
     pub base_position: Vec<[f64; 3]>,
+    /// Where the base was when the rollout began (after settling).
+    pub start_position: [f64; 3],
     pub joint_pos: Vec<[f64; 12]>,
     /// Ground contact of the FR, FL, RR, RL feet.
     pub feet: Vec<[bool; 4]>,
     /// Seconds into the rollout at which the trunk touched the ground.
     pub fell_at: Option<f64>,
     pub dt: f64,
+    /// Every physics step up to the end or the fall, for the physics audit.
+    pub physics: Vec<PhysicsSample>,
 }
 
 impl SkillTrajectory {
@@ -140,9 +148,33 @@ pub fn evaluation_env(config: &A1Config, skills: usize, eval: &EvalConfig) -> A1
     }
 }
 
-/// Rolls out each skill in `skills` for `eval.seconds` after `eval.settle_s` of standing.
+/// What the physics audit of rollouts in `env` measures against: its motors and its model's mass.
+pub fn audit_limits(env: &A1Config, eval: &EvalConfig) -> Result<AuditLimits, EvalError> {
+    let a1 = A1Model::for_config(env).map_err(A1EnvError::from)?;
+    Ok(AuditLimits {
+        velocity_limit: env.motor.velocity_limit,
+        mass: a1.model.body_mass().iter().sum(),
+        physics_dt: env.sim_dt,
+        moving_speed: eval.moving_speed,
+        saturated_fraction: eval.saturated_fraction,
+    })
+}
+
+/// Rolls out each skill in `skills` for `eval.seconds` after `eval.settle_s` of standing, in the
+/// env the policy was trained in.
 pub fn rollout_skills(
     policy: &TrainedPolicy,
+    skills: &[usize],
+    eval: &EvalConfig,
+) -> Result<Vec<SkillTrajectory>, EvalError> {
+    rollout_skills_in(policy, &policy.config.env, skills, eval)
+}
+
+/// Rolls out each skill in the env `env` describes (another model or other contact settings
+/// than the policy was trained with: sim-to-sim), with evaluation's nominal conditions.
+pub fn rollout_skills_in(
+    policy: &TrainedPolicy,
+    env: &A1Config,
     skills: &[usize],
     eval: &EvalConfig,
 ) -> Result<Vec<SkillTrajectory>, EvalError> {
@@ -154,19 +186,22 @@ pub fn rollout_skills(
             policy.config.skills.count - 1
         )));
     }
-    let config = evaluation_env(&policy.config.env, skills.len(), eval);
+    let config = evaluation_env(env, skills.len(), eval);
     let mut env = A1VecEnv::new(&config, policy.config.seed)?;
     let dt = env.step_dt();
     let zeros = vec![0.0; skills.len() * NUM_JOINTS];
     for _ in 0..(eval.settle_s / dt).round() as usize {
         env.step(&zeros)?;
     }
+    env.for_each_env(|_, e, _| e.record_physics(true));
     let mut obs = env.refresh_obs().obs_policy.clone();
     let mut out: Vec<SkillTrajectory> = skills
         .iter()
-        .map(|&skill| SkillTrajectory {
+        .enumerate()
+        .map(|(i, &skill)| SkillTrajectory {
             skill,
             dt,
+            start_position: env.env(i).base_state(&env.context().a1).position,
             ..Default::default()
         })
         .collect();
@@ -177,6 +212,7 @@ pub fn rollout_skills(
         let (terminated, motion) = (step.terminated.clone(), step.final_obs_motion.clone());
         obs.copy_from_slice(&step.obs_policy);
         for (i, traj) in out.iter_mut().enumerate() {
+            let physics = env.env_mut(i).0.take_physics_samples();
             if traj.fell_at.is_some() {
                 continue;
             }
@@ -190,6 +226,7 @@ pub fn rollout_skills(
             traj.base_position.push(e.base_state(a1).position);
             traj.joint_pos.push(e.joint_pos(a1));
             traj.feet.push(e.ground_contacts(a1).feet);
+            traj.physics.extend(physics);
         }
     }
     Ok(out)

@@ -64,6 +64,18 @@ fn preset_groups(name: &str) -> Result<Vec<Vec<String>>, ConfigError> {
 impl DiscriminatorSpec {
     /// One of the paper's sets: SD1 = [v ω], SD2 = [v ω g], SD3 = [v ω g θ θ̇] (one discriminator
     /// each); MD = [v ω], [g], [θ θ̇] (three).
+    /// This spec's training settings (widths, learning rate, epochs, …) with the discriminator
+    /// set of preset `name` instead of its own.
+    pub fn with_preset(&self, name: &str) -> Result<Self, ConfigError> {
+        let set = Self::preset(name)?;
+        Ok(Self {
+            preset: set.preset,
+            groups: set.groups,
+            disjoint: set.disjoint,
+            ..self.clone()
+        })
+    }
+
     pub fn preset(name: &str) -> Result<Self, ConfigError> {
         preset_groups(name)?;
         Ok(Self {
@@ -163,6 +175,25 @@ impl DiscriminatorSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn with_preset_swaps_the_set_and_keeps_the_training_settings() {
+        let tuned = DiscriminatorSpec {
+            epochs: 1,
+            hidden: vec![32],
+            ..DiscriminatorSpec::default()
+        };
+        let sd1 = tuned.with_preset("sd1").unwrap();
+        assert_eq!(
+            (sd1.preset.as_str(), sd1.epochs, sd1.hidden.clone()),
+            ("sd1", 1, vec![32])
+        );
+        assert_eq!(
+            sd1.resolved_groups().unwrap(),
+            vec![vec!["lin_vel".to_string(), "ang_vel".to_string()]]
+        );
+        assert!(tuned.with_preset("sd7").unwrap_err().to_string().contains("sd7"));
+    }
 
     fn custom(groups: &[&[&str]], disjoint: bool) -> DiscriminatorSpec {
         DiscriminatorSpec {

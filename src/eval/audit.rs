@@ -1,0 +1,348 @@
+//! The physics audit of a skill: is what it does possible for a real A1? Computed from MuJoCo's
+//! own state at the physics rate (every 5 ms step), not from finite differences of the
+//! 50 Hz trajectory: joint speeds against the motor's velocity limit, time at the torque limit,
+//! mechanical power and cost of transport, stepping frequency, airborne time, and where the
+//! robot went in the world (a skill that spins in place has a body-frame velocity, not a
+//! displacement).
+
+use std::fmt::Write as _;
+
+use super::rollout::SkillTrajectory;
+use crate::envs::LEGS;
+
+const GRAVITY: f64 = 9.81;
+
+/// What the audit measures against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AuditLimits {
+    /// The motors' velocity limit v_max (rad/s).
+    pub velocity_limit: f64,
+    /// The robot's total mass (kg), for the cost of transport.
+    pub mass: f64,
+    /// Seconds per physics step.
+    pub physics_dt: f64,
+    /// A skill moves when its net world speed exceeds this (m/s).
+    pub moving_speed: f64,
+    /// A skill is flagged when its joints are at the torque limit more than this fraction of
+    /// the physics steps.
+    pub saturated_fraction: f64,
+}
+
+/// Why a skill is not a skill a real A1 could perform.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AuditFlag {
+    /// The 95th percentile of |q̇| over joints and physics steps is above v_max.
+    OverSpeed,
+    /// The joints are at the motors' torque limit most of the time.
+    TorqueBound,
+}
+
+impl AuditFlag {
+    pub fn name(&self) -> &'static str {
+        match self {
+            AuditFlag::OverSpeed => "over-speed",
+            AuditFlag::TorqueBound => "torque-bound",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkillAudit {
+    pub skill: usize,
+    /// Seconds audited (up to the fall, if it fell).
+    pub seconds: f64,
+    pub joint_speed_p95: f64,
+    pub joint_speed_peak: f64,
+    /// Fraction of (joint, physics step) pairs at which the motor gave less than the PD asked.
+    pub saturated_fraction: f64,
+    /// Mean of Σ_j |τ_j q̇_j| (W).
+    pub mean_power: f64,
+    /// mean power / (m g · net world speed); None for a skill that does not move.
+    pub cost_of_transport: Option<f64>,
+    /// Touchdowns per second of each foot (FR, FL, RR, RL).
+    pub step_frequency: [f64; 4],
+    /// Fraction of physics steps with no foot on the ground.
+    pub airborne_fraction: f64,
+    pub mean_height: f64,
+    /// Horizontal distance between where the rollout started and where it ended (m).
+    pub displacement: f64,
+    /// displacement / seconds (m/s).
+    pub world_speed: f64,
+    /// Mean body-frame forward and lateral velocity (m/s) and yaw rate (rad/s).
+    pub body_velocity: [f64; 3],
+    pub moves: bool,
+    pub flags: Vec<AuditFlag>,
+}
+
+/// The q-th quantile (0..1) of `values`, by the nearest rank.
+fn quantile(values: &mut [f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let rank = ((q * values.len() as f64).ceil() as usize).clamp(1, values.len());
+    values[rank - 1]
+}
+
+pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
+    let samples = &t.physics;
+    let steps = samples.len().max(1) as f64;
+    let seconds = samples.len() as f64 * limits.physics_dt;
+    let mut speeds: Vec<f64> = samples.iter().flat_map(|s| s.joint_vel.map(f64::abs)).collect();
+    let joint_speed_peak = speeds.iter().copied().fold(0.0, f64::max);
+    let joint_speed_p95 = quantile(&mut speeds, 0.95);
+    let saturated = samples.iter().flat_map(|s| s.saturated).filter(|&b| b).count();
+    let saturated_fraction = saturated as f64 / (steps * 12.0);
+    let mean_power = samples
+        .iter()
+        .map(|s| {
+            s.torque
+                .iter()
+                .zip(&s.joint_vel)
+                .map(|(tau, qd)| (tau * qd).abs())
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        / steps;
+    let step_frequency = std::array::from_fn(|leg| {
+        let touchdowns = samples.windows(2).filter(|w| !w[0].feet[leg] && w[1].feet[leg]).count();
+        if seconds > 0.0 {
+            touchdowns as f64 / seconds
+        } else {
+            0.0
+        }
+    });
+    let airborne_fraction = samples.iter().filter(|s| s.feet.iter().all(|&f| !f)).count() as f64 / steps;
+
+    let n = t.motion.len().max(1) as f64;
+    let mean_height = t.base_position.iter().map(|p| p[2]).sum::<f64>() / n;
+    let end = t.base_position.last().copied().unwrap_or(t.start_position);
+    let displacement = (end[0] - t.start_position[0]).hypot(end[1] - t.start_position[1]);
+    let rollout_s = t.motion.len() as f64 * t.dt;
+    let world_speed = if rollout_s > 0.0 { displacement / rollout_s } else { 0.0 };
+    let mean_motion = |d: usize| t.motion.iter().map(|m| m[d]).sum::<f64>() / n;
+    let moves = world_speed > limits.moving_speed;
+    let cost_of_transport = moves.then(|| mean_power / (limits.mass * GRAVITY * world_speed));
+
+    let mut flags = Vec::new();
+    if joint_speed_p95 > limits.velocity_limit {
+        flags.push(AuditFlag::OverSpeed);
+    }
+    if saturated_fraction > limits.saturated_fraction {
+        flags.push(AuditFlag::TorqueBound);
+    }
+    SkillAudit {
+        skill: t.skill,
+        seconds,
+        joint_speed_p95,
+        joint_speed_peak,
+        saturated_fraction,
+        mean_power,
+        cost_of_transport,
+        step_frequency,
+        airborne_fraction,
+        mean_height,
+        displacement,
+        world_speed,
+        body_velocity: [mean_motion(0), mean_motion(1), mean_motion(5)],
+        moves,
+        flags,
+    }
+}
+
+/// The skill's flags, comma-separated, or – for none.
+pub fn flags_text(a: &SkillAudit) -> String {
+    if a.flags.is_empty() {
+        "–".to_string()
+    } else {
+        a.flags.iter().map(|f| f.name()).collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// The audit as a markdown table, with what each column measures against.
+pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "Physics audit, from MuJoCo's state at every {} ms physics step. Flags: **over-speed** when the 95th \
+         percentile of |q̇| exceeds the motors' velocity limit ({} rad/s), **torque-bound** when the joints are at \
+         the motor's torque limit in more than {:.0} % of (joint, step) pairs. A skill moves when its net world \
+         speed (start-to-end displacement / time) exceeds {} m/s; cost of transport = mean Σ|τ q̇| / (m g v), \
+         m = {:.2} kg.\n",
+        limits.physics_dt * 1e3,
+        limits.velocity_limit,
+        100.0 * limits.saturated_fraction,
+        limits.moving_speed,
+        limits.mass
+    );
+    let _ = writeln!(
+        md,
+        "| skill | displacement (m) | net world speed (m/s) | body v_x / v_y (m/s), ω_z (rad/s) | |q̇| p95 / peak (rad/s) \
+         | at torque limit (%) | power (W) | CoT | touchdowns/s per foot | all feet airborne (%) | height (m) | flags |"
+    );
+    let _ = writeln!(md, "|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|");
+    for a in audits {
+        let [vx, vy, wz] = a.body_velocity;
+        let _ = writeln!(
+            md,
+            "| {} | {:.2} | {:.2} | {vx:.2} / {vy:.2}, {wz:.2} | {:.1} / {:.1} | {:.1} | {:.0} | {} | {:.1} | {:.1} | {:.3} | {} |",
+            a.skill,
+            a.displacement,
+            a.world_speed,
+            a.joint_speed_p95,
+            a.joint_speed_peak,
+            100.0 * a.saturated_fraction,
+            a.mean_power,
+            a.cost_of_transport.map_or("–".to_string(), |c| format!("{c:.2}")),
+            a.step_frequency.iter().sum::<f64>() / 4.0,
+            100.0 * a.airborne_fraction,
+            a.mean_height,
+            flags_text(a)
+        );
+    }
+    let flagged = audits.iter().filter(|a| !a.flags.is_empty()).count();
+    let moving = audits.iter().filter(|a| a.moves).count();
+    let _ = writeln!(
+        md,
+        "\n{flagged} of {} skills flagged; {moving} move, {} stay in place.",
+        audits.len(),
+        audits.len() - moving
+    );
+    md
+}
+
+/// The audit as CSV, one row per skill, every figure in SI units.
+pub fn audit_csv(audits: &[SkillAudit]) -> String {
+    let mut csv = String::from(
+        "skill,seconds,displacement_m,world_speed_m_s,body_v_x,body_v_y,body_w_z,joint_speed_p95,joint_speed_peak,\
+         saturated_fraction,mean_power_w,cost_of_transport",
+    );
+    for leg in LEGS {
+        let _ = write!(csv, ",touchdowns_per_s_{leg}");
+    }
+    csv.push_str(",airborne_fraction,mean_height_m,moves,over_speed,torque_bound\n");
+    for a in audits {
+        let _ = write!(
+            csv,
+            "{},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.4},{:.2},{}",
+            a.skill,
+            a.seconds,
+            a.displacement,
+            a.world_speed,
+            a.body_velocity[0],
+            a.body_velocity[1],
+            a.body_velocity[2],
+            a.joint_speed_p95,
+            a.joint_speed_peak,
+            a.saturated_fraction,
+            a.mean_power,
+            a.cost_of_transport.map_or(String::new(), |c| format!("{c:.4}"))
+        );
+        for f in a.step_frequency {
+            let _ = write!(csv, ",{f:.3}");
+        }
+        let _ = writeln!(
+            csv,
+            ",{:.4},{:.4},{},{},{}",
+            a.airborne_fraction,
+            a.mean_height,
+            a.moves as u8,
+            a.flags.contains(&AuditFlag::OverSpeed) as u8,
+            a.flags.contains(&AuditFlag::TorqueBound) as u8
+        );
+    }
+    csv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::PhysicsSample;
+
+    fn limits() -> AuditLimits {
+        AuditLimits {
+            velocity_limit: 21.0,
+            mass: 12.0,
+            physics_dt: 0.005,
+            moving_speed: 0.1,
+            saturated_fraction: 0.5,
+        }
+    }
+
+    /// 1 s at 200 Hz: every joint at `speed` rad/s under `torque` N·m, the FR foot touching down
+    /// `touchdowns` times, the robot moving 2 m along x.
+    fn trajectory(speed: f64, torque: f64, saturated: bool, touchdowns: usize) -> SkillTrajectory {
+        let physics = (0..200)
+            .map(|i| {
+                let period = 200 / touchdowns.max(1);
+                let down = touchdowns > 0 && i % period >= period / 2;
+                PhysicsSample {
+                    joint_vel: [speed; 12],
+                    torque: [torque; 12],
+                    saturated: [saturated; 12],
+                    feet: [down, true, true, true],
+                }
+            })
+            .collect();
+        SkillTrajectory {
+            skill: 3,
+            motion: vec![[1.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, -1.0]; 50],
+            base_position: (1..=50).map(|i| [i as f64 * 0.04, 0.0, 0.3]).collect(),
+            start_position: [0.0, 0.0, 0.3],
+            joint_pos: vec![[0.0; 12]; 50],
+            feet: vec![[true; 4]; 50],
+            fell_at: None,
+            dt: 0.02,
+            physics,
+        }
+    }
+
+    #[test]
+    fn audit_figures_match_a_hand_computation() {
+        let a = audit_skill(&trajectory(10.0, 2.0, false, 4), &limits());
+        assert!((a.seconds - 1.0).abs() < 1e-12);
+        assert_eq!((a.joint_speed_p95, a.joint_speed_peak), (10.0, 10.0));
+        // Σ_j |τ q̇| = 12 · 2 · 10 = 240 W; CoT = 240 / (12 · 9.81 · 2) = 1.019…
+        assert!((a.mean_power - 240.0).abs() < 1e-9);
+        assert!((a.cost_of_transport.unwrap() - 240.0 / (12.0 * 9.81 * 2.0)).abs() < 1e-9);
+        assert!((a.displacement - 2.0).abs() < 1e-12 && (a.world_speed - 2.0).abs() < 1e-12);
+        // The FR foot lands 4 times in 1 s (the first landing is at i = 25, after one swing).
+        assert!((a.step_frequency[0] - 4.0).abs() < 1e-9, "{:?}", a.step_frequency);
+        assert_eq!(a.step_frequency[1], 0.0);
+        assert_eq!(a.airborne_fraction, 0.0);
+        assert!(a.moves && a.flags.is_empty());
+        assert_eq!(a.body_velocity, [1.0, 0.0, 0.5]);
+    }
+
+    #[test]
+    fn fast_or_saturated_skills_are_flagged() {
+        let fast = audit_skill(&trajectory(-25.0, 1.0, false, 2), &limits());
+        assert_eq!(fast.flags, vec![AuditFlag::OverSpeed]);
+        let bound = audit_skill(&trajectory(5.0, 33.5, true, 2), &limits());
+        assert_eq!(bound.flags, vec![AuditFlag::TorqueBound]);
+        assert_eq!(bound.saturated_fraction, 1.0);
+    }
+
+    #[test]
+    fn a_skill_that_spins_in_place_does_not_move() {
+        let mut t = trajectory(5.0, 1.0, false, 2);
+        // A circle of radius 0.1 m: body-frame speed, no displacement.
+        t.base_position = (1..=50)
+            .map(|i| {
+                let phi = i as f64 / 50.0 * std::f64::consts::TAU;
+                [0.1 * phi.sin(), 0.1 - 0.1 * phi.cos(), 0.3]
+            })
+            .collect();
+        let a = audit_skill(&t, &limits());
+        assert!(a.displacement < 1e-9, "{}", a.displacement);
+        assert!(!a.moves && a.cost_of_transport.is_none());
+        assert_eq!(a.body_velocity[0], 1.0);
+    }
+
+    #[test]
+    fn quantile_takes_the_nearest_rank() {
+        let mut v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(quantile(&mut v, 0.95), 95.0);
+        assert_eq!(quantile(&mut [], 0.95), 0.0);
+    }
+}

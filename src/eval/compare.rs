@@ -1,0 +1,183 @@
+//! `modskill compare`: any set of trained runs side by side under shared coverage bounds, with
+//! their physics audits and the balance of their rewards at the end of training. What the
+//! reward-scale study (and a researcher's own variants) is read from.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::audit::SkillAudit;
+use super::config::EvalConfig;
+use super::report::{bounds_description, coverage_row, table_bounds, CoverageRow};
+use super::rollout::{EvalError, TrainedPolicy};
+use super::skills::EvaluatedSkills;
+use crate::algo::RunDir;
+use crate::envs::REWARD_TERMS;
+
+/// The last logged values of a run that say how its reward was made up.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RewardBalance {
+    /// Per episode, in the units the trainer optimized (ω^S r^S, scaled as configured).
+    pub skill: f64,
+    /// Per episode, the sum of the weighted Table I terms (negative).
+    pub regularization: f64,
+    pub episode_length: f64,
+}
+
+/// The mean over the last `window` logged iterations of each quantity.
+pub fn reward_balance(log: &Path, window: usize) -> Result<RewardBalance, EvalError> {
+    let bad = |message: String| EvalError::Policy {
+        path: log.to_path_buf(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(log).map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(format!("no column `{name}`")))
+    };
+    let skill = column("episode_skill_reward")?;
+    let length = column("episode_length")?;
+    let terms: Vec<usize> = REWARD_TERMS
+        .iter()
+        .map(|t| column(&format!("episode_{t}")))
+        .collect::<Result<_, _>>()?;
+    let rows: Vec<csv::StringRecord> = reader
+        .records()
+        .collect::<Result<_, _>>()
+        .map_err(|e| bad(e.to_string()))?;
+    let tail: Vec<&csv::StringRecord> = rows.iter().rev().take(window).collect();
+    let mean = |f: &dyn Fn(&csv::StringRecord) -> Option<f64>| {
+        let values: Vec<f64> = tail.iter().filter_map(|r| f(r)).collect();
+        values.iter().sum::<f64>() / values.len().max(1) as f64
+    };
+    let num = |r: &csv::StringRecord, i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
+    Ok(RewardBalance {
+        skill: mean(&|r| num(r, skill)),
+        regularization: mean(&|r| terms.iter().map(|&i| num(r, i)).sum()),
+        episode_length: mean(&|r| num(r, length)),
+    })
+}
+
+/// One run of a comparison.
+pub struct ComparedRun {
+    pub label: String,
+    pub dir: PathBuf,
+    pub iterations: usize,
+    pub skills: EvaluatedSkills,
+    pub balance: RewardBalance,
+}
+
+/// Evaluates every run in `dirs` (finished or not: the policy of its last iteration) and
+/// returns the comparison as markdown. Coverage bounds are shared by all of them.
+pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Result<String, EvalError> {
+    if dirs.is_empty() {
+        return Err(EvalError::Usage("compare needs at least one --run".into()));
+    }
+    let mut runs = Vec::new();
+    for dir in dirs {
+        let policy = TrainedPolicy::load(dir)?;
+        let skills = EvaluatedSkills::new(&policy, &policy.config.env, eval)?;
+        let label = dir
+            .iter()
+            .rev()
+            .take(2)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .map(|s| s.to_string_lossy())
+            .collect::<Vec<_>>()
+            .join("/");
+        runs.push(ComparedRun {
+            label,
+            dir: dir.clone(),
+            iterations: policy.iteration,
+            balance: reward_balance(&RunDir::new(dir).log(), 10)?,
+            skills,
+        });
+    }
+    let bounds = table_bounds(
+        eval,
+        &runs
+            .iter()
+            .map(|r| r.skills.trajectories.as_slice())
+            .collect::<Vec<_>>(),
+    );
+    let mut md = String::new();
+    let _ = writeln!(md, "- command: `{command}`");
+    let _ = writeln!(md, "- normalization: {}; {} bins", bounds_description(eval), eval.bins);
+    let _ = writeln!(
+        md,
+        "- rollouts: every skill's mean action for {} s from the settled standing pose, randomization off",
+        eval.seconds
+    );
+    let _ = writeln!(
+        md,
+        "- reward balance: means over each run's last 10 logged iterations, per episode, in the units the policy was \
+         trained on\n"
+    );
+    let header: Vec<String> = runs
+        .iter()
+        .map(|r| format!("{} ({} it.)", r.label, r.iterations))
+        .collect();
+    let _ = writeln!(md, "| | {} |", header.join(" | "));
+    let _ = writeln!(
+        md,
+        "|---|{}|",
+        runs.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
+    );
+    let mut line = |name: &str, cell: &dyn Fn(&ComparedRun) -> String| {
+        let cells: Vec<String> = runs.iter().map(cell).collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    };
+    for (m, name) in CoverageRow::names(eval).iter().enumerate() {
+        line(&format!("{name} (%)"), &|r| {
+            let row = coverage_row(&r.skills.trajectories, &r.skills.audits, &bounds, eval);
+            format!("{:.1}", 100.0 * row.values()[m])
+        });
+    }
+    let max_of = |r: &ComparedRun, f: fn(&SkillAudit) -> f64| r.skills.audits.iter().map(f).fold(0.0, f64::max);
+    let mean_of = |r: &ComparedRun, f: fn(&SkillAudit) -> f64| {
+        r.skills.audits.iter().map(f).sum::<f64>() / r.skills.audits.len().max(1) as f64
+    };
+    line("highest skill p95 joint speed (rad/s)", &|r| {
+        format!("{:.1}", max_of(r, |a| a.joint_speed_p95))
+    });
+    line("mean airborne time, all feet (%)", &|r| {
+        format!("{:.1}", 100.0 * mean_of(r, |a| a.airborne_fraction))
+    });
+    line("highest airborne time of a skill (%)", &|r| {
+        format!("{:.1}", 100.0 * max_of(r, |a| a.airborne_fraction))
+    });
+    line("mean touchdowns/s per foot", &|r| {
+        format!("{:.1}", mean_of(r, |a| a.step_frequency.iter().sum::<f64>() / 4.0))
+    });
+    line("fastest net world speed (m/s)", &|r| {
+        format!("{:.2}", max_of(r, |a| a.world_speed))
+    });
+    line("mean time at the torque limit (%)", &|r| {
+        format!("{:.1}", 100.0 * mean_of(r, |a| a.saturated_fraction))
+    });
+    line("episode skill reward ω^S r^S", &|r| format!("{:.1}", r.balance.skill));
+    line("episode regularization ω^R r^R", &|r| {
+        format!("{:.1}", r.balance.regularization)
+    });
+    line("|r^R| / r^S", &|r| {
+        format!(
+            "{:.2}",
+            r.balance.regularization.abs() / r.balance.skill.abs().max(1e-12)
+        )
+    });
+    line("episode length (steps)", &|r| {
+        format!("{:.0}", r.balance.episode_length)
+    });
+    let _ = writeln!(
+        md,
+        "\nEach run's per-skill audit: <run>/skills.md and audit.csv (written by this command)."
+    );
+    for r in &runs {
+        r.skills.write(&r.dir, &r.label, eval)?;
+    }
+    Ok(md)
+}

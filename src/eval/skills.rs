@@ -1,0 +1,179 @@
+//! A trained run's skills, rolled out and audited: what `eval`, the ablation report and the
+//! sim-to-sim comparison all start from.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::audit::{audit_csv, audit_markdown, audit_skill, flags_text, AuditLimits, SkillAudit};
+use super::config::EvalConfig;
+use super::report::skill_summary;
+use super::rollout::{audit_limits, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
+use crate::envs::{A1Config, ContactConfig, FrictionCone};
+
+/// Every skill of a run rolled out in one env, with its physics audit.
+pub struct EvaluatedSkills {
+    /// Which physics the skills ran in, for headers ("the training model", a file, …).
+    pub physics: String,
+    pub trajectories: Vec<SkillTrajectory>,
+    pub audits: Vec<SkillAudit>,
+    pub limits: AuditLimits,
+}
+
+impl EvaluatedSkills {
+    /// Rolls out every skill of `policy` in `env` and audits each.
+    pub fn new(policy: &TrainedPolicy, env: &A1Config, eval: &EvalConfig) -> Result<Self, EvalError> {
+        let skills: Vec<usize> = (0..policy.config.skills.count).collect();
+        let trajectories = rollout_skills_in(policy, env, &skills, eval)?;
+        let limits = audit_limits(env, eval)?;
+        let audits = trajectories.iter().map(|t| audit_skill(t, &limits)).collect();
+        Ok(Self {
+            physics: physics_description(env),
+            trajectories,
+            audits,
+            limits,
+        })
+    }
+
+    /// skills.md: what each skill does, then its physics audit.
+    pub fn markdown(&self, title: &str, eval: &EvalConfig) -> String {
+        format!(
+            "# {title}: what each skill does ({} s from the settled standing pose, {})\n\n{}\n{}",
+            eval.seconds,
+            self.physics,
+            skill_summary(&self.trajectories),
+            audit_markdown(&self.audits, &self.limits)
+        )
+    }
+
+    /// Writes skills.md and audit.csv into `dir`.
+    pub fn write(&self, dir: &Path, title: &str, eval: &EvalConfig) -> Result<(), EvalError> {
+        std::fs::create_dir_all(dir).map_err(|source| EvalError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        write_file(&dir.join("skills.md"), &self.markdown(title, eval))?;
+        write_file(&dir.join("audit.csv"), &audit_csv(&self.audits))
+    }
+}
+
+pub fn write_file(path: &Path, text: &str) -> Result<(), EvalError> {
+    std::fs::write(path, text).map_err(|source| EvalError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn physics_description(env: &A1Config) -> String {
+    let model = env.model.as_ref().map_or("the built-in A1 model".to_string(), |p| {
+        format!("model {}", p.display())
+    });
+    format!(
+        "{model}, {:?} motors (v_max {} rad/s, τ_sat {} N·m)",
+        env.motor.kind, env.motor.velocity_limit, env.motor.saturation_effort
+    )
+}
+
+/// Physics other than the training run's, for a sim-to-sim evaluation: another MJCF (with its
+/// own joint damping, friction and contact settings) and/or other contact settings.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OtherPhysics {
+    pub model: Option<PathBuf>,
+    pub cone: Option<FrictionCone>,
+    pub impratio: Option<f64>,
+}
+
+impl OtherPhysics {
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The training env with this physics swapped in. A model file brings its own passive
+    /// joint damping, friction loss and contact settings: the training config's overrides of
+    /// those are dropped, so the other model is simulated as its file says.
+    pub fn env(&self, trained: &A1Config) -> A1Config {
+        let mut env = trained.clone();
+        if let Some(model) = &self.model {
+            env.model = Some(model.clone());
+            env.motor.joint_damping = None;
+            env.motor.joint_frictionloss = None;
+            env.contact = ContactConfig::default();
+        }
+        if self.cone.is_some() {
+            env.contact.cone = self.cone;
+        }
+        if self.impratio.is_some() {
+            env.contact.impratio = self.impratio;
+        }
+        env
+    }
+
+    /// A folder name for this physics: the model's file stem and the contact settings.
+    pub fn label(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(model) = &self.model {
+            let stem = model
+                .file_stem()
+                .map_or("model".into(), |s| s.to_string_lossy().into_owned());
+            parts.push(stem.replace(|c: char| !c.is_ascii_alphanumeric() && c != '-', "_"));
+        }
+        if let Some(cone) = self.cone {
+            parts.push(format!("{cone:?}").to_lowercase());
+        }
+        if let Some(r) = self.impratio {
+            parts.push(format!("impratio{r}"));
+        }
+        parts.join("-")
+    }
+}
+
+/// Per skill, the training physics beside the other: net world speed, height, fall, flags.
+pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "- trained in: {}\n- evaluated in: {}\n",
+        trained.physics, other.physics
+    );
+    let _ = writeln!(
+        md,
+        "| skill | net world speed (m/s) trained / other | body v_x (m/s) trained / other | height (m) trained / other \
+         | fell at (s) trained / other | |q̇| p95 (rad/s) trained / other | flags trained / other |"
+    );
+    let _ = writeln!(md, "|---:|---|---|---|---|---|---|");
+    let fell = |t: &SkillTrajectory| t.fell_at.map_or("–".to_string(), |f| format!("{f:.2}"));
+    let rows = trained.trajectories.iter().zip(&trained.audits);
+    for ((t, a), (u, b)) in rows.zip(other.trajectories.iter().zip(&other.audits)) {
+        let _ = writeln!(
+            md,
+            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {:.3} / {:.3} | {} / {} | {:.1} / {:.1} | {} / {} |",
+            t.skill,
+            a.world_speed,
+            b.world_speed,
+            a.body_velocity[0],
+            b.body_velocity[0],
+            a.mean_height,
+            b.mean_height,
+            fell(t),
+            fell(u),
+            a.joint_speed_p95,
+            b.joint_speed_p95,
+            flags_text(a),
+            flags_text(b)
+        );
+    }
+    let n = trained.trajectories.len();
+    let fell_count = |e: &EvaluatedSkills| e.trajectories.iter().filter(|t| t.fell_at.is_some()).count();
+    let flagged = |e: &EvaluatedSkills| e.audits.iter().filter(|a| !a.flags.is_empty()).count();
+    let moving = |e: &EvaluatedSkills| e.audits.iter().filter(|a| a.moves).count();
+    let _ = writeln!(
+        md,
+        "\nOf {n} skills, trained / other physics: {} / {} fell, {} / {} flagged, {} / {} move.",
+        fell_count(trained),
+        fell_count(other),
+        flagged(trained),
+        flagged(other),
+        moving(trained),
+        moving(other)
+    );
+    md
+}
