@@ -10,15 +10,14 @@ set -euo pipefail
 out=${1:-results/reward_scale}
 read -r -a modskill <<< "${MODSKILL:-cargo run --release --}"
 
-# reading name → the [skills] overrides that make it (the defaults are `as-printed-clip`).
+# reading name → the [skills] overrides that make it. The third reading is the default config,
+# so its runs are the discriminator ablation's SD1 and MD cells (trained there, not twice).
 declare -A readings=(
     [dt-penalties]="skills.scale_by_dt=false skills.clip_total_at_zero=false"
     [as-printed]="skills.scale_by_dt=true skills.clip_total_at_zero=false"
-    [as-printed-clip]="skills.scale_by_dt=true skills.clip_total_at_zero=true"
 )
-order=(dt-penalties as-printed as-printed-clip)
 runs=()
-for reading in "${order[@]}"; do
+for reading in dt-penalties as-printed; do
     sets=()
     for s in ${readings[$reading]}; do sets+=(--set "$s"); done
     for disc in sd1 md; do
@@ -26,5 +25,9 @@ for reading in "${order[@]}"; do
         "${modskill[@]}" train --config configs/quick.toml --discriminator "$disc" "${sets[@]}" --out "$dir"
         runs+=(--run "$dir")
     done
+done
+for disc in sd1 md; do
+    "${modskill[@]}" ablation discriminator --config configs/quick.toml --only "$disc"
+    runs+=(--run "results/discriminator/runs/$disc-seed1")
 done
 "${modskill[@]}" compare "${runs[@]}" --config configs/quick.toml --out "$out/comparison.md"

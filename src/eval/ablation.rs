@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
-use super::report::{bounds_description, coverage_row, table_bounds, CoverageRow};
+use super::report::{bounds_description, coverage_row, read_log_columns, table_bounds, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use crate::algo::{PolicySnapshot, RunDir};
@@ -188,38 +188,23 @@ struct LogRow {
 }
 
 fn read_log(path: &Path) -> Result<Vec<LogRow>, EvalError> {
-    let bad = |message: String| EvalError::Policy {
-        path: path.to_path_buf(),
-        message,
-    };
-    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
-    let column = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| bad(format!("no column `{name}`")))
-    };
-    let (it, steps, wall, ret, skill) = (
-        column("iteration")?,
-        column("env_steps")?,
-        column("wall_time_s")?,
-        column("episode_return")?,
-        column("episode_skill_reward")?,
-    );
-    let mut rows = Vec::new();
-    for record in reader.records() {
-        let r = record.map_err(|e| bad(e.to_string()))?;
-        let num = |i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
-        rows.push(LogRow {
-            iteration: num(it).unwrap_or(0.0),
-            env_steps: num(steps).unwrap_or(0.0),
-            wall_time_s: num(wall).unwrap_or(0.0),
-            episode_return: num(ret),
-            episode_skill_reward: num(skill),
-        });
-    }
-    Ok(rows)
+    let columns = [
+        "iteration",
+        "env_steps",
+        "wall_time_s",
+        "episode_return",
+        "episode_skill_reward",
+    ];
+    Ok(read_log_columns(path, &columns)?
+        .into_iter()
+        .map(|v| LogRow {
+            iteration: v[0].unwrap_or(0.0),
+            env_steps: v[1].unwrap_or(0.0),
+            wall_time_s: v[2].unwrap_or(0.0),
+            episode_return: v[3],
+            episode_skill_reward: v[4],
+        })
+        .collect())
 }
 
 fn mean_std(values: &[f64]) -> (f64, f64) {

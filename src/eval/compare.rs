@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use super::audit::SkillAudit;
 use super::config::EvalConfig;
-use super::report::{bounds_description, coverage_row, table_bounds, CoverageRow};
+use super::report::{bounds_description, coverage_row, read_log_columns, table_bounds, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::EvaluatedSkills;
 use crate::algo::RunDir;
@@ -25,38 +25,19 @@ pub struct RewardBalance {
 
 /// The mean over the last `window` logged iterations of each quantity.
 pub fn reward_balance(log: &Path, window: usize) -> Result<RewardBalance, EvalError> {
-    let bad = |message: String| EvalError::Policy {
-        path: log.to_path_buf(),
-        message,
-    };
-    let mut reader = csv::Reader::from_path(log).map_err(|e| bad(e.to_string()))?;
-    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
-    let column = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| bad(format!("no column `{name}`")))
-    };
-    let skill = column("episode_skill_reward")?;
-    let length = column("episode_length")?;
-    let terms: Vec<usize> = REWARD_TERMS
-        .iter()
-        .map(|t| column(&format!("episode_{t}")))
-        .collect::<Result<_, _>>()?;
-    let rows: Vec<csv::StringRecord> = reader
-        .records()
-        .collect::<Result<_, _>>()
-        .map_err(|e| bad(e.to_string()))?;
-    let tail: Vec<&csv::StringRecord> = rows.iter().rev().take(window).collect();
-    let mean = |f: &dyn Fn(&csv::StringRecord) -> Option<f64>| {
+    let terms: Vec<String> = REWARD_TERMS.iter().map(|t| format!("episode_{t}")).collect();
+    let mut names = vec!["episode_skill_reward", "episode_length"];
+    names.extend(terms.iter().map(String::as_str));
+    let rows = read_log_columns(log, &names)?;
+    let tail = &rows[rows.len().saturating_sub(window)..];
+    let mean = |f: &dyn Fn(&[Option<f64>]) -> Option<f64>| {
         let values: Vec<f64> = tail.iter().filter_map(|r| f(r)).collect();
         values.iter().sum::<f64>() / values.len().max(1) as f64
     };
-    let num = |r: &csv::StringRecord, i: usize| r.get(i).and_then(|v| v.parse::<f64>().ok());
     Ok(RewardBalance {
-        skill: mean(&|r| num(r, skill)),
-        regularization: mean(&|r| terms.iter().map(|&i| num(r, i)).sum()),
-        episode_length: mean(&|r| num(r, length)),
+        skill: mean(&|r| r[0]),
+        episode_length: mean(&|r| r[1]),
+        regularization: mean(&|r| r[2..].iter().copied().sum()),
     })
 }
 

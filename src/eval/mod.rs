@@ -17,8 +17,8 @@ pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
 pub use plots::{plot_coverage, plot_panels, variant_color, Curve, Panel};
 pub use report::{
-    all_samples, bounds_description, coverage_row, skill_summary, table_bounds, upright_samples, write_trajectory_csv,
-    CoverageRow,
+    all_samples, bounds_description, coverage_row, read_log_columns, skill_summary, table_bounds, upright_samples,
+    write_trajectory_csv, CoverageRow,
 };
 pub use rollout::{
     audit_limits, evaluation_env, rollout_skills, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy,

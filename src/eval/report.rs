@@ -158,6 +158,35 @@ pub fn skill_summary(trajectories: &[SkillTrajectory]) -> String {
     md
 }
 
+/// The columns `names` of a run's log.csv, row by row (None where a cell is empty).
+pub fn read_log_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<Option<f64>>>, EvalError> {
+    let bad = |message: String| EvalError::Policy {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let columns: Vec<usize> = names
+        .iter()
+        .map(|name| {
+            headers
+                .iter()
+                .position(|h| h == *name)
+                .ok_or_else(|| bad(format!("no column `{name}`")))
+        })
+        .collect::<Result<_, _>>()?;
+    reader
+        .records()
+        .map(|record| {
+            let r = record.map_err(|e| bad(e.to_string()))?;
+            Ok(columns
+                .iter()
+                .map(|&i| r.get(i).and_then(|v| v.parse::<f64>().ok()))
+                .collect())
+        })
+        .collect()
+}
+
 /// One skill's trajectory: time, base position, v, ω, g, joint angles, foot contacts.
 pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError> {
     let io = |source| EvalError::Io {
