@@ -12,6 +12,10 @@ use crate::envs::LEGS;
 
 const GRAVITY: f64 = 9.81;
 
+/// A touchdown counts as a step only after this long in the air: shorter breaks of contact are
+/// a foot chattering or sliding on the ground, not a swing.
+pub const MIN_SWING_S: f64 = 0.02;
+
 /// What the audit measures against.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AuditLimits {
@@ -59,8 +63,11 @@ pub struct SkillAudit {
     pub mean_power: f64,
     /// mean power / (m g · net world speed); None for a skill that does not move.
     pub cost_of_transport: Option<f64>,
-    /// Touchdowns per second of each foot (FR, FL, RR, RL).
+    /// Steps per second of each foot (FR, FL, RR, RL): touchdowns after a swing of at least
+    /// `MIN_SWING_S`.
     pub step_frequency: [f64; 4],
+    /// Changes of ground contact per second of each foot, however brief (chatter included).
+    pub contact_changes: [f64; 4],
     /// Fraction of physics steps with no foot on the ground.
     pub airborne_fraction: f64,
     pub mean_height: f64,
@@ -104,14 +111,22 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         })
         .sum::<f64>()
         / steps;
+    let per_second = |count: usize| if seconds > 0.0 { count as f64 / seconds } else { 0.0 };
+    let min_swing = (MIN_SWING_S / limits.physics_dt).round() as usize;
     let step_frequency = std::array::from_fn(|leg| {
-        let touchdowns = samples.windows(2).filter(|w| !w[0].feet[leg] && w[1].feet[leg]).count();
-        if seconds > 0.0 {
-            touchdowns as f64 / seconds
-        } else {
-            0.0
+        let (mut steps, mut in_air) = (0, 0);
+        for s in samples {
+            if s.feet[leg] {
+                steps += (in_air >= min_swing) as usize;
+                in_air = 0;
+            } else {
+                in_air += 1;
+            }
         }
+        per_second(steps)
     });
+    let contact_changes =
+        std::array::from_fn(|leg| per_second(samples.windows(2).filter(|w| w[0].feet[leg] != w[1].feet[leg]).count()));
     let airborne_fraction = samples.iter().filter(|s| s.feet.iter().all(|&f| !f)).count() as f64 / steps;
 
     let n = t.motion.len().max(1) as f64;
@@ -140,6 +155,7 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         mean_power,
         cost_of_transport,
         step_frequency,
+        contact_changes,
         airborne_fraction,
         mean_height,
         displacement,
@@ -168,24 +184,27 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
          percentile of |q̇| exceeds the motors' velocity limit ({} rad/s), **torque-bound** when the joints are at \
          the motor's torque limit in more than {:.0} % of (joint, step) pairs. A skill moves when its net world \
          speed (start-to-end displacement / time) exceeds {} m/s; cost of transport = mean Σ|τ q̇| / (m g v), \
-         m = {:.2} kg.\n",
+         m = {:.2} kg. A step is a touchdown after at least {} ms in the air; contact changes count every \
+         make or break of contact (chatter included).\n",
         limits.physics_dt * 1e3,
         limits.velocity_limit,
         100.0 * limits.saturated_fraction,
         limits.moving_speed,
-        limits.mass
+        limits.mass,
+        MIN_SWING_S * 1e3
     );
     let _ = writeln!(
         md,
         "| skill | displacement (m) | net world speed (m/s) | body v_x / v_y (m/s), ω_z (rad/s) | |q̇| p95 / peak (rad/s) \
-         | at torque limit (%) | power (W) | CoT | touchdowns/s per foot | all feet airborne (%) | height (m) | flags |"
+         | at torque limit (%) | power (W) | CoT | steps/s per foot | contact changes/s per foot | all feet airborne (%) \
+         | height (m) | flags |"
     );
-    let _ = writeln!(md, "|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|");
+    let _ = writeln!(md, "|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|");
     for a in audits {
         let [vx, vy, wz] = a.body_velocity;
         let _ = writeln!(
             md,
-            "| {} | {:.2} | {:.2} | {vx:.2} / {vy:.2}, {wz:.2} | {:.1} / {:.1} | {:.1} | {:.0} | {} | {:.1} | {:.1} | {:.3} | {} |",
+            "| {} | {:.2} | {:.2} | {vx:.2} / {vy:.2}, {wz:.2} | {:.1} / {:.1} | {:.1} | {:.0} | {} | {:.1} | {:.1} | {:.1} | {:.3} | {} |",
             a.skill,
             a.displacement,
             a.world_speed,
@@ -195,6 +214,7 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
             a.mean_power,
             a.cost_of_transport.map_or("–".to_string(), |c| format!("{c:.2}")),
             a.step_frequency.iter().sum::<f64>() / 4.0,
+            a.contact_changes.iter().sum::<f64>() / 4.0,
             100.0 * a.airborne_fraction,
             a.mean_height,
             flags_text(a)
@@ -218,7 +238,10 @@ pub fn audit_csv(audits: &[SkillAudit]) -> String {
          saturated_fraction,mean_power_w,cost_of_transport",
     );
     for leg in LEGS {
-        let _ = write!(csv, ",touchdowns_per_s_{leg}");
+        let _ = write!(csv, ",steps_per_s_{leg}");
+    }
+    for leg in LEGS {
+        let _ = write!(csv, ",contact_changes_per_s_{leg}");
     }
     csv.push_str(",airborne_fraction,mean_height_m,moves,over_speed,torque_bound\n");
     for a in audits {
@@ -238,7 +261,7 @@ pub fn audit_csv(audits: &[SkillAudit]) -> String {
             a.mean_power,
             a.cost_of_transport.map_or(String::new(), |c| format!("{c:.4}"))
         );
-        for f in a.step_frequency {
+        for f in a.step_frequency.iter().chain(&a.contact_changes) {
             let _ = write!(csv, ",{f:.3}");
         }
         let _ = writeln!(
@@ -306,9 +329,11 @@ mod tests {
         assert!((a.mean_power - 240.0).abs() < 1e-9);
         assert!((a.cost_of_transport.unwrap() - 240.0 / (12.0 * 9.81 * 2.0)).abs() < 1e-9);
         assert!((a.displacement - 2.0).abs() < 1e-12 && (a.world_speed - 2.0).abs() < 1e-12);
-        // The FR foot lands 4 times in 1 s (the first landing is at i = 25, after one swing).
+        // The FR foot lands 4 times in 1 s, each after a 125 ms swing (i = 25, 75, 125, 175),
+        // and lifts off 3 times in between: 7 contact changes.
         assert!((a.step_frequency[0] - 4.0).abs() < 1e-9, "{:?}", a.step_frequency);
-        assert_eq!(a.step_frequency[1], 0.0);
+        assert!((a.contact_changes[0] - 7.0).abs() < 1e-9, "{:?}", a.contact_changes);
+        assert_eq!((a.step_frequency[1], a.contact_changes[1]), (0.0, 0.0));
         assert_eq!(a.airborne_fraction, 0.0);
         assert!(a.moves && a.flags.is_empty());
         assert_eq!(a.body_velocity, [1.0, 0.0, 0.5]);
@@ -321,6 +346,18 @@ mod tests {
         let bound = audit_skill(&trajectory(5.0, 33.5, true, 2), &limits());
         assert_eq!(bound.flags, vec![AuditFlag::TorqueBound]);
         assert_eq!(bound.saturated_fraction, 1.0);
+    }
+
+    #[test]
+    fn contact_chatter_is_not_stepping() {
+        // The FR foot breaks contact for one 5 ms step in every ten: 20 breaks, no swing.
+        let mut t = trajectory(5.0, 1.0, false, 0);
+        for (i, s) in t.physics.iter_mut().enumerate() {
+            s.feet[0] = i % 10 != 5;
+        }
+        let a = audit_skill(&t, &limits());
+        assert_eq!(a.step_frequency[0], 0.0);
+        assert!((a.contact_changes[0] - 40.0).abs() < 1e-9, "{:?}", a.contact_changes);
     }
 
     #[test]

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::audit::SkillAudit;
+use super::audit::{SkillAudit, MIN_SWING_S};
 use super::config::EvalConfig;
 use super::report::{bounds_description, coverage_row, read_log_columns, table_bounds, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
@@ -131,8 +131,12 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
     line("highest airborne time of a skill (%)", &|r| {
         format!("{:.1}", 100.0 * max_of(r, |a| a.airborne_fraction))
     });
-    line("mean touchdowns/s per foot", &|r| {
-        format!("{:.1}", mean_of(r, |a| a.step_frequency.iter().sum::<f64>() / 4.0))
+    line(
+        &format!("mean steps/s per foot (after a swing of ≥ {} ms)", MIN_SWING_S * 1e3),
+        &|r| format!("{:.1}", mean_of(r, |a| a.step_frequency.iter().sum::<f64>() / 4.0)),
+    );
+    line("mean contact changes/s per foot", &|r| {
+        format!("{:.1}", mean_of(r, |a| a.contact_changes.iter().sum::<f64>() / 4.0))
     });
     line("fastest net world speed (m/s)", &|r| {
         format!("{:.2}", max_of(r, |a| a.world_speed))
