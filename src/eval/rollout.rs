@@ -148,16 +148,16 @@ pub fn evaluation_env(config: &A1Config, skills: usize, eval: &EvalConfig) -> A1
     }
 }
 
-/// What the physics audit of rollouts in `env` measures against: its motors and its model's mass.
-pub fn audit_limits(env: &A1Config, eval: &EvalConfig) -> Result<AuditLimits, EvalError> {
-    let a1 = A1Model::for_config(env).map_err(A1EnvError::from)?;
-    Ok(AuditLimits {
+/// What the physics audit of rollouts in `env` (whose model is `a1`) measures against: its
+/// motors and its model's mass.
+pub fn audit_limits(env: &A1Config, a1: &A1Model, eval: &EvalConfig) -> AuditLimits {
+    AuditLimits {
         velocity_limit: env.motor.velocity_limit,
         mass: a1.model.body_mass().iter().sum(),
         physics_dt: env.sim_dt,
         moving_speed: eval.moving_speed,
         saturated_fraction: eval.saturated_fraction,
-    })
+    }
 }
 
 /// Rolls out each skill in `skills` for `eval.seconds` after `eval.settle_s` of standing, in the

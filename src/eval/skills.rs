@@ -8,7 +8,8 @@ use super::audit::{audit_csv, audit_markdown, audit_skill, flags_text, AuditLimi
 use super::config::EvalConfig;
 use super::report::skill_summary;
 use super::rollout::{audit_limits, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
-use crate::envs::{A1Config, ContactConfig, FrictionCone};
+use crate::envs::{A1Config, A1EnvError, A1Model, ContactConfig, FrictionCone};
+use mujoco_rs::mujoco_c::mjtCone;
 
 /// Every skill of a run rolled out in one env, with its physics audit.
 pub struct EvaluatedSkills {
@@ -24,10 +25,11 @@ impl EvaluatedSkills {
     pub fn new(policy: &TrainedPolicy, env: &A1Config, eval: &EvalConfig) -> Result<Self, EvalError> {
         let skills: Vec<usize> = (0..policy.config.skills.count).collect();
         let trajectories = rollout_skills_in(policy, env, &skills, eval)?;
-        let limits = audit_limits(env, eval)?;
+        let a1 = A1Model::for_config(env).map_err(A1EnvError::from)?;
+        let limits = audit_limits(env, &a1, eval);
         let audits = trajectories.iter().map(|t| audit_skill(t, &limits)).collect();
         Ok(Self {
-            physics: physics_description(env),
+            physics: physics_description(env, &a1),
             trajectories,
             audits,
             limits,
@@ -63,13 +65,25 @@ pub fn write_file(path: &Path, text: &str) -> Result<(), EvalError> {
     })
 }
 
-fn physics_description(env: &A1Config) -> String {
-    let model = env.model.as_ref().map_or("the built-in A1 model".to_string(), |p| {
-        format!("model {}", p.display())
-    });
+/// The physics a rollout ran in, as the model was actually simulated.
+fn physics_description(env: &A1Config, a1: &A1Model) -> String {
+    let model = a1.origin.clone();
+    let m = &a1.model;
+    let mean = |values: &[f64]| a1.joint_dof_adr.iter().map(|&d| values[d]).sum::<f64>() / 12.0;
+    let cone = if m.opt().cone == mjtCone::mjCONE_ELLIPTIC as i32 {
+        "elliptic"
+    } else {
+        "pyramidal"
+    };
     format!(
-        "{model}, {:?} motors (v_max {} rad/s, τ_sat {} N·m)",
-        env.motor.kind, env.motor.velocity_limit, env.motor.saturation_effort
+        "{model}, {:?} motors (v_max {} rad/s, τ_sat {} N·m), joint damping {:.2} N·m·s/rad and frictionloss {:.2} N·m \
+         (leg mean), {cone} cone, impratio {}",
+        env.motor.kind,
+        env.motor.velocity_limit,
+        env.motor.saturation_effort,
+        mean(m.dof_damping()),
+        mean(m.dof_frictionloss()),
+        m.opt().impratio
     )
 }
 
@@ -137,15 +151,16 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
     let _ = writeln!(
         md,
         "| skill | net world speed (m/s) trained / other | body v_x (m/s) trained / other | height (m) trained / other \
-         | fell at (s) trained / other | |q̇| p95 (rad/s) trained / other | flags trained / other |"
+         | fell at (s) trained / other | |q̇| p95 (rad/s) trained / other | steps/s per foot trained / other \
+         | flags trained / other |"
     );
-    let _ = writeln!(md, "|---:|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---:|---|---|---|---|---|---|---|");
     let fell = |t: &SkillTrajectory| t.fell_at.map_or("–".to_string(), |f| format!("{f:.2}"));
     let rows = trained.trajectories.iter().zip(&trained.audits);
     for ((t, a), (u, b)) in rows.zip(other.trajectories.iter().zip(&other.audits)) {
         let _ = writeln!(
             md,
-            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {:.3} / {:.3} | {} / {} | {:.1} / {:.1} | {} / {} |",
+            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {:.3} / {:.3} | {} / {} | {:.1} / {:.1} | {:.1} / {:.1} | {} / {} |",
             t.skill,
             a.world_speed,
             b.world_speed,
@@ -157,6 +172,8 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
             fell(u),
             a.joint_speed_p95,
             b.joint_speed_p95,
+            a.step_frequency.iter().sum::<f64>() / 4.0,
+            b.step_frequency.iter().sum::<f64>() / 4.0,
             flags_text(a),
             flags_text(b)
         );
