@@ -259,3 +259,107 @@ fn bad_configs_name_the_field() {
         "{err}"
     );
 }
+
+/// The point mass, whose rewards turn to NaN from step `poison_at` on: a run that diverges.
+struct PoisonedAfter {
+    inner: PointMassVecEnv,
+    steps: usize,
+    poison_at: usize,
+    buffers: modskill::envs::StepBuffers,
+}
+
+impl VecEnv for PoisonedAfter {
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+    fn motion_layout(&self) -> &modskill::envs::ObsLayout {
+        self.inner.motion_layout()
+    }
+    fn policy_obs_size(&self) -> usize {
+        self.inner.policy_obs_size()
+    }
+    fn action_size(&self) -> usize {
+        self.inner.action_size()
+    }
+    fn reward_terms(&self) -> &[&'static str] {
+        self.inner.reward_terms()
+    }
+    fn step_dt(&self) -> f64 {
+        self.inner.step_dt()
+    }
+    fn reset(&mut self) -> &modskill::envs::StepBuffers {
+        self.inner.reset()
+    }
+    fn step(&mut self, actions: &[f32]) -> Result<&modskill::envs::StepBuffers, modskill::envs::EnvError> {
+        self.buffers = self.inner.step(actions)?.clone();
+        self.steps += 1;
+        if self.steps >= self.poison_at {
+            self.buffers.reward_terms.fill(f32::NAN);
+        }
+        Ok(&self.buffers)
+    }
+    fn divergence_resets(&self) -> u64 {
+        self.inner.divergence_resets()
+    }
+    fn snapshot(&self) -> Vec<u8> {
+        self.inner.snapshot()
+    }
+    fn restore(&mut self, snapshot: &[u8]) -> Result<&modskill::envs::StepBuffers, modskill::envs::EnvError> {
+        self.inner.restore(snapshot)
+    }
+}
+
+#[test]
+fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
+    let dir = std::env::temp_dir().join(format!("modskill-diverge-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut config = point_mass_config(true, 1);
+    config.train.iterations = 4;
+    let inner = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+    let buffers = modskill::envs::StepBuffers::new(
+        inner.num_envs(),
+        inner.policy_obs_size(),
+        inner.motion_obs_size(),
+        inner.reward_terms().len(),
+    );
+    let env = PoisonedAfter {
+        inner,
+        steps: 0,
+        // NaN rewards from the first step of iteration 3 on.
+        poison_at: 2 * config.train.steps_per_env + 1,
+        buffers,
+    };
+    let weights = vec![1.0; env.reward_terms().len()];
+    let mut trainer = Trainer::new(&config, env, weights).unwrap();
+    let err = run(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {}).unwrap_err();
+    let message = err.to_string();
+    assert!(
+        matches!(
+            err,
+            modskill::algo::TrainError::Diverged {
+                iteration: 3,
+                last_good: 2,
+                ..
+            }
+        ),
+        "{message}"
+    );
+    assert!(
+        message.contains("iteration 3") && message.contains("not finite"),
+        "{message}"
+    );
+    let checkpoint = modskill::algo::Checkpoint::load(&RunDir::new(&dir).checkpoint()).unwrap();
+    assert_eq!(checkpoint.iteration, 2, "the last finite checkpoint stays");
+    let log = std::fs::read_to_string(RunDir::new(&dir).log()).unwrap();
+    assert_eq!(log.lines().count(), 1 + 2, "no row for the diverged iteration: {log}");
+    // Resuming from it, on a healthy env, trains on.
+    let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+    let mut trainer = Trainer::new(&config, env, vec![1.0; 1]).unwrap();
+    run(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {}).unwrap();
+    assert_eq!(
+        modskill::algo::Checkpoint::load(&RunDir::new(&dir).checkpoint())
+            .unwrap()
+            .iteration,
+        4
+    );
+}

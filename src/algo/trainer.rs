@@ -8,7 +8,7 @@
 //!     and the policy and value function (PPO)                                      (lines 12–16)
 //! ```
 
-use burn::module::Module;
+use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
@@ -46,6 +46,45 @@ pub enum TrainError {
     Mismatch(String),
     #[error("run folder {path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
+    #[error(
+        "training diverged at iteration {iteration}: {quantity} is not finite; the run stopped without \
+         saving this iteration, so {checkpoint} still holds iteration {last_good} (lower [ppo] learning_rate or \
+         max_lr, then `train --resume` the folder)"
+    )]
+    Diverged {
+        iteration: usize,
+        quantity: String,
+        checkpoint: PathBuf,
+        last_good: usize,
+    },
+}
+
+impl IterationStats {
+    /// The first quantity of this iteration that is NaN or infinite, by name.
+    pub fn first_non_finite(&self) -> Option<String> {
+        let p = &self.ppo;
+        let named = [
+            ("the policy loss", p.policy_loss),
+            ("the value loss", p.value_loss),
+            ("the entropy", p.entropy),
+            ("the KL divergence", p.kl),
+            ("the gradient norm", p.grad_norm),
+            ("the learning rate", p.learning_rate),
+            ("the action std", self.action_std),
+            ("the skill reward", self.skill_reward),
+        ];
+        let discriminators = self.discriminators.loss.iter().enumerate();
+        named
+            .iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(name, v)| format!("{name} ({v})"))
+            .or_else(|| {
+                discriminators
+                    .clone()
+                    .find(|(_, v)| !v.is_finite())
+                    .map(|(i, v)| format!("discriminator {i}'s loss ({v})"))
+            })
+    }
 }
 
 /// What one iteration measured.
@@ -528,6 +567,34 @@ impl<E: VecEnv> Trainer<E> {
     }
 }
 
+/// Finds the first parameter tensor holding a NaN or an infinity.
+struct NonFinite {
+    found: Option<String>,
+}
+
+impl ModuleVisitor for NonFinite {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if self.found.is_none() {
+            let value = param.val();
+            let bad = value.clone().is_nan().any().into_scalar() || value.is_inf().any().into_scalar();
+            if bad {
+                self.found = Some(format!("parameter {:?} of shape {:?}", param.id, param.shape()));
+            }
+        }
+    }
+}
+
+impl<E: VecEnv> Trainer<E> {
+    /// The first network parameter (of the actor-critic or a discriminator) that is not finite.
+    pub fn non_finite_parameters(&self) -> Option<String> {
+        let mut visitor = NonFinite { found: None };
+        self.model.visit(&mut visitor);
+        let policy = visitor.found.take().map(|p| format!("the actor-critic's {p}"));
+        self.discriminators.visit(&mut visitor);
+        policy.or(visitor.found.map(|p| format!("a discriminator's {p}")))
+    }
+}
+
 /// The names of the log's columns, in `log_row`'s order.
 pub fn log_columns(reward_terms: &[&str], discriminators: usize) -> Vec<String> {
     let mut c: Vec<String> = [
@@ -655,7 +722,17 @@ pub fn run<E: VecEnv>(
     let (total, every) = (trainer.config.train.iterations, trainer.config.train.checkpoint_every);
     let n_terms = trainer.env.reward_terms().len();
     while trainer.iteration < total {
+        let last_good = trainer.iteration;
         let stats = trainer.train_iteration()?;
+        let non_finite = stats.first_non_finite().or_else(|| trainer.non_finite_parameters());
+        if let Some(quantity) = non_finite {
+            return Err(TrainError::Diverged {
+                iteration: stats.iteration,
+                quantity,
+                checkpoint: dir.checkpoint(),
+                last_good,
+            });
+        }
         log.append(&log_row(&stats, n_terms))?;
         on_iteration(&stats);
         let stopping = stop.load(Ordering::SeqCst);
