@@ -154,6 +154,43 @@ impl Config {
         self.eval.validate()
     }
 
+    /// The dotted names of the fields whose values differ between `self` and `other`, each as
+    /// `name: self's value → other's value`.
+    pub fn changed_fields(&self, other: &Config) -> Vec<String> {
+        fn flatten(prefix: &str, value: &toml::Value, out: &mut Vec<(String, String)>) {
+            match value {
+                toml::Value::Table(table) => {
+                    for (key, v) in table {
+                        let name = if prefix.is_empty() {
+                            key.clone()
+                        } else {
+                            format!("{prefix}.{key}")
+                        };
+                        flatten(&name, v, out);
+                    }
+                }
+                v => out.push((prefix.to_string(), v.to_string())),
+            }
+        }
+        let fields = |c: &Config| {
+            let mut out = Vec::new();
+            flatten(
+                "",
+                &toml::Value::try_from(c).expect("a Config always serializes"),
+                &mut out,
+            );
+            out.into_iter().collect::<std::collections::BTreeMap<_, _>>()
+        };
+        let (a, b) = (fields(self), fields(other));
+        let names: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+        let unset = "(unset)".to_string();
+        names
+            .into_iter()
+            .filter(|n| a.get(*n) != b.get(*n))
+            .map(|n| format!("{n}: {} → {}", a.get(n).unwrap_or(&unset), b.get(n).unwrap_or(&unset)))
+            .collect()
+    }
+
     /// The fully resolved config as TOML, to be written next to a run's results.
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a Config always serializes")
@@ -269,6 +306,25 @@ mod tests {
         );
         let err = set(&["seed.x=1"]).unwrap_err().to_string();
         assert!(err.contains("seed.x=1") && err.contains("expected u64"), "{err}");
+    }
+
+    #[test]
+    fn changed_fields_are_named_with_both_values() {
+        let a = Config::default();
+        let mut b = a.clone();
+        b.ppo.learning_rate = 0.005;
+        b.env.motor.joint_damping = Some(1.0);
+        let changes = a.changed_fields(&b);
+        assert_eq!(changes.len(), 2, "{changes:?}");
+        assert!(
+            changes.contains(&"ppo.learning_rate: 0.001 → 0.005".to_string()),
+            "{changes:?}"
+        );
+        assert!(
+            changes.contains(&"env.motor.joint_damping: (unset) → 1.0".to_string()),
+            "{changes:?}"
+        );
+        assert!(a.changed_fields(&a.clone()).is_empty());
     }
 
     #[test]

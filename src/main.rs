@@ -171,6 +171,10 @@ struct TrainArgs {
     /// Continue the run in this folder from its checkpoint, with its config.
     #[arg(long, conflicts_with = "out")]
     resume: Option<PathBuf>,
+    /// With --resume: continue although the folder's config.toml differs from the config the
+    /// checkpoint was trained with (the new values apply from the next iteration on).
+    #[arg(long, requires = "resume")]
+    accept_config_changes: bool,
 }
 
 #[derive(clap::Args)]
@@ -401,7 +405,13 @@ fn train(args: TrainArgs) -> Result<()> {
         ))
     });
     let stop = stop_on_signal()?;
-    train_a1(&config, &dir, &stop, &dir.display().to_string())?;
+    train_a1(
+        &config,
+        &dir,
+        &stop,
+        &dir.display().to_string(),
+        args.accept_config_changes,
+    )?;
     if stop.load(Ordering::SeqCst) {
         println!(
             "interrupted: checkpoint written; continue with `modskill train --resume {}`",

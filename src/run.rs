@@ -51,9 +51,19 @@ pub fn headline(s: &IterationStats) -> String {
     )
 }
 
-/// Trains (or resumes) an A1 run in `dir` with a progress bar.
-pub fn train_a1(config: &Config, dir: &Path, stop: &AtomicBool, label: &str) -> Result<(), RunError> {
+/// Trains (or resumes) an A1 run in `dir` with a progress bar. A resumed run whose checkpoint
+/// was trained with other config values is refused unless `accept_config_changes`.
+pub fn train_a1(
+    config: &Config,
+    dir: &Path,
+    stop: &AtomicBool,
+    label: &str,
+    accept_config_changes: bool,
+) -> Result<(), RunError> {
     let mut trainer = a1_trainer(config)?;
+    if accept_config_changes {
+        trainer.accept_config_changes();
+    }
     let bar = ProgressBar::new(config.train.iterations as u64);
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{elapsed_precise} < {eta_precise}] {bar:30} {pos}/{len} {msg}")

@@ -363,3 +363,32 @@ fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
         4
     );
 }
+
+#[test]
+fn a_resumed_run_refuses_a_changed_config_by_field_unless_asked() {
+    let dir = std::env::temp_dir().join(format!("modskill-changed-config-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let trainer_for = |config: &Config| {
+        let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+        Trainer::new(config, env, vec![1.0]).unwrap()
+    };
+    let resume =
+        |trainer: &mut Trainer<PointMassVecEnv>| run(trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {});
+    let mut config = point_mass_config(true, 1);
+    config.train.iterations = 1;
+    resume(&mut trainer_for(&config)).unwrap();
+    // More iterations: a run may be extended.
+    config.train.iterations = 2;
+    resume(&mut trainer_for(&config)).unwrap();
+    // Another learning rate: refused, naming the field and both values.
+    config.train.iterations = 3;
+    config.ppo.learning_rate = 0.005;
+    let err = resume(&mut trainer_for(&config)).unwrap_err().to_string();
+    assert!(err.contains("ppo.learning_rate: 0.001 → 0.005"), "{err}");
+    assert!(err.contains("--accept-config-changes"), "{err}");
+    let mut trainer = trainer_for(&config);
+    trainer.accept_config_changes();
+    resume(&mut trainer).unwrap();
+    let log = std::fs::read_to_string(RunDir::new(&dir).log()).unwrap();
+    assert_eq!(log.lines().count(), 1 + 3);
+}

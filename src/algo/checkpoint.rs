@@ -14,8 +14,10 @@ use super::skills::Skills;
 pub enum CheckpointError {
     #[error("checkpoint {path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("checkpoint {path} is not a modskill checkpoint of this version: {message}")]
+    #[error("{path} is not a modskill checkpoint of this version: {message}")]
     Format { path: PathBuf, message: String },
+    #[error("{path} is damaged and was not used: {message}; restore it from a copy, or delete the run folder to train afresh")]
+    Damaged { path: PathBuf, message: String },
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -63,14 +65,29 @@ impl PolicySnapshot {
     }
 }
 
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+/// The file's first bytes: what it is and its format's version.
+const MAGIC: &[u8; 12] = b"modskill\0ck\x02";
+/// MAGIC, then the payload's length (u64) and its FNV-1a hash (u64), little-endian.
+const HEADER: usize = MAGIC.len() + 16;
+
+/// FNV-1a, 64 bits: enough to tell a damaged file from a good one (not an adversarial one).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+fn write_atomically(path: &Path, payload: &[u8]) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     };
     let tmp = path.with_extension("tmp");
     let mut file = std::fs::File::create(&tmp).map_err(io)?;
-    file.write_all(bytes).map_err(io)?;
+    file.write_all(MAGIC).map_err(io)?;
+    file.write_all(&(payload.len() as u64).to_le_bytes()).map_err(io)?;
+    file.write_all(&fnv1a(payload).to_le_bytes()).map_err(io)?;
+    file.write_all(payload).map_err(io)?;
     file.sync_all().map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
 }
@@ -80,7 +97,33 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CheckpointErro
         path: path.to_path_buf(),
         source,
     })?;
-    bincode::deserialize(&bytes).map_err(|e| CheckpointError::Format {
+    let damaged = |message: String| CheckpointError::Damaged {
+        path: path.to_path_buf(),
+        message,
+    };
+    if bytes.len() < HEADER || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(CheckpointError::Format {
+            path: path.to_path_buf(),
+            message: "it does not start with a modskill header (a damaged file, or one written by another \
+                      program or an older modskill)"
+                .into(),
+        });
+    }
+    let word = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
+    let (length, hash) = (word(MAGIC.len()), word(MAGIC.len() + 8));
+    let payload = &bytes[HEADER..];
+    if payload.len() as u64 != length {
+        return Err(damaged(format!(
+            "it holds {} bytes of data where its header says {length} (cut short or appended to)",
+            payload.len()
+        )));
+    }
+    if fnv1a(payload) != hash {
+        return Err(damaged(
+            "its contents do not match their checksum (bytes changed after it was written)".into(),
+        ));
+    }
+    bincode::deserialize(payload).map_err(|e| CheckpointError::Format {
         path: path.to_path_buf(),
         message: e.to_string(),
     })
@@ -93,5 +136,44 @@ impl Checkpoint {
 
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
         read(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn snapshot() -> PolicySnapshot {
+        PolicySnapshot {
+            iteration: 43,
+            config: "seed = 1".into(),
+            model: (0..=255).collect(),
+            obs_norm: RunningNorm::new(3),
+        }
+    }
+
+    #[test]
+    fn a_damaged_file_is_refused_wherever_the_damage_is() {
+        let dir = std::env::temp_dir().join(format!("modskill-checksum-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("policy.bin");
+        snapshot().save(&path).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        assert_eq!(PolicySnapshot::load(&path).unwrap().iteration, 43);
+        for offset in [0, 8, 16, good.len() / 2, good.len() - 8] {
+            let mut bad = good.clone();
+            bad[offset..offset + 8].fill(0xFF);
+            std::fs::write(&path, &bad).unwrap();
+            let err = PolicySnapshot::load(&path).unwrap_err().to_string();
+            assert!(err.contains("policy.bin") && !err.is_empty(), "offset {offset}: {err}");
+        }
+        for cut in [5, HEADER, good.len() - 1] {
+            std::fs::write(&path, &good[..cut]).unwrap();
+            let err = PolicySnapshot::load(&path).unwrap_err().to_string();
+            assert!(err.contains("policy.bin"), "cut at {cut}: {err}");
+        }
+        std::fs::write(&path, &good[..good.len() - 1]).unwrap();
+        let err = PolicySnapshot::load(&path).unwrap_err().to_string();
+        assert!(err.contains("cut short"), "{err}");
     }
 }

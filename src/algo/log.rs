@@ -41,9 +41,12 @@ impl MetricsLog {
         })
     }
 
-    /// Reopens a log to continue after `completed` iterations: rows of later iterations (written
-    /// after the checkpoint that is being resumed) are dropped, so none is duplicated or missing.
-    pub fn resume(path: &Path, header: &[String], completed: usize) -> Result<Self, LogError> {
+    /// Reopens a log to continue after `completed` iterations, repairing what can be repaired
+    /// exactly: rows of later iterations (written after the checkpoint being resumed) and a
+    /// partial last row (the write an interruption cut short) are dropped, so none is
+    /// duplicated. What cannot be repaired (iterations missing from the log) is returned as a
+    /// note for the user, with the repairs made.
+    pub fn resume(path: &Path, header: &[String], completed: usize) -> Result<(Self, Vec<String>), LogError> {
         let reader = BufReader::new(File::open(path).map_err(Self::io(path))?);
         let mut lines = reader.lines();
         let found = lines.next().transpose().map_err(Self::io(path))?.unwrap_or_default();
@@ -55,23 +58,55 @@ impl MetricsLog {
                 expected,
             });
         }
-        let mut kept = vec![found];
+        let mut notes = Vec::new();
+        let (mut kept, mut iterations) = (vec![found], Vec::new());
+        let (mut later, mut malformed) = (0, 0);
         for line in lines {
             let line = line.map_err(Self::io(path))?;
             let iteration: Option<usize> = line.split(',').next().and_then(|v| v.parse().ok());
-            if iteration.is_some_and(|it| it <= completed) {
-                kept.push(line);
+            match iteration {
+                _ if line.split(',').count() != header.len() => malformed += 1,
+                Some(it) if it <= completed => {
+                    iterations.push(it);
+                    kept.push(line);
+                }
+                Some(_) => later += 1,
+                None => malformed += 1,
             }
+        }
+        if later > 0 {
+            notes.push(format!(
+                "{}: dropped {later} row(s) logged after the checkpoint's iteration {completed}",
+                path.display()
+            ));
+        }
+        if malformed > 0 {
+            notes.push(format!(
+                "{}: dropped {malformed} partial or malformed row(s) (an interrupted write)",
+                path.display()
+            ));
+        }
+        let missing: Vec<usize> = (1..=completed).filter(|it| !iterations.contains(it)).collect();
+        if let (Some(first), Some(last)) = (missing.first(), missing.last()) {
+            notes.push(format!(
+                "{}: {} of the checkpoint's {completed} iterations have no row (first {first}, last {last}); \
+                 training goes on, but the log cannot be repaired: those rows are lost",
+                path.display(),
+                missing.len()
+            ));
         }
         let tmp = path.with_extension("csv.tmp");
         std::fs::write(&tmp, kept.join("\n") + "\n").map_err(Self::io(&tmp))?;
         std::fs::rename(&tmp, path).map_err(Self::io(path))?;
         let file = OpenOptions::new().append(true).open(path).map_err(Self::io(path))?;
-        Ok(Self {
-            path: path.to_path_buf(),
-            file,
-            columns: header.len(),
-        })
+        Ok((
+            Self {
+                path: path.to_path_buf(),
+                file,
+                columns: header.len(),
+            },
+            notes,
+        ))
     }
 
     /// Appends one row (empty fields where a value is missing) and flushes it to disk.
@@ -101,10 +136,22 @@ mod tests {
             log.append(&[Some(it as f64), if it == 2 { None } else { Some(0.5) }])
                 .unwrap();
         }
-        let mut log = MetricsLog::resume(&path, &header, 3).unwrap();
+        let (mut log, notes) = MetricsLog::resume(&path, &header, 3).unwrap();
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(notes[0].contains("dropped 2 row(s)"), "{notes:?}");
         log.append(&[Some(4.0), Some(9.0)]).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(text, "iteration,x\n1,0.5\n2,\n3,0.5\n4,9\n");
+        // A row cut mid-write is dropped; iterations missing from the log are reported.
+        std::fs::write(&path, "iteration,x\n1,0.5\n4,0.5\n5").unwrap();
+        let (_, notes) = MetricsLog::resume(&path, &header, 5).unwrap();
+        let all = notes.join("\n");
+        assert!(all.contains("1 partial or malformed"), "{all}");
+        assert!(
+            all.contains("3 of the checkpoint's 5 iterations have no row (first 2, last 5)"),
+            "{all}"
+        );
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "iteration,x\n1,0.5\n4,0.5\n");
         let err = MetricsLog::resume(&path, &["iteration".to_string()], 3)
             .err()
             .unwrap()

@@ -87,6 +87,16 @@ impl IterationStats {
     }
 }
 
+/// Config fields a run may change when it is resumed: how long it trains, how often it saves,
+/// where its numbers are computed, how it is evaluated. Any other change is refused by name.
+const RESUMABLE_CHANGES: [&str; 5] = [
+    "train.iterations:",
+    "train.checkpoint_every:",
+    "train.device:",
+    "env.num_threads:",
+    "eval.",
+];
+
 /// What one iteration measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IterationStats {
@@ -134,6 +144,7 @@ pub struct Trainer<E: VecEnv> {
     iteration: usize,
     env_steps: u64,
     wall_time_s: f64,
+    accept_config_changes: bool,
 }
 
 impl<E: VecEnv> Trainer<E> {
@@ -200,6 +211,7 @@ impl<E: VecEnv> Trainer<E> {
             iteration: 0,
             env_steps: 0,
             wall_time_s: 0.0,
+            accept_config_changes: false,
         })
     }
 
@@ -477,6 +489,12 @@ impl<E: VecEnv> Trainer<E> {
     }
 
     /// Continues from `checkpoint`, refusing one whose architecture differs from this run's.
+    /// Let `restore` continue from a checkpoint trained with other config values than this
+    /// trainer's (beyond `RESUMABLE_CHANGES`), with this trainer's.
+    pub fn accept_config_changes(&mut self) {
+        self.accept_config_changes = true;
+    }
+
     pub fn restore(&mut self, checkpoint: Checkpoint, origin: &Path) -> Result<(), TrainError> {
         let saved = Config::from_toml(&checkpoint.config, origin)?;
         let mismatch = |what: &str, saved: String, now: String| {
@@ -515,6 +533,19 @@ impl<E: VecEnv> Trainer<E> {
                 saved.skills.count.to_string(),
                 self.config.skills.count.to_string(),
             ));
+        }
+        let changed: Vec<String> = saved
+            .changed_fields(&self.config)
+            .into_iter()
+            .filter(|f| !RESUMABLE_CHANGES.iter().any(|free| f.starts_with(free)))
+            .collect();
+        if !changed.is_empty() && !self.accept_config_changes {
+            return Err(TrainError::Mismatch(format!(
+                "checkpoint {} was trained with another config than this run's ({}); continue with the new values \
+                 only on purpose (`train --resume DIR --accept-config-changes`), or put the old ones back",
+                origin.display(),
+                changed.join("; ")
+            )));
         }
         if checkpoint.obs.len() != self.obs.len() {
             return Err(mismatch(
@@ -714,7 +745,9 @@ pub fn run<E: VecEnv>(
     let mut log = if dir.checkpoint().exists() {
         let checkpoint = Checkpoint::load(&dir.checkpoint())?;
         trainer.restore(checkpoint, &dir.checkpoint())?;
-        MetricsLog::resume(&dir.log(), &columns, trainer.iteration)?
+        let (log, notes) = MetricsLog::resume(&dir.log(), &columns, trainer.iteration)?;
+        notes.iter().for_each(|n| eprintln!("note: {n}"));
+        log
     } else {
         std::fs::write(dir.config(), trainer.config.to_toml()).map_err(io(&dir.config()))?;
         MetricsLog::create(&dir.log(), &columns)?

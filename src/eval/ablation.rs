@@ -161,6 +161,7 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), RunErro
             &dir,
             stop,
             &format!("{} {variant} seed {}", plan.ablation.name(), config.seed),
+            false,
         )?;
         if stop.load(Ordering::SeqCst) {
             break;
