@@ -372,6 +372,21 @@ fn train(args: TrainArgs) -> Result<()> {
     if args.resume.is_some() && !args.env.overrides.is_empty() {
         bail!("--set cannot change a run being resumed: it continues with its own config.toml");
     }
+    if let Some(dir) = &args.resume {
+        let run = RunDir::new(dir);
+        if !run.config().exists() || !run.checkpoint().exists() {
+            bail!(
+                "{} is not a run folder to resume: it has no {} (a run folder holds config.toml, log.csv, \
+                 checkpoint.bin and policy.bin)",
+                dir.display(),
+                if run.config().exists() {
+                    "checkpoint.bin"
+                } else {
+                    "config.toml"
+                }
+            );
+        }
+    }
     let mut config = match (&args.resume, &args.env.config) {
         (Some(dir), None) => Config::from_file(&RunDir::new(dir).config())?,
         _ => args.env.load()?,

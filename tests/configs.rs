@@ -40,3 +40,25 @@ fn a_missing_config_file_is_named() {
         .to_string();
     assert!(err.contains("configs/nope.toml"), "{err}");
 }
+
+#[test]
+fn command_line_errors_say_their_cause_once() {
+    let modskill = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_modskill"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} should fail");
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let err = modskill(&["train", "--config", "configs/nope.toml"]);
+    assert!(err.contains("configs/nope.toml"), "{err}");
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    let empty = std::env::temp_dir().join(format!("modskill-not-a-run-{}", std::process::id()));
+    std::fs::create_dir_all(&empty).unwrap();
+    let err = modskill(&["train", "--resume", empty.to_str().unwrap()]);
+    assert!(
+        err.contains("is not a run folder") && err.contains("config.toml"),
+        "{err}"
+    );
+}

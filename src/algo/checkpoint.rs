@@ -12,7 +12,7 @@ use super::skills::Skills;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("checkpoint {path}: {source}")]
+    #[error("checkpoint {path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path} is not a modskill checkpoint of this version: {message}")]
     Format { path: PathBuf, message: String },

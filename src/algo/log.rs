@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    #[error("metrics log {path}: {source}")]
+    #[error("metrics log {path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("metrics log {path} has the columns `{found}`, expected `{expected}`")]
     Columns {

@@ -44,7 +44,7 @@ pub enum TrainError {
     Log(#[from] LogError),
     #[error("{0}")]
     Mismatch(String),
-    #[error("run folder {path}: {source}")]
+    #[error("run folder {path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error(
         "training diverged at iteration {iteration}: {quantity} is not finite; the run stopped without \

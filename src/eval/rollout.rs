@@ -29,7 +29,7 @@ pub enum EvalError {
     Env(#[from] EnvError),
     #[error("{path}: {message}")]
     Policy { path: PathBuf, message: String },
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0}")]
     Usage(String),
