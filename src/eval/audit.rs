@@ -25,7 +25,7 @@ pub struct AuditLimits {
     pub mass: f64,
     /// Seconds per physics step.
     pub physics_dt: f64,
-    /// A skill moves when its net world speed exceeds this (m/s).
+    /// A skill moves when it stays up and its net world speed exceeds this (m/s).
     pub moving_speed: f64,
     /// A skill is flagged when its joints are at the torque limit more than this fraction of
     /// the physics steps.
@@ -136,7 +136,7 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
     let rollout_s = t.motion.len() as f64 * t.dt;
     let world_speed = if rollout_s > 0.0 { displacement / rollout_s } else { 0.0 };
     let mean_motion = |d: usize| t.motion.iter().map(|m| m[d]).sum::<f64>() / n;
-    let moves = world_speed > limits.moving_speed;
+    let moves = t.fell_at.is_none() && world_speed > limits.moving_speed;
     let cost_of_transport = moves.then(|| mean_power / (limits.mass * GRAVITY * world_speed));
 
     let mut flags = Vec::new();
@@ -182,8 +182,8 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
         md,
         "Physics audit, from MuJoCo's state at every {} ms physics step. Flags: **over-speed** when the 95th \
          percentile of |q̇| exceeds the motors' velocity limit ({} rad/s), **torque-bound** when the joints are at \
-         the motor's torque limit in more than {:.0} % of (joint, step) pairs. A skill moves when its net world \
-         speed (start-to-end displacement / time) exceeds {} m/s; cost of transport = mean Σ|τ q̇| / (m g v), \
+         the motor's torque limit in more than {:.0} % of (joint, step) pairs. A skill moves when it stays up \
+         and its net world speed (start-to-end displacement / time) exceeds {} m/s; cost of transport = mean Σ|τ q̇| / (m g v), \
          m = {:.2} kg. A step is a touchdown after at least {} ms in the air; contact changes count every \
          make or break of contact (chatter included).\n",
         limits.physics_dt * 1e3,
@@ -358,6 +358,13 @@ mod tests {
         let a = audit_skill(&t, &limits());
         assert_eq!(a.step_frequency[0], 0.0);
         assert!((a.contact_changes[0] - 40.0).abs() < 1e-9, "{:?}", a.contact_changes);
+    }
+
+    #[test]
+    fn a_skill_that_falls_does_not_move() {
+        let mut t = trajectory(10.0, 2.0, false, 4);
+        t.fell_at = Some(1.0);
+        assert!(!audit_skill(&t, &limits()).moves);
     }
 
     #[test]

@@ -33,8 +33,8 @@ pub struct EvalConfig {
     pub fixed_ang_vel: f64,
     /// The "stayed up" coverage ignores the first seconds of every rollout.
     pub transient_s: f64,
-    /// The physics audit counts a skill as moving when its net world speed (start-to-end
-    /// displacement over the rollout time) exceeds this, in m/s.
+    /// The physics audit counts a skill as moving when it stays up and its net world speed
+    /// (start-to-end displacement over the rollout time) exceeds this, in m/s.
     pub moving_speed: f64,
     /// The physics audit flags a skill whose joints are at the motor's torque limit in more
     /// than this fraction of (joint, physics step) pairs.

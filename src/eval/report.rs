@@ -24,7 +24,7 @@ pub struct CoverageRow {
     pub upright_joint: f64,
     /// Fraction of skills the physics audit flagged (over-speed or torque-bound).
     pub flagged: f64,
-    /// Fraction of skills whose net world speed is above `eval.moving_speed`.
+    /// Fraction of skills that stay up with a net world speed above `eval.moving_speed`.
     pub moving: f64,
 }
 
@@ -38,7 +38,10 @@ impl CoverageRow {
             format!("coverage, upright skills after {} s", eval.transient_s),
             format!("joint coverage, upright skills after {} s", eval.transient_s),
             "skills flagged by the physics audit".to_string(),
-            format!("skills that move (net world speed > {} m/s)", eval.moving_speed),
+            format!(
+                "skills that move (stay up, net world speed > {} m/s)",
+                eval.moving_speed
+            ),
         ]
     }
 
