@@ -342,7 +342,7 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
     );
     let _ = writeln!(
         md,
-        "| % (mean ± std over seeds) | {} |",
+        "| % (mean ± std over n seeds) | {} |",
         variants
             .iter()
             .map(|v| v.to_uppercase())
@@ -363,8 +363,10 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
                     .filter(|(r, _)| r.variant == *v)
                     .map(|(_, row)| 100.0 * row.values()[m])
                     .collect();
-                let (mean, std) = mean_std(&values);
-                format!("{mean:.1} ± {std:.1}")
+                match mean_std(&values) {
+                    (mean, _) if values.len() == 1 => format!("{mean:.1} (n = 1)"),
+                    (mean, std) => format!("{mean:.1} ± {std:.1} (n = {})", values.len()),
+                }
             })
             .collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
