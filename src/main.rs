@@ -71,28 +71,7 @@ enum Command {
     Train(TrainArgs),
     /// Runs one of the paper's ablations (train every variant × seed, evaluate, write
     /// results/<ablation>/: coverage table, reward curves, coverage figure).
-    Ablation {
-        #[arg(value_enum)]
-        which: Ablation,
-        /// Base config (default: configs/quick.toml).
-        #[arg(long, default_value = "configs/quick.toml")]
-        config: PathBuf,
-        /// Seeds per variant.
-        #[arg(long, default_value_t = 1)]
-        seeds: usize,
-        /// Only this variant (with --seed: only that cell), e.g. for one job of a Slurm array.
-        #[arg(long)]
-        only: Option<String>,
-        /// With --only: the seed index in 0..seeds (the run uses the config's seed + this).
-        #[arg(long, requires = "only")]
-        seed: Option<usize>,
-        /// Skip training: rebuild the tables and figures from the runs that exist.
-        #[arg(long)]
-        report: bool,
-        /// Where the ablation folders go.
-        #[arg(long, default_value = "results")]
-        results: PathBuf,
-    },
+    Ablation(AblationArgs),
     /// Evaluates a trained run: its coverage row, a per-skill summary and physics audit
     /// (<run>/skills.md, audit.csv). With --model, --cone or --impratio: sim-to-sim, the same in
     /// other physics beside the training physics (<run>/sim2sim-<label>/).
@@ -178,6 +157,34 @@ struct TrainArgs {
 }
 
 #[derive(clap::Args)]
+struct AblationArgs {
+    #[arg(value_enum)]
+    which: Ablation,
+    /// Base config (default: configs/quick.toml).
+    #[arg(long, default_value = "configs/quick.toml")]
+    config: PathBuf,
+    /// Seeds per variant.
+    #[arg(long, default_value_t = 1)]
+    seeds: usize,
+    /// Only this variant (with --seed: only that cell), e.g. for one job of a Slurm array.
+    #[arg(long)]
+    only: Option<String>,
+    /// With --only: the seed index in 0..seeds (the run uses the config's seed + this).
+    #[arg(long, requires = "only")]
+    seed: Option<usize>,
+    /// Skip training: rebuild the tables and figures from the runs that exist.
+    #[arg(long)]
+    report: bool,
+    /// Where the ablation folders go.
+    #[arg(long, default_value = "results")]
+    results: PathBuf,
+    /// Delete the selected cells' run folders and train them again from scratch (by default,
+    /// cells already trained in --results are skipped and only the tables are rebuilt).
+    #[arg(long, conflicts_with = "report")]
+    retrain: bool,
+}
+
+#[derive(clap::Args)]
 struct BenchArgs {
     #[arg(value_enum, default_value = "all")]
     what: BenchWhat,
@@ -237,15 +244,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { env, envs } => check(&env.load()?, envs),
         Command::Train(args) => train(args),
-        Command::Ablation {
-            which,
-            config,
-            seeds,
-            only,
-            seed,
-            report,
-            results,
-        } => ablation(which, &config, seeds, only, seed, report, results),
+        Command::Ablation(args) => ablation(args),
         Command::Eval {
             run,
             model,
@@ -438,19 +437,21 @@ fn train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-fn ablation(
-    which: Ablation,
-    config_path: &Path,
-    seeds: usize,
-    only: Option<String>,
-    seed: Option<usize>,
-    report_only: bool,
-    results: PathBuf,
-) -> Result<()> {
+fn ablation(args: AblationArgs) -> Result<()> {
+    let AblationArgs {
+        which,
+        config: config_path,
+        seeds,
+        only,
+        seed,
+        report: report_only,
+        results,
+        retrain,
+    } = args;
     if seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let base = Config::from_file(config_path)?;
+    let base = Config::from_file(&config_path)?;
     if let Some(variant) = &only {
         which.configure(&base, variant, 0)?;
     }
@@ -467,6 +468,7 @@ fn ablation(
         seeds,
         results,
         only: only.map(|variant| (variant, seed)),
+        retrain,
     };
     if !report_only {
         let stop = stop_on_signal()?;

@@ -74,7 +74,11 @@ pub fn train_a1(
         bar.set_position(s.iteration as u64);
         bar.set_message(headline(s));
     })?;
-    bar.finish();
+    if stop.load(std::sync::atomic::Ordering::SeqCst) {
+        bar.abandon(); // stays where the interrupt left it
+    } else {
+        bar.finish();
+    }
     Ok(())
 }
 

@@ -102,7 +102,7 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
     let log = dir.join("runs/md-seed1/log.csv");
     let before = std::fs::read_to_string(&log).unwrap();
     let again = run(&[]);
-    assert!(again.contains("finished, skipped"), "{again}");
+    assert!(again.contains("trained before, skipped"), "{again}");
     assert_eq!(
         std::fs::read_to_string(&log).unwrap(),
         before,
@@ -130,6 +130,7 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
         seeds: 1,
         results: results.clone(),
         only: None,
+        retrain: false,
     };
     train_cells(&plan, &AtomicBool::new(false)).unwrap();
     report(&plan).unwrap();

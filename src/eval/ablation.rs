@@ -95,6 +95,8 @@ pub struct AblationPlan {
     pub results: PathBuf,
     /// Only this variant (and, if given, only this seed index).
     pub only: Option<(String, Option<usize>)>,
+    /// Train the cells again from scratch, deleting their run folders first.
+    pub retrain: bool,
 }
 
 impl AblationPlan {
@@ -152,8 +154,15 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), RunErro
             .configure(&plan.base, variant, seed)
             .map_err(|e| RunError::Other(e.to_string()))?;
         let dir = plan.run_dir(variant, seed);
+        if plan.retrain && dir.exists() {
+            std::fs::remove_dir_all(&dir)
+                .map_err(|e| RunError::Other(format!("cannot delete {}: {e}", dir.display())))?;
+        }
         if finished(&dir, config.train.iterations) {
-            println!("{}: finished, skipped", dir.display());
+            println!(
+                "{}: trained before, skipped (--retrain trains it again from scratch)",
+                dir.display()
+            );
             continue;
         }
         train_a1(
