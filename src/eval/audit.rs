@@ -195,7 +195,7 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
     );
     let _ = writeln!(
         md,
-        "| skill | displacement (m) | net world speed (m/s) | body v_x / v_y (m/s), ω_z (rad/s) | |q̇| p95 / peak (rad/s) \
+        "| skill | displacement (m) | net world speed (m/s) | body v_x / v_y (m/s), ω_z (rad/s) | joint speed p95 / peak (rad/s) \
          | at torque limit (%) | power (W) | CoT | steps/s per foot | contact changes/s per foot | all feet airborne (%) \
          | height (m) | flags |"
     );

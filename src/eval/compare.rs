@@ -148,7 +148,7 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
     line("episode regularization ω^R r^R", &|r| {
         format!("{:.1}", r.balance.regularization)
     });
-    line("|r^R| / r^S", &|r| {
+    line("−ω^R r^R / ω^S r^S", &|r| {
         format!(
             "{:.2}",
             r.balance.regularization.abs() / r.balance.skill.abs().max(1e-12)

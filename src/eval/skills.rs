@@ -151,7 +151,7 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
     let _ = writeln!(
         md,
         "| skill | net world speed (m/s) trained / other | body v_x (m/s) trained / other | height (m) trained / other \
-         | fell at (s) trained / other | |q̇| p95 (rad/s) trained / other | steps/s per foot trained / other \
+         | fell at (s) trained / other | joint speed p95 (rad/s) trained / other | steps/s per foot trained / other \
          | flags trained / other |"
     );
     let _ = writeln!(md, "|---:|---|---|---|---|---|---|---|");
