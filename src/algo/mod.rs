@@ -25,4 +25,4 @@ pub use normalizer::RunningNorm;
 pub use ppo::{Ppo, PpoStats};
 pub use skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 pub use storage::{gae, GaeInputs, Rollout};
-pub use trainer::{log_columns, log_row, run, IterationStats, RunDir, TrainError, Trainer};
+pub use trainer::{log_columns, log_fields, run, IterationStats, RunDir, TrainError, Trainer};

@@ -626,80 +626,73 @@ impl<E: VecEnv> Trainer<E> {
     }
 }
 
-/// The names of the log's columns, in `log_row`'s order.
-pub fn log_columns(reward_terms: &[&str], discriminators: usize) -> Vec<String> {
-    let mut c: Vec<String> = [
-        "iteration",
-        "env_steps",
-        "wall_time_s",
-        "episode_return",
-        "episode_skill_reward",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    c.extend(reward_terms.iter().map(|t| format!("episode_{t}")));
-    c.push("episode_length".into());
-    c.push("skill_reward_per_step".into());
-    for i in 0..discriminators {
-        c.push(format!("disc{i}_accuracy"));
-        c.push(format!("disc{i}_loss"));
+/// One log row: every column's name beside its value (None where there is none yet, e.g. the
+/// episode means before the first episode has ended).
+pub fn log_fields(s: &IterationStats, reward_terms: &[&str]) -> Vec<(String, Option<f64>)> {
+    let mut fields: Vec<(String, Option<f64>)> = vec![
+        ("iteration".into(), Some(s.iteration as f64)),
+        ("env_steps".into(), Some(s.env_steps as f64)),
+        ("wall_time_s".into(), Some(s.wall_time_s)),
+    ];
+    let episode = |i: usize| s.episode.as_ref().map(|(means, _)| means[i]);
+    fields.push(("episode_return".into(), episode(0)));
+    fields.push(("episode_skill_reward".into(), episode(1)));
+    for (t, term) in reward_terms.iter().enumerate() {
+        fields.push((format!("episode_{term}"), episode(2 + t)));
     }
-    for name in [
-        "policy_loss",
-        "value_loss",
-        "entropy",
-        "kl",
-        "learning_rate",
-        "action_std",
-        "grad_norm",
-        "falls",
-        "timeouts",
-        "divergence_resets",
-        "rollout_steps_per_s",
-        "update_steps_per_s",
-        "total_steps_per_s",
-    ] {
-        c.push(name.into());
-    }
-    c
-}
-
-/// One log row, in `log_columns`' order; None where there is no value yet.
-pub fn log_row(s: &IterationStats, reward_terms: usize) -> Vec<Option<f64>> {
-    let mut row = vec![Some(s.iteration as f64), Some(s.env_steps as f64), Some(s.wall_time_s)];
-    match &s.episode {
-        Some((means, length)) => {
-            row.extend(means.iter().map(|&m| Some(m)));
-            row.push(Some(*length));
-        }
-        None => row.extend(std::iter::repeat_n(None, 3 + reward_terms)),
-    }
-    row.push(Some(s.skill_reward));
-    for (acc, loss) in s.discriminators.accuracy.iter().zip(&s.discriminators.loss) {
-        row.push(Some(*acc));
-        row.push(Some(*loss));
+    fields.push(("episode_length".into(), s.episode.as_ref().map(|(_, length)| *length)));
+    fields.push(("skill_reward_per_step".into(), Some(s.skill_reward)));
+    for (i, (acc, loss)) in s.discriminators.accuracy.iter().zip(&s.discriminators.loss).enumerate() {
+        fields.push((format!("disc{i}_accuracy"), Some(*acc)));
+        fields.push((format!("disc{i}_loss"), Some(*loss)));
     }
     let p = &s.ppo;
-    row.extend(
-        [
-            p.policy_loss,
-            p.value_loss,
-            p.entropy,
-            p.kl,
-            p.learning_rate,
-            s.action_std,
-            p.grad_norm,
-            s.falls as f64,
-            s.timeouts as f64,
-            s.divergence_resets as f64,
-            s.rollout_steps_per_s,
-            s.update_steps_per_s,
-            s.total_steps_per_s,
-        ]
-        .map(Some),
-    );
-    row
+    for (name, value) in [
+        ("policy_loss", p.policy_loss),
+        ("value_loss", p.value_loss),
+        ("entropy", p.entropy),
+        ("kl", p.kl),
+        ("learning_rate", p.learning_rate),
+        ("action_std", s.action_std),
+        ("grad_norm", p.grad_norm),
+        ("falls", s.falls as f64),
+        ("timeouts", s.timeouts as f64),
+        ("divergence_resets", s.divergence_resets as f64),
+        ("rollout_steps_per_s", s.rollout_steps_per_s),
+        ("update_steps_per_s", s.update_steps_per_s),
+        ("total_steps_per_s", s.total_steps_per_s),
+    ] {
+        fields.push((name.into(), Some(value)));
+    }
+    fields
+}
+
+/// The names of the log's columns for an env with these reward terms and this many
+/// discriminators: those of `log_fields`.
+pub fn log_columns(reward_terms: &[&str], discriminators: usize) -> Vec<String> {
+    let template = IterationStats {
+        iteration: 0,
+        env_steps: 0,
+        wall_time_s: 0.0,
+        episode: None,
+        discriminators: DiscriminatorStats {
+            accuracy: vec![0.0; discriminators],
+            loss: vec![0.0; discriminators],
+        },
+        ppo: PpoStats::default(),
+        action_std: 0.0,
+        skill_reward: 0.0,
+        falls: 0,
+        timeouts: 0,
+        divergence_resets: 0,
+        rollout_steps_per_s: 0.0,
+        update_steps_per_s: 0.0,
+        total_steps_per_s: 0.0,
+    };
+    log_fields(&template, reward_terms)
+        .into_iter()
+        .map(|(name, _)| name)
+        .collect()
 }
 
 /// The files of a run folder.
@@ -753,7 +746,6 @@ pub fn run<E: VecEnv>(
         MetricsLog::create(&dir.log(), &columns)?
     };
     let (total, every) = (trainer.config.train.iterations, trainer.config.train.checkpoint_every);
-    let n_terms = trainer.env.reward_terms().len();
     while trainer.iteration < total {
         let last_good = trainer.iteration;
         let stats = trainer.train_iteration()?;
@@ -766,7 +758,11 @@ pub fn run<E: VecEnv>(
                 last_good,
             });
         }
-        log.append(&log_row(&stats, n_terms))?;
+        let row: Vec<Option<f64>> = log_fields(&stats, trainer.env.reward_terms())
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect();
+        log.append(&row)?;
         on_iteration(&stats);
         let stopping = stop.load(Ordering::SeqCst);
         if trainer.iteration.is_multiple_of(every) || trainer.iteration == total || stopping {
