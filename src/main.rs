@@ -130,8 +130,8 @@ enum Command {
 struct TrainArgs {
     #[command(flatten)]
     env: EnvArgs,
-    /// Discriminator preset: sd1, sd2, sd3 or md (overrides the config).
-    #[arg(long)]
+    /// Discriminator preset (overrides the config's set, keeps its training settings).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(modskill::models::PRESETS))]
     discriminator: Option<String>,
     /// Policy architecture (overrides the config).
     #[arg(long, value_enum)]

@@ -82,15 +82,6 @@ pub fn train_a1(
     Ok(())
 }
 
-/// The number of finished iterations of the run in `dir` (0 if it has not started).
-pub fn completed_iterations(dir: &Path) -> Result<usize, TrainError> {
-    let path = RunDir::new(dir).checkpoint();
-    if !path.exists() {
-        return Ok(0);
-    }
-    Ok(crate::algo::Checkpoint::load(&path)?.iteration)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,4 +1,4 @@
-//! The skill prior p(k), the intrinsic reward r^S (paper Eq. 7) and the discriminators'
+//! The skill prior p(k), the intrinsic reward r^S (paper Eq. 6) and the discriminators'
 //! cross-entropy training.
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -66,7 +66,7 @@ impl Skills {
     }
 }
 
-/// Paper Eq. 7: r^S = (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k), with the uniform prior
+/// Paper Eq. 6: r^S = (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k), with the uniform prior
 /// p(k) = 1/N_k. `log_q[i][s]` is discriminator i's log-probability of sample s's own skill.
 pub fn skill_reward(log_q: &[Vec<f32>], n_skills: usize) -> Vec<f32> {
     let n_d = log_q.len() as f64;
@@ -239,7 +239,7 @@ mod tests {
     }
 
     #[test]
-    fn skill_reward_is_equation_7() {
+    fn skill_reward_is_equation_6() {
         // Two discriminators, N_k = 4: r^S = ½(log q_1 + log q_2) + log 4.
         let log_q = vec![vec![0.25f32.ln(), 0.9f32.ln()], vec![0.25f32.ln(), 0.5f32.ln()]];
         let r = skill_reward(&log_q, 4);

@@ -36,7 +36,7 @@ pub struct Rollout {
     pub bootstrap: Vec<f32>,
     /// V(s_T) of the observation after the last step: N.
     pub last_values: Vec<f32>,
-    /// r^S (Eq. 7), filled after the rollout.
+    /// r^S (Eq. 6), filled after the rollout.
     pub skill_rewards: Vec<f32>,
     /// r = ω^S r^S + ω^R r^R (Eq. 3).
     pub rewards: Vec<f32>,

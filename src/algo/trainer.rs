@@ -393,7 +393,7 @@ impl<E: VecEnv> Trainer<E> {
         Ok((falls, timeouts))
     }
 
-    /// Eq. 7 scored by the discriminators in one batched pass per discriminator, then Eq. 3.
+    /// Eq. 6 scored by the discriminators in one batched pass per discriminator, then Eq. 3.
     fn assign_rewards(&mut self) -> DiscriminatorStats {
         let d_m = self.rollout.d_motion;
         self.disc_input = if self.config.discriminator.normalize_input {

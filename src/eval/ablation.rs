@@ -15,7 +15,7 @@ use crate::algo::{PolicySnapshot, RunDir};
 use crate::bench::{machine_description, today};
 use crate::config::Config;
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
-use crate::models::params_markdown;
+use crate::models::{params_markdown, PRESETS};
 use crate::run::{train_a1, RunError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -36,15 +36,16 @@ impl Ablation {
 
     pub fn variants(&self) -> &'static [&'static str] {
         match self {
-            Ablation::Discriminator => &["sd1", "sd2", "sd3", "md"],
+            Ablation::Discriminator => &PRESETS,
             Ablation::Policy => &["mlp", "moe", "omoe"],
         }
     }
 
-    /// The paper's Table II, for reference beside ours.
-    pub fn paper_coverage(&self) -> Option<[f64; 4]> {
+    /// The paper's Table II coverage (%) of a variant, for reference beside ours.
+    pub fn paper_coverage(&self, variant: &str) -> Option<f64> {
+        const TABLE_II: [(&str, f64); 4] = [("sd1", 42.9), ("sd2", 49.6), ("sd3", 22.2), ("md", 58.7)];
         match self {
-            Ablation::Discriminator => Some([42.9, 49.6, 22.2, 58.7]),
+            Ablation::Discriminator => TABLE_II.iter().find(|(v, _)| *v == variant).map(|(_, c)| *c),
             Ablation::Policy => None,
         }
     }
@@ -380,15 +381,9 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
             .collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
     }
-    if let Some(paper) = plan.ablation.paper_coverage() {
-        let cells: Vec<String> = plan
-            .ablation
-            .variants()
-            .iter()
-            .zip(paper)
-            .filter(|(v, _)| variants.contains(v))
-            .map(|(_, p)| format!("{p:.1}"))
-            .collect();
+    let paper: Vec<Option<f64>> = variants.iter().map(|v| plan.ablation.paper_coverage(v)).collect();
+    if paper.iter().all(Option::is_some) {
+        let cells: Vec<String> = paper.iter().flatten().map(|p| format!("{p:.1}")).collect();
         let _ = writeln!(
             md,
             "| paper, Table II (4096 envs × 10 000 iterations, Isaac Sim) | {} |",
