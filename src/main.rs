@@ -580,8 +580,8 @@ fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
 
 fn print_coverage(title: &str, row: &CoverageRow, eval: &EvalConfig) {
     println!("{title}; {}", bounds_description(eval));
-    for (name, value) in CoverageRow::names(eval).iter().zip(row.values()) {
-        println!("  {name}: {:.1}%", 100.0 * value);
+    for field in row.fields(eval) {
+        println!("  {}: {:.1}%", field.name, 100.0 * field.value);
     }
 }
 

@@ -279,13 +279,13 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
         .collect();
 
     // coverage.csv: one row per run.
-    let mut csv = format!(
-        "variant,seed,iterations,env_steps,{}\n",
-        CoverageRow::CSV_NAMES.join(",")
-    );
+    let columns: Vec<&str> = rows
+        .first()
+        .map_or(vec![], |(_, row)| row.fields(eval).map(|f| f.column).to_vec());
+    let mut csv = format!("variant,seed,iterations,env_steps,{}\n", columns.join(","));
     for (r, row) in &rows {
         let steps = r.log.last().map_or(0.0, |l| l.env_steps);
-        let values: Vec<String> = row.values().iter().map(|v| format!("{v:.4}")).collect();
+        let values: Vec<String> = row.fields(eval).iter().map(|f| format!("{:.4}", f.value)).collect();
         let _ = writeln!(
             csv,
             "{},{},{},{},{}",
@@ -364,14 +364,15 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
         "|---|{}|",
         variants.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
     );
-    for (m, name) in CoverageRow::names(eval).iter().enumerate() {
+    let names = CoverageRow::default().fields(eval).map(|f| f.name);
+    for (m, name) in names.iter().enumerate() {
         let cells: Vec<String> = variants
             .iter()
             .map(|v| {
                 let values: Vec<f64> = rows
                     .iter()
                     .filter(|(r, _)| r.variant == *v)
-                    .map(|(_, row)| 100.0 * row.values()[m])
+                    .map(|(_, row)| 100.0 * row.fields(eval)[m].value)
                     .collect();
                 match mean_std(&values) {
                     (mean, _) if values.len() == 1 => format!("{mean:.1} (n = 1)"),

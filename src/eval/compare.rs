@@ -112,10 +112,11 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
         let cells: Vec<String> = runs.iter().map(cell).collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
     };
-    for (m, name) in CoverageRow::names(eval).iter().enumerate() {
+    let names = CoverageRow::default().fields(eval).map(|f| f.name);
+    for (m, name) in names.iter().enumerate() {
         line(&format!("{name} (%)"), &|r| {
             let row = coverage_row(&r.skills.trajectories, &r.skills.audits, &bounds, eval);
-            format!("{:.1}", 100.0 * row.values()[m])
+            format!("{:.1}", 100.0 * row.fields(eval)[m].value)
         });
     }
     let max_of = |r: &ComparedRun, f: fn(&SkillAudit) -> f64| r.skills.audits.iter().map(f).fold(0.0, f64::max);

@@ -11,7 +11,7 @@ use super::rollout::{EvalError, SkillTrajectory};
 use crate::envs::LEGS;
 
 /// A run's coverage figures (fractions in [0, 1]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct CoverageRow {
     /// The paper's metric over every sample of every skill (falling ones up to their fall).
     pub marginal: f64,
@@ -28,43 +28,37 @@ pub struct CoverageRow {
     pub moving: f64,
 }
 
+/// One figure of a coverage row: its name in tables, its CSV column, its value.
+pub struct CoverageField {
+    pub name: String,
+    pub column: &'static str,
+    pub value: f64,
+}
+
 impl CoverageRow {
-    /// The row names, with the transient the upright figures skip.
-    pub fn names(eval: &EvalConfig) -> [String; 7] {
+    /// Every figure of the row, named.
+    pub fn fields(&self, eval: &EvalConfig) -> [CoverageField; 7] {
+        let field = |name: String, column, value| CoverageField { name, column, value };
+        let upright = |what: &str| format!("{what}, upright skills after {} s", eval.transient_s);
         [
-            "coverage (paper's metric)".to_string(),
-            "joint coverage (2-D cells)".to_string(),
-            "skills that fell".to_string(),
-            format!("coverage, upright skills after {} s", eval.transient_s),
-            format!("joint coverage, upright skills after {} s", eval.transient_s),
-            "skills flagged by the physics audit".to_string(),
-            format!(
-                "skills that move (stay up, net world speed > {} m/s)",
-                eval.moving_speed
+            field("coverage (paper's metric)".into(), "coverage", self.marginal),
+            field("joint coverage (2-D cells)".into(), "joint_coverage", self.joint),
+            field("skills that fell".into(), "fell_fraction", self.fell),
+            field(upright("coverage"), "upright_coverage", self.upright_marginal),
+            field(upright("joint coverage"), "upright_joint_coverage", self.upright_joint),
+            field(
+                "skills flagged by the physics audit".into(),
+                "flagged_fraction",
+                self.flagged,
             ),
-        ]
-    }
-
-    /// Column names of the same values in CSV files.
-    pub const CSV_NAMES: [&str; 7] = [
-        "coverage",
-        "joint_coverage",
-        "fell_fraction",
-        "upright_coverage",
-        "upright_joint_coverage",
-        "flagged_fraction",
-        "moving_fraction",
-    ];
-
-    pub fn values(&self) -> [f64; 7] {
-        [
-            self.marginal,
-            self.joint,
-            self.fell,
-            self.upright_marginal,
-            self.upright_joint,
-            self.flagged,
-            self.moving,
+            field(
+                format!(
+                    "skills that move (stay up, net world speed > {} m/s)",
+                    eval.moving_speed
+                ),
+                "moving_fraction",
+                self.moving,
+            ),
         ]
     }
 }
