@@ -119,15 +119,10 @@ fn final_positions(trainer: &Trainer<PointMassVecEnv>, config: &Config, skills: 
     };
     let mut env = PointMassVecEnv::new(&pm, 1234).unwrap();
     let mut obs = env.reset().obs_policy.clone();
-    let d_obs = env.policy_obs_size();
-    let norm = trainer.obs_norm();
+    let input = trainer.policy_input();
     for _ in 0..pm.episode_steps - 1 {
-        let mut input = vec![0.0f32; pm.num_envs * (d_obs + skills)];
-        for (i, row) in input.chunks_mut(d_obs + skills).enumerate() {
-            norm.normalize_into(&obs[i * d_obs..(i + 1) * d_obs], &mut row[..d_obs]);
-            row[d_obs + i / per_skill] = 1.0;
-        }
-        let x = Tensor::<2>::from_data(TensorData::new(input, [pm.num_envs, d_obs + skills]), &device);
+        let rows = input.rows(&obs, (0..pm.num_envs).map(|i| (i, i / per_skill)));
+        let x = Tensor::<2>::from_data(TensorData::new(rows, [pm.num_envs, input.width()]), &device);
         let actions = policy.action_mean(x).into_data().try_into_vec::<f32>().unwrap();
         obs = env.step(&actions).unwrap().obs_policy.clone();
     }

@@ -58,12 +58,6 @@ impl Skills {
             }
         }
     }
-
-    /// one_hot(k_i) into `out` (N_k values).
-    pub fn write_one_hot(&self, i: usize, out: &mut [f32]) {
-        out.fill(0.0);
-        out[self.current[i]] = 1.0;
-    }
 }
 
 /// Paper Eq. 6: r^S = (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k), with the uniform prior
@@ -270,9 +264,5 @@ mod tests {
         assert_eq!(periodic.current, first);
         periodic.advance(|_| false, &mut rng);
         assert_ne!(periodic.current, first);
-        let mut one_hot = vec![9.0; 1000];
-        periodic.write_one_hot(0, &mut one_hot);
-        assert_eq!(one_hot.iter().sum::<f32>(), 1.0);
-        assert_eq!(one_hot[periodic.current[0]], 1.0);
     }
 }

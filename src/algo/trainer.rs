@@ -23,6 +23,7 @@ use super::checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
 use super::episodes::EpisodeTracker;
 use super::log::{LogError, MetricsLog};
 use super::normalizer::RunningNorm;
+use super::policy_input::PolicyInput;
 use super::ppo::{normalize_advantages, tensor2, Ppo, PpoStats};
 use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 use super::storage::Rollout;
@@ -131,7 +132,8 @@ pub struct Trainer<E: VecEnv> {
     discriminators: DiscriminatorSet,
     ppo: Ppo,
     disc_trainer: DiscriminatorTrainer,
-    obs_norm: RunningNorm,
+    /// [normalize(o^p), one_hot(k)], with the running normalizer of o^p.
+    input: PolicyInput,
     motion_norm: RunningNorm,
     rng: ChaCha8Rng,
     skills: Skills,
@@ -190,7 +192,7 @@ impl<E: VecEnv> Trainer<E> {
             rollout: Rollout::new(config.train.steps_per_env, n, d_obs + n_k, d_action, d_motion, n_terms),
             disc_input: Vec::new(),
             episodes: EpisodeTracker::new(n, 2 + n_terms),
-            obs_norm: RunningNorm::new(d_obs),
+            input: PolicyInput::new(RunningNorm::new(d_obs), config.ppo.normalize_observations, n_k),
             motion_norm: RunningNorm::new(d_motion),
             ppo: Ppo::new(&config.ppo),
             disc_trainer: DiscriminatorTrainer::new(&config.discriminator, config.ppo.adam_epsilon),
@@ -231,8 +233,8 @@ impl<E: VecEnv> Trainer<E> {
         &self.env
     }
 
-    pub fn obs_norm(&self) -> &RunningNorm {
-        &self.obs_norm
+    pub fn policy_input(&self) -> &PolicyInput {
+        &self.input
     }
 
     pub fn motion_norm(&self) -> &RunningNorm {
@@ -281,23 +283,9 @@ impl<E: VecEnv> Trainer<E> {
     }
 
     /// [normalize(o^p), one_hot(k)] of env `i` into `out`.
-    fn write_input(&self, obs: &[f32], i: usize, out: &mut [f32]) {
-        let d_obs = self.obs_norm.dims();
-        if self.config.ppo.normalize_observations {
-            self.obs_norm.normalize_into(obs, &mut out[..d_obs]);
-        } else {
-            out[..d_obs].copy_from_slice(obs);
-        }
-        self.skills.write_one_hot(i, &mut out[d_obs..]);
-    }
-
+    /// The policy inputs of the envs `envs`, each with its current skill.
     fn inputs_of(&self, obs: &[f32], envs: &[usize]) -> Vec<f32> {
-        let (d_obs, d_in) = (self.obs_norm.dims(), self.rollout.d_input);
-        let mut inputs = vec![0.0; envs.len() * d_in];
-        for (row, &i) in inputs.chunks_mut(d_in).zip(envs) {
-            self.write_input(&obs[i * d_obs..(i + 1) * d_obs], i, row);
-        }
-        inputs
+        self.input.rows(obs, envs.iter().map(|&i| (i, self.skills.current[i])))
     }
 
     /// Algorithm 1, lines 5–11: T steps of every env under the current policy. Returns the
@@ -310,7 +298,7 @@ impl<E: VecEnv> Trainer<E> {
         let (n, d_in, d_obs, na) = (
             self.env.num_envs(),
             self.rollout.d_input,
-            self.obs_norm.dims(),
+            self.input.obs_dims(),
             self.rollout.d_action,
         );
         let (d_m, n_terms) = (self.rollout.d_motion, self.term_weights.len());
@@ -319,7 +307,7 @@ impl<E: VecEnv> Trainer<E> {
         self.rollout.std = std.clone();
         for t in 0..self.rollout.steps {
             if self.config.ppo.normalize_observations {
-                self.obs_norm.update(&self.obs, d_obs);
+                self.input.obs_norm.update(&self.obs, d_obs);
             }
             let inputs = self.inputs_of(&self.obs, &all_envs);
             let x = tensor2(inputs.clone(), n, d_in, &plain);
@@ -462,7 +450,7 @@ impl<E: VecEnv> Trainer<E> {
             ppo_optimizer: record(self.ppo.optimizer.into_bytes()),
             discriminator_optimizer: record(self.disc_trainer.optimizer.into_bytes()),
             learning_rate: self.ppo.learning_rate,
-            obs_norm: self.obs_norm.clone(),
+            obs_norm: self.input.obs_norm.clone(),
             motion_norm: self.motion_norm.clone(),
             rng: self.rng.clone(),
             skills: self.skills.clone(),
@@ -484,7 +472,7 @@ impl<E: VecEnv> Trainer<E> {
                 .into_bytes()
                 .expect("burn records serialize")
                 .to_vec(),
-            obs_norm: self.obs_norm.clone(),
+            obs_norm: self.input.obs_norm.clone(),
         }
     }
 
@@ -584,7 +572,7 @@ impl<E: VecEnv> Trainer<E> {
         self.disc_trainer.optimizer = optimizer(checkpoint.discriminator_optimizer, "discriminator optimizer")?;
         self.ppo.learning_rate = checkpoint.learning_rate;
         self.env.restore(&checkpoint.env)?;
-        self.obs_norm = checkpoint.obs_norm;
+        self.input.obs_norm = checkpoint.obs_norm;
         self.motion_norm = checkpoint.motion_norm;
         self.rng = checkpoint.rng;
         self.skills = checkpoint.skills;

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use super::audit::AuditLimits;
 use super::config::EvalConfig;
-use crate::algo::{CheckpointError, PolicySnapshot, RunDir, RunningNorm};
+use crate::algo::{CheckpointError, PolicyInput, PolicySnapshot, RunDir};
 use crate::config::{Config, ConfigError};
 use crate::envs::{
     A1Config, A1EnvError, A1Model, A1VecEnv, EnvError, PhysicsSample, RandomizationConfig, ResetConfig, VecEnv,
@@ -39,7 +39,8 @@ pub enum EvalError {
 pub struct TrainedPolicy {
     pub config: Config,
     pub model: ActorCritic,
-    pub obs_norm: RunningNorm,
+    /// [normalize(o^p), one_hot(k)] as the policy was trained on it.
+    pub input: PolicyInput,
     pub iteration: usize,
     device: Device,
 }
@@ -72,10 +73,15 @@ impl TrainedPolicy {
             .init(&device)
             .try_load_record(record)
             .map_err(|e| bad(format!("{e:?}")))?;
+        let input = PolicyInput::new(
+            snapshot.obs_norm,
+            config.ppo.normalize_observations,
+            config.skills.count,
+        );
         Ok(Self {
             config,
             model,
-            obs_norm: snapshot.obs_norm,
+            input,
             iteration: snapshot.iteration,
             device,
         })
@@ -83,18 +89,8 @@ impl TrainedPolicy {
 
     /// μ(normalize(o^p), one_hot(k)) for each row of `obs` (N × d_obs) and its skill.
     pub fn act(&self, obs: &[f32], skills: &[usize]) -> Vec<f32> {
-        let (d_obs, n_k) = (self.obs_norm.dims(), self.config.skills.count);
-        let d_in = d_obs + n_k;
-        let mut input = vec![0.0f32; skills.len() * d_in];
-        for (i, row) in input.chunks_mut(d_in).enumerate() {
-            if self.config.ppo.normalize_observations {
-                self.obs_norm
-                    .normalize_into(&obs[i * d_obs..(i + 1) * d_obs], &mut row[..d_obs]);
-            } else {
-                row[..d_obs].copy_from_slice(&obs[i * d_obs..(i + 1) * d_obs]);
-            }
-            row[d_obs + skills[i]] = 1.0;
-        }
+        let input = self.input.rows(obs, skills.iter().copied().enumerate());
+        let d_in = self.input.width();
         let x = Tensor::<2>::from_data(TensorData::new(input, [skills.len(), d_in]), &self.device);
         self.model
             .action_mean(x)
