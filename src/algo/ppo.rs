@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
 use super::storage::Rollout;
-use crate::models::ActorCritic;
+use crate::models::{gaussian_kl, ActorCritic};
 
 /// Means over the minibatches of one update.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -58,22 +58,46 @@ pub fn normalize_advantages(advantages: &mut [f32]) {
         .for_each(|a| *a = ((*a as f64 - mean) / std) as f32);
 }
 
+/// rsl_rl's adaptive schedule: the learning rate ÷1.5 when KL > 2·target, ×1.5 when
+/// 0 < KL < target/2, within [min_lr, max_lr].
+pub fn adapted_learning_rate(learning_rate: f64, kl: f64, c: &PpoConfig) -> f64 {
+    if kl > 2.0 * c.desired_kl {
+        (learning_rate / 1.5).max(c.min_lr)
+    } else if kl > 0.0 && kl < 0.5 * c.desired_kl {
+        (learning_rate * 1.5).min(c.max_lr)
+    } else {
+        learning_rate
+    }
+}
+
+/// The clipped surrogate: −E[min(ρ A, clip(ρ, 1 − ε, 1 + ε) A)], ρ = exp(log π − log π_old).
+pub fn surrogate_loss(log_prob: Tensor<1>, old_log_prob: Tensor<1>, advantage: Tensor<1>, clip: f64) -> Tensor<1> {
+    let ratio = (log_prob - old_log_prob).exp();
+    let unclipped = ratio.clone() * advantage.clone();
+    let clipped = ratio.clamp(1.0 - clip, 1.0 + clip) * advantage;
+    unclipped.min_pair(clipped).mean().neg()
+}
+
+/// The value loss E[(V − R)²], or with `clip`, E[max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)].
+pub fn value_loss(value: Tensor<1>, old_value: Tensor<1>, target: Tensor<1>, clip: Option<f64>) -> Tensor<1> {
+    match clip {
+        Some(clip) => {
+            let clipped = old_value.clone() + (value.clone() - old_value).clamp(-clip, clip);
+            (value - target.clone())
+                .square()
+                .max_pair((clipped - target).square())
+                .mean()
+        }
+        None => (value - target).square().mean(),
+    }
+}
+
 impl Ppo {
     pub fn new(config: &PpoConfig) -> Self {
         Self {
             config: config.clone(),
             optimizer: AdamConfig::new().with_epsilon(config.adam_epsilon as f32).init(),
             learning_rate: config.learning_rate,
-        }
-    }
-
-    /// rsl_rl's adaptive schedule: ÷1.5 when KL > 2·target, ×1.5 when 0 < KL < target/2.
-    fn adapt_learning_rate(&mut self, kl: f64) {
-        let c = &self.config;
-        if kl > 2.0 * c.desired_kl {
-            self.learning_rate = (self.learning_rate / 1.5).max(c.min_lr);
-        } else if kl > 0.0 && kl < 0.5 * c.desired_kl {
-            self.learning_rate = (self.learning_rate * 1.5).min(c.max_lr);
         }
     }
 
@@ -110,35 +134,20 @@ impl Ppo {
                 let value = model.value(inputs);
                 let log_std = model.log_std.val();
 
-                // KL(π_old ‖ π) of diagonal Gaussians, the adaptive schedule's signal.
-                let kl = {
-                    let (mean, std) = (
-                        mean.clone().detach(),
-                        log_std.clone().detach().exp().unsqueeze_dim::<2>(0),
-                    );
-                    let ratio = (std.clone() / old_std.clone()).log();
-                    let quad = (old_std.clone().square() + (old_mean - mean).square()) / std.square().mul_scalar(2.0);
-                    (ratio + quad).sub_scalar(0.5).sum_dim(1).mean().into_scalar::<f32>() as f64
-                };
+                // KL(π_old ‖ π), the adaptive schedule's signal.
+                let kl = gaussian_kl(
+                    old_mean,
+                    old_std.clone(),
+                    mean.clone().detach(),
+                    log_std.clone().detach(),
+                )
+                .into_scalar::<f32>() as f64;
                 if c.adaptive_lr {
-                    self.adapt_learning_rate(kl);
+                    self.learning_rate = adapted_learning_rate(self.learning_rate, kl, &c);
                 }
 
-                // Clipped surrogate: −E[min(ρ A, clip(ρ, 1 − ε, 1 + ε) A)].
-                let ratio = (model.log_prob(mean, actions) - old_log_prob).exp();
-                let unclipped = ratio.clone() * advantage.clone();
-                let clipped = ratio.clamp(1.0 - c.clip, 1.0 + c.clip) * advantage;
-                let policy_loss = unclipped.min_pair(clipped).mean().neg();
-                // Value loss, clipped around the old values.
-                let value_loss = if c.clip_value_loss {
-                    let clipped = old_value.clone() + (value.clone() - old_value).clamp(-c.clip, c.clip);
-                    (value - target.clone())
-                        .square()
-                        .max_pair((clipped - target).square())
-                        .mean()
-                } else {
-                    (value - target).square().mean()
-                };
+                let policy_loss = surrogate_loss(model.log_prob(mean, actions), old_log_prob, advantage, c.clip);
+                let value_loss = value_loss(value, old_value, target, c.clip_value_loss.then_some(c.clip));
                 let entropy = model.entropy();
                 let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
                     - entropy.clone().mul_scalar(c.entropy_coef);
@@ -164,5 +173,56 @@ impl Ppo {
             learning_rate: self.learning_rate,
         };
         (model, stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t(values: &[f32]) -> Tensor<1> {
+        tensor1(values.to_vec(), &Device::flex())
+    }
+
+    fn scalar(x: Tensor<1>) -> f64 {
+        x.into_scalar::<f32>() as f64
+    }
+
+    #[test]
+    fn the_surrogate_is_clipped_on_both_sides() {
+        let (eps, ln) = (0.2, |r: f32| r.ln());
+        // ρ = 1.5 with A = +1: clipped to 1.2; ρ = 0.5 with A = −1: clipped to 0.8 · −1.
+        let loss = surrogate_loss(t(&[ln(1.5), ln(0.5)]), t(&[0.0, 0.0]), t(&[1.0, -1.0]), eps);
+        assert!((scalar(loss) - -(1.2 - 0.8) / 2.0).abs() < 1e-6);
+        // Where clipping would raise the objective, min keeps the unclipped term:
+        // ρ = 0.5 with A = +1 gives 0.5 (not 0.8), ρ = 1.5 with A = −1 gives −1.5 (not −1.2).
+        let loss = surrogate_loss(t(&[ln(0.5), ln(1.5)]), t(&[0.0, 0.0]), t(&[1.0, -1.0]), eps);
+        assert!((scalar(loss) - -(0.5 - 1.5) / 2.0).abs() < 1e-6);
+        // Inside the trust region nothing is clipped: −E[ρ A].
+        let loss = surrogate_loss(t(&[ln(1.1)]), t(&[0.0]), t(&[2.0]), eps);
+        assert!((scalar(loss) + 2.2).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_value_loss_is_clipped_around_the_old_value() {
+        // V_old = 0, V = 1, R = 1: unclipped (V − R)² = 0, clipped V = 0.2 → 0.64; max = 0.64.
+        let clipped = value_loss(t(&[1.0]), t(&[0.0]), t(&[1.0]), Some(0.2));
+        assert!((scalar(clipped) - 0.64).abs() < 1e-6);
+        // Moving V away from R is never rewarded by the clip: V = −1, R = 1 → max(4, 0.64) = 4.
+        let away = value_loss(t(&[-1.0]), t(&[0.0]), t(&[1.0]), Some(0.2));
+        assert!((scalar(away) - 4.0).abs() < 1e-6);
+        let plain = value_loss(t(&[1.0, 3.0]), t(&[0.0, 0.0]), t(&[1.0, 1.0]), None);
+        assert!((scalar(plain) - 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_adaptive_learning_rate_moves_by_1_5_within_its_bounds() {
+        let c = PpoConfig::default(); // desired KL 0.01, lr within [1e-5, 1e-2]
+        assert!((adapted_learning_rate(1e-3, 0.05, &c) - 1e-3 / 1.5).abs() < 1e-15);
+        assert!((adapted_learning_rate(1e-3, 0.001, &c) - 1.5e-3).abs() < 1e-15);
+        assert_eq!(adapted_learning_rate(1e-3, 0.01, &c), 1e-3, "inside the band");
+        assert_eq!(adapted_learning_rate(1e-3, 0.0, &c), 1e-3, "no KL measured");
+        assert_eq!(adapted_learning_rate(1.2e-5, 1.0, &c), c.min_lr);
+        assert_eq!(adapted_learning_rate(9e-3, 1e-4, &c), c.max_lr);
     }
 }

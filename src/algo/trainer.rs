@@ -29,7 +29,9 @@ use super::skills::{judge_batch, skill_reward, DiscriminatorStats, Discriminator
 use super::storage::Rollout;
 use crate::config::{Config, ConfigError};
 use crate::envs::{EnvError, VecEnv};
-use crate::models::{ActorCritic, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig};
+use crate::models::{
+    gaussian_log_prob_cpu, sample_gaussian, ActorCritic, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -294,7 +296,6 @@ impl<E: VecEnv> Trainer<E> {
         let policy = self.model.valid();
         let plain = self.device.clone().without_autodiff();
         let std = policy.std().into_data().try_into_vec::<f32>().expect("f32 std");
-        let log_std_sum: f64 = std.iter().map(|s| (*s as f64).ln()).sum();
         let (n, d_in, d_obs, na) = (
             self.env.num_envs(),
             self.rollout.d_input,
@@ -322,16 +323,8 @@ impl<E: VecEnv> Trainer<E> {
             let r = &mut self.rollout;
             r.inputs[rows.start * d_in..rows.end * d_in].copy_from_slice(&inputs);
             let actions = &mut r.actions[rows.start * na..rows.end * na];
-            crate::models::sample_gaussian(&mean, &std, &mut self.rng, actions);
-            for i in 0..n {
-                // log π(a | s) of the diagonal Gaussian, on the CPU.
-                let quad: f64 = (0..na)
-                    .map(|j| ((actions[i * na + j] - mean[i * na + j]) / std[j]) as f64)
-                    .map(|z| z * z)
-                    .sum();
-                r.log_probs[rows.start + i] =
-                    (-0.5 * quad - log_std_sum - 0.5 * na as f64 * (2.0 * std::f64::consts::PI).ln()) as f32;
-            }
+            sample_gaussian(&mean, &std, &mut self.rng, actions);
+            gaussian_log_prob_cpu(&mean, &std, actions, &mut r.log_probs[rows.clone()]);
             r.means[rows.start * na..rows.end * na].copy_from_slice(&mean);
             r.values[rows.clone()].copy_from_slice(&value);
             r.skills[rows.clone()].copy_from_slice(&self.skills.current);

@@ -33,6 +33,30 @@ pub fn sample_gaussian(mean: &[f32], std: &[f32], rng: &mut impl Rng, out: &mut 
     }
 }
 
+/// log π(a | s) of the diagonal Gaussian on the CPU, for each row of `actions` and `mean`
+/// (B × A row-major), with `std` of A values, into `out` (B values).
+pub fn gaussian_log_prob_cpu(mean: &[f32], std: &[f32], actions: &[f32], out: &mut [f32]) {
+    let na = std.len();
+    let log_std_sum: f64 = std.iter().map(|s| (*s as f64).ln()).sum();
+    for (i, o) in out.iter_mut().enumerate() {
+        let quad: f64 = (0..na)
+            .map(|j| ((actions[i * na + j] - mean[i * na + j]) / std[j]) as f64)
+            .map(|z| z * z)
+            .sum();
+        *o = (-0.5 * quad - log_std_sum - 0.5 * na as f64 * (2.0 * std::f64::consts::PI).ln()) as f32;
+    }
+}
+
+/// KL(π_old ‖ π) of two diagonal Gaussians, averaged over the batch:
+/// Σ_j [log(σ_j / σ_old,j) + (σ_old,j² + (μ_old − μ)_j²) / (2 σ_j²) − ½]. `old_std` is [1, A],
+/// `log_std` [A], the means [B, A].
+pub fn gaussian_kl(old_mean: Tensor<2>, old_std: Tensor<2>, mean: Tensor<2>, log_std: Tensor<1>) -> Tensor<1> {
+    let std = log_std.exp().unsqueeze_dim::<2>(0);
+    let ratio = (std.clone() / old_std.clone()).log();
+    let quad = (old_std.square() + (old_mean - mean).square()) / std.square().mul_scalar(2.0);
+    (ratio + quad).sub_scalar(0.5).sum_dim(1).mean()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -51,6 +75,44 @@ mod tests {
         let expected = 2.0 * (0.5 + HALF_LOG_2PI) + 2f64.ln();
         let got = gaussian_entropy(log_std).into_scalar::<f32>() as f64;
         assert!((got - expected).abs() < 1e-5, "{got} vs {expected}");
+    }
+
+    #[test]
+    fn cpu_log_prob_matches_the_tensor_one() {
+        let device = Device::flex();
+        let (mean, std, actions) = ([0.0f32, 1.0, 0.5, -1.0], [1.0f32, 2.0], [1.0f32, 2.0, 0.0, 0.0]);
+        let mut cpu = [0.0; 2];
+        gaussian_log_prob_cpu(&mean, &std, &actions, &mut cpu);
+        let t = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [2, 2]), &device);
+        let log_std = Tensor::<1>::from_floats([0.0, 2f32.ln()], &device);
+        let tensor = gaussian_log_prob(t(&mean), log_std, t(&actions))
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap();
+        for (a, b) in cpu.iter().zip(&tensor) {
+            assert!((a - b).abs() < 1e-5, "{cpu:?} vs {tensor:?}");
+        }
+    }
+
+    #[test]
+    fn kl_matches_a_hand_computation_and_vanishes_for_equal_gaussians() {
+        let device = Device::flex();
+        let old_mean = Tensor::<2>::from_floats([[0.0, 0.0]], &device);
+        let old_std = Tensor::<2>::from_floats([[1.0, 1.0]], &device);
+        let same = gaussian_kl(
+            old_mean.clone(),
+            old_std.clone(),
+            old_mean.clone(),
+            Tensor::zeros([2], &device),
+        );
+        assert!(same.into_scalar::<f32>().abs() < 1e-7);
+        // μ shifted by 1 on one axis, σ doubled on the other:
+        // axis 0: 0 + (1 + 1)/2 − ½ = ½; axis 1: ln 2 + 1/8 − ½.
+        let mean = Tensor::<2>::from_floats([[1.0, 0.0]], &device);
+        let log_std = Tensor::<1>::from_floats([0.0, 2f32.ln()], &device);
+        let kl = gaussian_kl(old_mean, old_std, mean, log_std).into_scalar::<f32>() as f64;
+        let expected = 0.5 + 2f64.ln() + 0.125 - 0.5;
+        assert!((kl - expected).abs() < 1e-5, "{kl} vs {expected}");
     }
 
     #[test]

@@ -17,7 +17,7 @@ pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
 pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
 pub use fused::BiasActivationOps;
-pub use gaussian::{gaussian_entropy, gaussian_log_prob, sample_gaussian};
+pub use gaussian::{gaussian_entropy, gaussian_kl, gaussian_log_prob, gaussian_log_prob_cpu, sample_gaussian};
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
 pub use mlp::{Mlp, MlpConfig};
 pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
