@@ -36,6 +36,9 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
     assert_eq!(rows.len(), variants.len(), "one coverage row per run");
     for (row, variant) in rows.iter().zip(variants) {
         assert_eq!(&row[0], *variant);
+        // The paper's metric is the mean of its three groups of dimensions (v, ω, g).
+        let v: Vec<f64> = (4..8).map(|i| row[i].parse().unwrap()).collect();
+        assert!((v[0] - (v[1] + v[2] + v[3]) / 3.0).abs() < 2e-4, "{row:?}");
         for v in row.iter().skip(4) {
             let v: f64 = v.parse().unwrap();
             assert!((0.0..=1.0).contains(&v), "coverage fraction {v}");

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::audit::SkillAudit;
 use super::config::{CoverageBounds, EvalConfig};
-use super::coverage::{coverage, joint_coverage, Bounds};
+use super::coverage::{coverage, joint_coverage, marginal_coverage, Bounds};
 use super::rollout::{EvalError, SkillTrajectory};
 use crate::envs::LEGS;
 
@@ -15,6 +15,8 @@ use crate::envs::LEGS;
 pub struct CoverageRow {
     /// The paper's metric over every sample of every skill (falling ones up to their fall).
     pub marginal: f64,
+    /// The same, over the three dimensions of v, of ω and of g alone: where `marginal` comes from.
+    pub by_group: [f64; 3],
     /// Mean occupied fraction of the 2-D projections v_x–v_y, v_x–ω_z, g_x–g_y.
     pub joint: f64,
     /// Fraction of skills whose trunk touched the ground within the rollout.
@@ -37,11 +39,26 @@ pub struct CoverageField {
 
 impl CoverageRow {
     /// Every figure of the row, named.
-    pub fn fields(&self, eval: &EvalConfig) -> [CoverageField; 7] {
+    pub fn fields(&self, eval: &EvalConfig) -> [CoverageField; 10] {
         let field = |name: String, column, value| CoverageField { name, column, value };
         let upright = |what: &str| format!("{what}, upright skills after {} s", eval.transient_s);
         [
             field("coverage (paper's metric)".into(), "coverage", self.marginal),
+            field(
+                "… of the linear-velocity dimensions".into(),
+                "coverage_lin_vel",
+                self.by_group[0],
+            ),
+            field(
+                "… of the angular-velocity dimensions".into(),
+                "coverage_ang_vel",
+                self.by_group[1],
+            ),
+            field(
+                "… of the gravity dimensions".into(),
+                "coverage_gravity",
+                self.by_group[2],
+            ),
             field("joint coverage (2-D cells)".into(), "joint_coverage", self.joint),
             field("skills that fell".into(), "fell_fraction", self.fell),
             field(upright("coverage"), "upright_coverage", self.upright_marginal),
@@ -112,8 +129,10 @@ pub fn coverage_row(
     let upright = upright_samples(trajectories, eval.transient_s);
     let fraction = |n: usize| n as f64 / trajectories.len().max(1) as f64;
     let fell = fraction(trajectories.iter().filter(|t| t.fell_at.is_some()).count());
+    let per_dimension = marginal_coverage(&all, bounds, eval.bins);
     CoverageRow {
         marginal: coverage(&all, bounds, eval.bins),
+        by_group: std::array::from_fn(|g| per_dimension[3 * g..3 * g + 3].iter().sum::<f64>() / 3.0),
         joint: mean3(joint_coverage(&all, bounds, eval.bins)),
         fell,
         upright_marginal: coverage(&upright, bounds, eval.bins),
