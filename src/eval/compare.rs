@@ -60,16 +60,7 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
     for dir in dirs {
         let policy = TrainedPolicy::load(dir)?;
         let skills = EvaluatedSkills::new(&policy, &policy.config.env, eval)?;
-        let label = dir
-            .iter()
-            .rev()
-            .take(2)
-            .collect::<Vec<_>>()
-            .into_iter()
-            .rev()
-            .map(|s| s.to_string_lossy())
-            .collect::<Vec<_>>()
-            .join("/");
+        let label = dir.display().to_string();
         runs.push(ComparedRun {
             label,
             dir: dir.clone(),
