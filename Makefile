@@ -8,8 +8,8 @@ CARGO ?= cargo
 setup:
 	@scripts/setup-mujoco.sh
 
-# The main job: the paper's discriminator ablation at the quick config (about 40 minutes on
-# 2 cores), written to results/discriminator/.
+# The main job: the paper's discriminator ablation at the quick config (about 35 minutes of training on
+# 2 cores; cells already trained in results/ are skipped: --retrain), written to results/discriminator/.
 run: setup
 	$(CARGO) run --release -- ablation discriminator
 
