@@ -4,7 +4,6 @@
 pub mod algo;
 pub mod allocator;
 pub mod bench;
-pub mod bench_networks;
 pub mod config;
 pub mod envs;
 pub mod eval;

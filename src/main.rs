@@ -5,9 +5,10 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
 use modskill::algo::{ArchName, DeviceKind, RunDir};
+use modskill::bench;
 use modskill::config::Config;
 use modskill::envs::FrictionCone;
-use modskill::envs::{A1VecEnv, ObsLayout, VecEnv, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
+use modskill::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use modskill::eval::{
     bounds_description, compare_runs, comparison_markdown, coverage_row, report, rollout_skills, table_bounds,
     train_cells, write_file, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills,
@@ -15,7 +16,6 @@ use modskill::eval::{
 };
 use modskill::models::{params_markdown, ActorCriticConfig};
 use modskill::run::train_a1;
-use modskill::{bench, bench_networks};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -269,99 +269,9 @@ fn check(config: &Config, num_envs: usize) -> Result<()> {
     if num_envs == 0 {
         bail!("--envs must be at least 1");
     }
-    let mut standing = config.env.clone();
-    standing.num_envs = num_envs;
-    standing.reset.joint_angle_noise = 0.0;
-    standing.reset.base_lin_vel_noise = 0.0;
-    standing.reset.base_ang_vel_noise = 0.0;
-    let mut env = A1VecEnv::new(&standing, config.seed)?;
-    let a1 = &env.context().a1;
-    let total_mass: f64 = a1.model.body_mass().iter().sum();
-    println!(
-        "model: {} ({} bodies, {:.3} kg, {} actuators)",
-        a1.origin,
-        a1.model.nbody(),
-        total_mass,
-        a1.model.nu()
-    );
-    let motor = &standing.motor;
-    println!(
-        "motors: {:?}, effort limit {} N·m, saturation effort {} N·m, velocity limit {} rad/s; joint damping {}, \
-         frictionloss {}; cone {}, impratio {}",
-        motor.kind,
-        motor.effort_limit,
-        motor.saturation_effort,
-        motor.velocity_limit,
-        motor.joint_damping.map_or("the model's".to_string(), |d| d.to_string()),
-        motor
-            .joint_frictionloss
-            .map_or("the model's".to_string(), |f| f.to_string()),
-        if a1.model.opt().cone == 1 {
-            "elliptic"
-        } else {
-            "pyramidal"
-        },
-        a1.model.opt().impratio
-    );
-    println!(
-        "physics dt {} s × {} = policy dt {} s; episode {} steps",
-        standing.sim_dt,
-        standing.decimation,
-        standing.policy_dt(),
-        standing.max_episode_steps()
-    );
-
-    let steps = (5.0 / standing.policy_dt()).round() as usize;
-    let zeros = vec![0.0; num_envs * env.action_size()];
-    let (mut min_height, mut max_gz, mut falls) = (f64::INFINITY, f64::NEG_INFINITY, 0);
-    for _ in 0..steps {
-        let step = env.step(&zeros)?;
-        falls += step.terminated.iter().filter(|&&t| t).count();
-        for i in 0..num_envs {
-            let base = env.env(i).base_state(&env.context().a1);
-            min_height = min_height.min(base.position[2]);
-            max_gz = max_gz.max(base.gravity[2]);
-        }
-    }
-    let stands = falls == 0 && min_height > 0.2 && max_gz < -0.9;
-    println!(
-        "zero action, 5 s, {num_envs} envs: lowest trunk {min_height:.3} m, least upright g_z {max_gz:.3}, falls {falls} → {}",
-        if stands { "stands" } else { "DOES NOT STAND" }
-    );
-
-    let mut random = config.env.clone();
-    random.num_envs = num_envs;
-    let mut env = A1VecEnv::new(&random, config.seed)?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
-    let (mut terminated, mut truncated) = (0, 0);
-    let mut term_sums = [0.0f64; REWARD_TERMS.len()];
-    let steps = random.max_episode_steps();
-    for _ in 0..steps {
-        let actions: Vec<f32> = (0..num_envs * env.action_size())
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        let step = env.step(&actions)?;
-        terminated += step.terminated.iter().filter(|&&t| t).count();
-        truncated += step.truncated.iter().filter(|&&t| t).count();
-        for row in step.reward_terms.chunks(REWARD_TERMS.len()) {
-            for (sum, v) in term_sums.iter_mut().zip(row) {
-                *sum += *v as f64;
-            }
-        }
-    }
-    println!(
-        "random actions in [-1, 1], {} s, {num_envs} envs: {terminated} falls, {truncated} time-outs, {} divergence resets",
-        random.episode_length_s,
-        env.divergence_resets()
-    );
-    let per_step = (steps * num_envs) as f64;
-    let means: Vec<String> = REWARD_TERMS
-        .iter()
-        .zip(term_sums)
-        .map(|(n, s)| format!("{n} {:.4}", s / per_step))
-        .collect();
-    println!("mean unweighted reward terms per step: {}", means.join(", "));
-    if !stands {
+    let report = modskill::envs::check_env(&config.env, config.seed, num_envs)?;
+    print!("{}", report.text);
+    if !report.stands {
         bail!("the robot does not stand under zero action: check the model and the PD gains");
     }
     Ok(())
@@ -485,53 +395,6 @@ fn ablation(args: AblationArgs) -> Result<()> {
     let table = report(&plan)?;
     println!("{table}\nwritten to {}", plan.dir().display());
     Ok(())
-}
-
-/// Runs the PyTorch side of the MLP training step and states the ratio to ours.
-fn torch_reference(python: &Path, networks: &[bench_networks::NetworkRow]) -> Result<String> {
-    let script = Path::new("../shared/reference/torch_mlp_step.py");
-    if !script.exists() {
-        bail!(
-            "--torch: the reference script {} is not there (run from the project root)",
-            script.display()
-        );
-    }
-    let output = std::process::Command::new(python)
-        .arg(script)
-        .arg("4096")
-        .output()
-        .with_context(|| format!("cannot run {}", python.display()))?;
-    if !output.status.success() {
-        bail!(
-            "{} {} failed: {}",
-            python.display(),
-            script.display(),
-            String::from_utf8_lossy(&output.stderr)
-        );
-    }
-    let text = String::from_utf8_lossy(&output.stdout).to_string();
-    let torch_ms: f64 = text
-        .lines()
-        .find(|l| l.starts_with("train B=  4096"))
-        .and_then(|l| l.split_whitespace().nth(3))
-        .and_then(|v| v.parse().ok())
-        .context("the reference script printed no `train B=  4096` line")?;
-    let mut md = format!(
-        "\n## PyTorch reference, same run (`{} {} 4096`)\n\n```\n{}```\n\n",
-        python.display(),
-        script.display(),
-        text
-    );
-    for n in networks {
-        md.push_str(&format!(
-            "- {}: MLP train step at B = 4096 {:.1} ms vs PyTorch {:.1} ms → {:.2}× PyTorch's time\n",
-            n.backend.name(),
-            n.mlp_step_elu_ms,
-            torch_ms,
-            n.mlp_step_elu_ms / torch_ms
-        ));
-    }
-    Ok(md)
 }
 
 fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
@@ -685,7 +548,7 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
         let minibatch = envs * config.train.steps_per_env / config.ppo.minibatches;
         let networks: Vec<_> = backends
             .iter()
-            .map(|&b| bench_networks::networks(b, envs, minibatch, config.skills.count))
+            .map(|&b| bench::networks::networks(b, envs, minibatch, config.skills.count))
             .collect::<Result<_, _>>()?;
         let mut loops = Vec::new();
         for &b in backends {
@@ -694,7 +557,7 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
             }
         }
         if let Some(python) = torch {
-            md.push_str(&torch_reference(python, &networks)?);
+            md.push_str(&bench::torch::torch_reference(python, &networks)?);
         }
         md.push_str(&bench::networks_markdown(
             &networks,
@@ -713,5 +576,3 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
     println!("\nwritten to {}", out.display());
     Ok(())
 }
-
-use rand::{Rng, SeedableRng};

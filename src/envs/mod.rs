@@ -4,6 +4,7 @@
 mod a1_env;
 mod a1_model;
 mod a1_vec;
+mod check;
 mod config;
 mod layout;
 mod motor;
@@ -17,6 +18,7 @@ pub use a1_env::{
 };
 pub use a1_model::{joint_names, A1Model, GeomRole, ModelError, A1_MJCF, LEGS};
 pub use a1_vec::{A1EnvError, A1VecEnv};
+pub use check::{check_env, CheckReport};
 pub use config::{
     A1Config, ContactConfig, FrictionCone, PointMassConfig, PushConfig, RandomizationConfig, Randomized,
     RegularizationConfig, ResetConfig,

@@ -1,4 +1,8 @@
-//! `modskill bench`: throughput measured on this machine, in one run, as ratios.
+//! `modskill bench`: throughput measured on this machine, in one run, as ratios: physics and
+//! the training loop here, the networks in `networks`, the PyTorch reference in `torch`.
+
+pub mod networks;
+pub mod torch;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -282,7 +286,7 @@ pub fn training_loop(
 
 /// The networks and training-loop tables in markdown.
 pub fn networks_markdown(
-    networks: &[crate::bench_networks::NetworkRow],
+    networks: &[networks::NetworkRow],
     loops: &[LoopRow],
     physics: &[PhysicsRow],
     minibatch: usize,
