@@ -25,6 +25,7 @@ use super::log::{LogError, MetricsLog};
 use super::normalizer::RunningNorm;
 use super::policy_input::PolicyInput;
 use super::ppo::{normalize_advantages, tensor2, Ppo, PpoStats};
+use super::run_dir::RunDir;
 use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 use super::storage::Rollout;
 use crate::config::{Config, ConfigError};
@@ -674,31 +675,6 @@ pub fn log_columns(reward_terms: &[&str], discriminators: usize) -> Vec<String> 
         .into_iter()
         .map(|(name, _)| name)
         .collect()
-}
-
-/// The files of a run folder.
-pub struct RunDir {
-    pub root: PathBuf,
-}
-
-impl RunDir {
-    pub fn new(root: &Path) -> Self {
-        Self {
-            root: root.to_path_buf(),
-        }
-    }
-    pub fn config(&self) -> PathBuf {
-        self.root.join("config.toml")
-    }
-    pub fn log(&self) -> PathBuf {
-        self.root.join("log.csv")
-    }
-    pub fn checkpoint(&self) -> PathBuf {
-        self.root.join("checkpoint.bin")
-    }
-    pub fn policy(&self) -> PathBuf {
-        self.root.join("policy.bin")
-    }
 }
 
 /// Trains to `config.train.iterations` in `dir`, resuming from its checkpoint when there is
