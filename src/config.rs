@@ -8,28 +8,7 @@ use crate::algo::{PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
 use crate::envs::{A1Config, PointMassConfig};
 use crate::eval::EvalConfig;
 use crate::models::DiscriminatorSpec;
-
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    #[error("cannot read config file {path}")]
-    Read { path: PathBuf, source: std::io::Error },
-    #[error("config file {path}: {message}")]
-    Parse { path: PathBuf, message: String },
-    #[error("config field `{field}` {problem}")]
-    Invalid { field: String, problem: String },
-}
-
-/// `Ok` when `ok`, else an error naming `field` and what it must be.
-pub fn check(ok: bool, field: &str, problem: &str) -> Result<(), ConfigError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError::Invalid {
-            field: field.to_string(),
-            problem: problem.to_string(),
-        })
-    }
-}
+pub use crate::validate::{check, ConfigError};
 
 /// A whole run's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -9,3 +9,4 @@ pub mod envs;
 pub mod eval;
 pub mod models;
 pub mod run;
+pub mod validate;

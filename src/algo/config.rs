@@ -5,8 +5,8 @@ use serde::{Deserialize, Serialize};
 
 pub use super::device::DeviceKind;
 use super::device::BUILD_WITH_WGPU;
-use crate::config::{check, ConfigError};
 use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch};
+use crate::validate::{check, ConfigError};
 
 /// The outer loop (`[train]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

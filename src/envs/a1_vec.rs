@@ -7,7 +7,7 @@ use super::a1_model::{A1Model, ModelError};
 use super::config::A1Config;
 use super::layout::ObsLayout;
 use super::vec_env::{EnvError, StepBuffers, VecEnv};
-use crate::config::ConfigError;
+use crate::validate::ConfigError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum A1EnvError {

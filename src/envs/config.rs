@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 use super::motor::MotorConfig;
-use crate::config::{check, ConfigError};
+use crate::validate::{check, ConfigError};
 
 /// The MuJoCo A1 environment (`[env]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

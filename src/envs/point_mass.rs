@@ -12,7 +12,7 @@ use super::config::PointMassConfig;
 use super::layout::ObsLayout;
 use super::randomization::uniform;
 use super::vec_env::{EnvError, StepBuffers, StepRow, VecEnv};
-use crate::config::ConfigError;
+use crate::validate::ConfigError;
 use rayon::prelude::*;
 
 const MOTION_OBS: usize = 4;

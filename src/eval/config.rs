@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check, ConfigError};
+use crate::validate::{check, ConfigError};
 
 /// How the 9 coverage dimensions are normalized before binning.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check, ConfigError};
 use crate::envs::ObsLayout;
+use crate::validate::{check, ConfigError};
 
 /// The observation groups of a discriminator set (`[discriminator]` in the config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
