@@ -387,3 +387,34 @@ fn a_resumed_run_refuses_a_changed_config_by_field_unless_asked() {
     let log = std::fs::read_to_string(RunDir::new(&dir).log()).unwrap();
     assert_eq!(log.lines().count(), 1 + 3);
 }
+
+#[test]
+fn a_damaged_checkpoint_is_refused_and_the_previous_one_offered() {
+    let dir = std::env::temp_dir().join(format!("modskill-damaged-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut config = point_mass_config(true, 1);
+    config.train.iterations = 2;
+    let train = |config: &Config| {
+        let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+        let mut trainer = Trainer::new(config, env, vec![1.0]).unwrap();
+        run(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {})
+    };
+    train(&config).unwrap();
+    let run_dir = RunDir::new(&dir);
+    let mut bytes = std::fs::read(run_dir.checkpoint()).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle..middle + 8].fill(0xFF);
+    std::fs::write(run_dir.checkpoint(), &bytes).unwrap();
+    config.train.iterations = 3;
+    let err = train(&config).unwrap_err().to_string();
+    assert!(err.contains("checkpoint.bin") && err.contains("damaged"), "{err}");
+    assert!(
+        err.contains("checkpoint.prev.bin") && err.contains("iteration 1"),
+        "{err}"
+    );
+    // Taking the offer resumes from iteration 1 (the log is cut back to it).
+    std::fs::rename(run_dir.previous_checkpoint(), run_dir.checkpoint()).unwrap();
+    train(&config).unwrap();
+    let log = std::fs::read_to_string(run_dir.log()).unwrap();
+    assert_eq!(log.lines().count(), 1 + 3, "{log}");
+}

@@ -22,6 +22,10 @@ impl RunDir {
     pub fn checkpoint(&self) -> PathBuf {
         self.root.join("checkpoint.bin")
     }
+    /// The checkpoint before the last one, kept so that a damaged last one is not the end.
+    pub fn previous_checkpoint(&self) -> PathBuf {
+        self.root.join("checkpoint.prev.bin")
+    }
     pub fn policy(&self) -> PathBuf {
         self.root.join("policy.bin")
     }

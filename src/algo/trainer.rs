@@ -677,6 +677,19 @@ pub fn log_columns(reward_terms: &[&str], discriminators: usize) -> Vec<String> 
         .collect()
 }
 
+/// A checkpoint that cannot be read, with the previous one offered when that one is intact.
+fn offer_previous(error: CheckpointError, dir: &RunDir) -> TrainError {
+    match Checkpoint::load(&dir.previous_checkpoint()) {
+        Ok(previous) => TrainError::Mismatch(format!(
+            "{error}. The previous checkpoint {} is intact (iteration {}): move it over {} to resume from there",
+            dir.previous_checkpoint().display(),
+            previous.iteration,
+            dir.checkpoint().display()
+        )),
+        Err(_) => TrainError::Checkpoint(error),
+    }
+}
+
 /// Trains to `config.train.iterations` in `dir`, resuming from its checkpoint when there is
 /// one. `stop` (set by SIGINT/SIGTERM) ends the run after the current iteration, with a
 /// checkpoint. `on_iteration` sees every iteration's stats (progress display).
@@ -693,7 +706,7 @@ pub fn run<E: VecEnv>(
     std::fs::create_dir_all(&dir.root).map_err(io(&dir.root))?;
     let columns = log_columns(trainer.env.reward_terms(), trainer.discriminators.len());
     let mut log = if dir.checkpoint().exists() {
-        let checkpoint = Checkpoint::load(&dir.checkpoint())?;
+        let checkpoint = Checkpoint::load(&dir.checkpoint()).map_err(|e| offer_previous(e, dir))?;
         trainer.restore(checkpoint, &dir.checkpoint())?;
         let (log, notes) = MetricsLog::resume(&dir.log(), &columns, trainer.iteration)?;
         notes.iter().for_each(|n| eprintln!("note: {n}"));
@@ -723,6 +736,9 @@ pub fn run<E: VecEnv>(
         on_iteration(&stats);
         let stopping = stop.load(Ordering::SeqCst);
         if trainer.iteration.is_multiple_of(every) || trainer.iteration == total || stopping {
+            if dir.checkpoint().exists() {
+                std::fs::rename(dir.checkpoint(), dir.previous_checkpoint()).map_err(io(&dir.checkpoint()))?;
+            }
             trainer.checkpoint().save(&dir.checkpoint())?;
             trainer.policy_snapshot().save(&dir.policy())?;
         }
