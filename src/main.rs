@@ -10,9 +10,9 @@ use modskill::config::Config;
 use modskill::envs::FrictionCone;
 use modskill::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use modskill::eval::{
-    bounds_description, compare_runs, comparison_markdown, coverage_row, report, rollout_skills, table_bounds,
-    train_cells, write_file, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills,
-    OtherPhysics, TrainedPolicy,
+    bounds_description, compare_runs, comparison_markdown, report, rollout_skills, train_cells, write_file,
+    write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics,
+    TrainedPolicy,
 };
 use modskill::models::{params_markdown, ActorCriticConfig};
 use modskill::run::train_a1;
@@ -403,12 +403,8 @@ fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
     let trained = EvaluatedSkills::new(&policy, &policy.config.env, &eval)?;
     let title = format!("{} after {} iterations", run.display(), policy.iteration);
     if other.is_empty() {
-        let bounds = table_bounds(&eval, &[trained.trajectories.as_slice()]);
-        print_coverage(
-            &title,
-            &coverage_row(&trained.trajectories, &trained.audits, &bounds, &eval),
-            &eval,
-        );
+        let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained]);
+        print_coverage(&title, &trained.coverage(&bounds, &eval), &eval);
         trained.write(run, &title, &eval)?;
         println!("\n{}", trained.markdown(&title, &eval));
         println!(
@@ -419,12 +415,9 @@ fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
         return Ok(());
     }
     let elsewhere = EvaluatedSkills::new(&policy, &other.env(&policy.config.env), &eval)?;
-    let bounds = table_bounds(
-        &eval,
-        &[trained.trajectories.as_slice(), elsewhere.trajectories.as_slice()],
-    );
+    let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained, &elsewhere]);
     for (which, skills) in [("training physics", &trained), ("other physics", &elsewhere)] {
-        let row = coverage_row(&skills.trajectories, &skills.audits, &bounds, &eval);
+        let row = skills.coverage(&bounds, &eval);
         print_coverage(&format!("{title}, {which} ({})", skills.physics), &row, &eval);
     }
     let dir = run.join(format!("sim2sim-{}", other.label()));

@@ -255,6 +255,19 @@ fn bad_configs_name_the_field() {
     );
 }
 
+/// An empty temporary run folder for test `name`.
+fn fresh_run_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("modskill-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// A point-mass trainer for `config` with the goal reward weighted 1.
+fn point_mass_trainer(config: &Config) -> Trainer<PointMassVecEnv> {
+    let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+    Trainer::new(config, env, vec![1.0]).unwrap()
+}
+
 /// The point mass, whose rewards turn to NaN from step `poison_at` on: a run that diverges.
 struct PoisonedAfter {
     inner: PointMassVecEnv,
@@ -306,8 +319,7 @@ impl VecEnv for PoisonedAfter {
 
 #[test]
 fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
-    let dir = std::env::temp_dir().join(format!("modskill-diverge-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_run_dir("diverge");
     let mut config = point_mass_config(true, 1);
     config.train.iterations = 4;
     let inner = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
@@ -348,9 +360,13 @@ fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
     let log = std::fs::read_to_string(RunDir::new(&dir).log()).unwrap();
     assert_eq!(log.lines().count(), 1 + 2, "no row for the diverged iteration: {log}");
     // Resuming from it, on a healthy env, trains on.
-    let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
-    let mut trainer = Trainer::new(&config, env, vec![1.0; 1]).unwrap();
-    run(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {}).unwrap();
+    run(
+        &mut point_mass_trainer(&config),
+        &RunDir::new(&dir),
+        &AtomicBool::new(false),
+        |_| {},
+    )
+    .unwrap();
     assert_eq!(
         modskill::algo::Checkpoint::load(&RunDir::new(&dir).checkpoint())
             .unwrap()
@@ -361,27 +377,22 @@ fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
 
 #[test]
 fn a_resumed_run_refuses_a_changed_config_by_field_unless_asked() {
-    let dir = std::env::temp_dir().join(format!("modskill-changed-config-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let trainer_for = |config: &Config| {
-        let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
-        Trainer::new(config, env, vec![1.0]).unwrap()
-    };
+    let dir = fresh_run_dir("changed-config");
     let resume =
         |trainer: &mut Trainer<PointMassVecEnv>| run(trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {});
     let mut config = point_mass_config(true, 1);
     config.train.iterations = 1;
-    resume(&mut trainer_for(&config)).unwrap();
+    resume(&mut point_mass_trainer(&config)).unwrap();
     // More iterations: a run may be extended.
     config.train.iterations = 2;
-    resume(&mut trainer_for(&config)).unwrap();
+    resume(&mut point_mass_trainer(&config)).unwrap();
     // Another learning rate: refused, naming the field and both values.
     config.train.iterations = 3;
     config.ppo.learning_rate = 0.005;
-    let err = resume(&mut trainer_for(&config)).unwrap_err().to_string();
+    let err = resume(&mut point_mass_trainer(&config)).unwrap_err().to_string();
     assert!(err.contains("ppo.learning_rate: 0.001 → 0.005"), "{err}");
     assert!(err.contains("--accept-config-changes"), "{err}");
-    let mut trainer = trainer_for(&config);
+    let mut trainer = point_mass_trainer(&config);
     trainer.accept_config_changes();
     resume(&mut trainer).unwrap();
     let log = std::fs::read_to_string(RunDir::new(&dir).log()).unwrap();
@@ -390,14 +401,16 @@ fn a_resumed_run_refuses_a_changed_config_by_field_unless_asked() {
 
 #[test]
 fn a_damaged_checkpoint_is_refused_and_the_previous_one_offered() {
-    let dir = std::env::temp_dir().join(format!("modskill-damaged-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_run_dir("damaged");
     let mut config = point_mass_config(true, 1);
     config.train.iterations = 2;
     let train = |config: &Config| {
-        let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
-        let mut trainer = Trainer::new(config, env, vec![1.0]).unwrap();
-        run(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {})
+        run(
+            &mut point_mass_trainer(config),
+            &RunDir::new(&dir),
+            &AtomicBool::new(false),
+            |_| {},
+        )
     };
     train(&config).unwrap();
     let run_dir = RunDir::new(&dir);

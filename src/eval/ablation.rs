@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
-use super::report::{bounds_description, coverage_row, read_log_columns, table_bounds, CoverageRow};
+use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use crate::algo::{PolicySnapshot, RunDir};
@@ -266,17 +266,8 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
         path: out.clone(),
         source,
     })?;
-    let bounds = table_bounds(
-        eval,
-        &runs
-            .iter()
-            .map(|r| r.skills.trajectories.as_slice())
-            .collect::<Vec<_>>(),
-    );
-    let rows: Vec<(&EvaluatedRun, CoverageRow)> = runs
-        .iter()
-        .map(|r| (r, coverage_row(&r.skills.trajectories, &r.skills.audits, &bounds, eval)))
-        .collect();
+    let bounds = EvaluatedSkills::shared_bounds(eval, runs.iter().map(|r| &r.skills));
+    let rows: Vec<(&EvaluatedRun, CoverageRow)> = runs.iter().map(|r| (r, r.skills.coverage(&bounds, eval))).collect();
 
     // coverage.csv: one row per run.
     let columns: Vec<&str> = rows

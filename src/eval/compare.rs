@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use super::audit::{SkillAudit, MIN_SWING_S};
 use super::config::EvalConfig;
-use super::report::{bounds_description, coverage_row, read_log_columns, table_bounds, CoverageRow};
+use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::EvaluatedSkills;
 use crate::algo::RunDir;
@@ -69,13 +69,7 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
             skills,
         });
     }
-    let bounds = table_bounds(
-        eval,
-        &runs
-            .iter()
-            .map(|r| r.skills.trajectories.as_slice())
-            .collect::<Vec<_>>(),
-    );
+    let bounds = EvaluatedSkills::shared_bounds(eval, runs.iter().map(|r| &r.skills));
     let mut md = String::new();
     let _ = writeln!(md, "- command: `{command}`");
     let _ = writeln!(md, "- normalization: {}; {} bins", bounds_description(eval), eval.bins);
@@ -106,7 +100,7 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
     let names = CoverageRow::default().fields(eval).map(|f| f.name);
     for (m, name) in names.iter().enumerate() {
         line(&format!("{name} (%)"), &|r| {
-            let row = coverage_row(&r.skills.trajectories, &r.skills.audits, &bounds, eval);
+            let row = r.skills.coverage(&bounds, eval);
             format!("{:.1}", 100.0 * row.fields(eval)[m].value)
         });
     }

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use super::audit::{audit_csv, audit_markdown, audit_skill, flags_text, AuditLimits, SkillAudit};
 use super::config::EvalConfig;
-use super::report::skill_summary;
+use super::coverage::Bounds;
+use super::report::{coverage_row, skill_summary, table_bounds, CoverageRow};
 use super::rollout::{audit_limits, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
 use crate::envs::{A1Config, A1EnvError, A1Model, ContactConfig, FrictionCone};
 use mujoco_rs::mujoco_c::mjtCone;
@@ -34,6 +35,17 @@ impl EvaluatedSkills {
             audits,
             limits,
         })
+    }
+
+    /// Coverage bounds shared by every run in `runs` (the paper's normalization, or fixed).
+    pub fn shared_bounds<'a>(eval: &EvalConfig, runs: impl IntoIterator<Item = &'a EvaluatedSkills>) -> Bounds {
+        let trajectories: Vec<&[SkillTrajectory]> = runs.into_iter().map(|r| r.trajectories.as_slice()).collect();
+        table_bounds(eval, &trajectories)
+    }
+
+    /// This run's coverage row under `bounds`.
+    pub fn coverage(&self, bounds: &Bounds, eval: &EvalConfig) -> CoverageRow {
+        coverage_row(&self.trajectories, &self.audits, bounds, eval)
     }
 
     /// skills.md: what each skill does, then its physics audit.
