@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
-use modskill::algo::{ArchName, DeviceKind, RunDir};
+use modskill::algo::{DeviceKind, RunDir};
 use modskill::bench;
 use modskill::config::Config;
 use modskill::envs::FrictionCone;
@@ -14,7 +14,7 @@ use modskill::eval::{
     write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics,
     TrainedPolicy,
 };
-use modskill::models::{params_markdown, ActorCriticConfig};
+use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch};
 use modskill::run::train_a1;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -135,7 +135,7 @@ struct TrainArgs {
     discriminator: Option<String>,
     /// Policy architecture (overrides the config).
     #[arg(long, value_enum)]
-    policy: Option<ArchName>,
+    policy: Option<PolicyArch>,
     #[arg(long)]
     seed: Option<u64>,
     /// Training iterations (overrides the config).

@@ -20,7 +20,7 @@ fn shipped_configs_load() {
     );
     assert_eq!(
         (paper.policy.arch, paper.policy.experts),
-        (modskill::algo::ArchName::Omoe, 6)
+        (modskill::models::PolicyArch::Omoe, 6)
     );
     assert_eq!(
         paper

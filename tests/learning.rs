@@ -162,7 +162,7 @@ fn a1_config() -> Config {
     c.train.steps_per_env = 16;
     c.train.iterations = 3;
     c.skills.count = 4;
-    c.policy.arch = modskill::algo::ArchName::Omoe;
+    c.policy.arch = modskill::models::PolicyArch::Omoe;
     c.policy.critic_hidden = vec![32];
     c.discriminator.hidden = vec![32];
     c
@@ -216,7 +216,7 @@ fn a_checkpoint_of_another_architecture_is_refused_by_name() {
     let mut config = a1_config();
     config.train.iterations = 1;
     a1_run(&config, &root, None);
-    config.policy.arch = modskill::algo::ArchName::Mlp;
+    config.policy.arch = modskill::models::PolicyArch::Mlp;
     config.train.iterations = 2;
     let env = A1VecEnv::new(&config.env, config.seed).unwrap();
     let mut trainer = Trainer::new(&config, env, modskill::run::a1_term_weights(&config)).unwrap();

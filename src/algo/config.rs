@@ -137,64 +137,12 @@ impl PpoConfig {
     }
 }
 
-/// The hidden nonlinearity, as the config spells it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ActivationName {
-    Elu,
-    Relu,
-    Tanh,
-}
-
-impl From<ActivationName> for Activation {
-    fn from(a: ActivationName) -> Self {
-        match a {
-            ActivationName::Elu => Activation::Elu,
-            ActivationName::Relu => Activation::Relu,
-            ActivationName::Tanh => Activation::Tanh,
-        }
-    }
-}
-
-/// The policy architecture, as the config and the CLI spell it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum ArchName {
-    Mlp,
-    Moe,
-    Omoe,
-}
-
-impl ArchName {
-    pub fn name(&self) -> &'static str {
-        PolicyArch::from(*self).name()
-    }
-}
-
-impl From<ArchName> for PolicyArch {
-    fn from(a: ArchName) -> Self {
-        match a {
-            ArchName::Mlp => PolicyArch::Mlp,
-            ArchName::Moe => PolicyArch::Moe,
-            ArchName::Omoe => PolicyArch::Omoe,
-        }
-    }
-}
-
-/// How the OMoE task encoder weighs the experts, as the config spells it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WeightingName {
-    Softmax,
-    SkillLinear,
-}
-
 /// The actor-critic (`[policy]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PolicyConfig {
     /// `mlp`, `moe` or `omoe` (the paper's MOD-Skill uses OMoE; its discriminator ablation MLP).
-    pub arch: ArchName,
+    pub arch: PolicyArch,
     /// MLP actor hidden sizes (paper: [256, 256, 128]).
     pub actor_hidden: Vec<usize>,
     /// Critic hidden sizes (paper: [256, 256, 128]).
@@ -209,7 +157,7 @@ pub struct PolicyConfig {
     /// `softmax`: the paper's reading of Eq. 9, α = softmax(W[o^p, k] + b), a state- and
     /// skill-dependent convex combination (default: the paper is the spec). `skill_linear`:
     /// MOORE's code, α = W one_hot(k), bias-free, no softmax.
-    pub weighting: WeightingName,
+    pub weighting: ExpertWeighting,
     /// tanh on the mixture Σ α_i v_i before the head (MOORE's code). Off: the paper's Eq. 10
     /// maps the mixture straight to the actions.
     pub tanh_mixture: bool,
@@ -217,23 +165,23 @@ pub struct PolicyConfig {
     pub normalize_features: bool,
     /// Initial action std.
     pub init_std: f64,
-    pub activation: ActivationName,
+    pub activation: Activation,
 }
 
 impl Default for PolicyConfig {
     fn default() -> Self {
         Self {
-            arch: ArchName::Mlp,
+            arch: PolicyArch::Mlp,
             actor_hidden: vec![256, 256, 128],
             critic_hidden: vec![256, 256, 128],
             experts: 6,
             expert_hidden: vec![64, 64],
             expert_features: 64,
-            weighting: WeightingName::Softmax,
+            weighting: ExpertWeighting::Softmax,
             tanh_mixture: false,
             normalize_features: false,
             init_std: 1.0,
-            activation: ActivationName::Elu,
+            activation: Activation::Elu,
         }
     }
 }
@@ -263,20 +211,17 @@ impl PolicyConfig {
     /// The model config for an env with `d_obs` policy observations and `d_action` actions.
     pub fn model(&self, d_obs: usize, n_skills: usize, d_action: usize) -> ActorCriticConfig {
         ActorCriticConfig::new(d_obs, n_skills, d_action)
-            .with_arch(self.arch.into())
+            .with_arch(self.arch)
             .with_actor_hidden(self.actor_hidden.clone())
             .with_critic_hidden(self.critic_hidden.clone())
             .with_n_experts(self.experts)
             .with_expert_hidden(self.expert_hidden.clone())
             .with_d_feature(self.expert_features)
-            .with_weighting(match self.weighting {
-                WeightingName::Softmax => ExpertWeighting::Softmax,
-                WeightingName::SkillLinear => ExpertWeighting::SkillLinear,
-            })
+            .with_weighting(self.weighting)
             .with_tanh_mixture(self.tanh_mixture)
             .with_normalize_features(self.normalize_features)
             .with_init_std(self.init_std)
-            .with_activation(self.activation.into())
+            .with_activation(self.activation)
     }
 }
 

@@ -16,9 +16,7 @@ mod storage;
 mod trainer;
 
 pub use checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
-pub use config::{
-    ActivationName, ArchName, DeviceKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig, WeightingName,
-};
+pub use config::{DeviceKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
 pub use device::DeviceError;
 pub use episodes::EpisodeTracker;
 pub use grad_clip::clip_global_grad_norm;

@@ -15,7 +15,7 @@ use crate::algo::{PolicySnapshot, RunDir};
 use crate::bench::{machine_description, today};
 use crate::config::Config;
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
-use crate::models::{params_markdown, PRESETS};
+use crate::models::{params_markdown, PolicyArch, PRESETS};
 use crate::run::{train_a1, RunError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -58,20 +58,13 @@ impl Ablation {
         match self {
             Ablation::Discriminator => {
                 config.discriminator = preset(variant)?;
-                config.policy.arch = crate::algo::ArchName::Mlp;
+                config.policy.arch = PolicyArch::Mlp;
             }
             Ablation::Policy => {
                 config.discriminator = preset("md")?;
-                config.policy.arch = match variant {
-                    "mlp" => crate::algo::ArchName::Mlp,
-                    "moe" => crate::algo::ArchName::Moe,
-                    "omoe" => crate::algo::ArchName::Omoe,
-                    other => {
-                        return Err(EvalError::Usage(format!(
-                            "unknown policy variant `{other}` (mlp, moe, omoe)"
-                        )))
-                    }
-                };
+                if let Some(arch) = PolicyArch::all().into_iter().find(|a| a.name() == variant) {
+                    config.policy.arch = arch;
+                }
             }
         }
         if !self.variants().contains(&variant) {

@@ -8,7 +8,9 @@ use burn::tensor::{activation, DType};
 
 use super::fused::BiasActivationOps;
 
-#[derive(Config, Debug, Copy, PartialEq, Eq)]
+/// The hidden nonlinearity, spelled `elu`, `relu` or `tanh` in configs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Activation {
     /// ELU (α = 1), rsl_rl's default for legged locomotion.
     Elu,

@@ -10,8 +10,10 @@ use super::gaussian::{gaussian_entropy, gaussian_log_prob};
 use super::mlp::{Mlp, MlpConfig};
 use super::moe::{ExpertWeighting, Moe, MoeConfig};
 
-/// The policy architecture of the paper's second ablation (Section V-B).
-#[derive(Config, Debug, Copy, PartialEq, Eq)]
+/// The policy architecture of the paper's second ablation (Section V-B), spelled `mlp`, `moe`
+/// or `omoe` in configs and on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
 pub enum PolicyArch {
     Mlp,
     Moe,

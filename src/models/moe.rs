@@ -12,8 +12,9 @@ use burn::tensor::activation;
 use super::activation::Activation;
 use super::gram_schmidt::gram_schmidt;
 
-/// How the task encoder T weighs the experts.
-#[derive(Config, Debug, Copy, PartialEq, Eq)]
+/// How the task encoder T weighs the experts, spelled `softmax` or `skill_linear` in configs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ExpertWeighting {
     /// The paper's reading of Eq. 9: α = softmax(W [o^p, one_hot(k)] + b), a convex
     /// combination that depends on the state and the skill.
