@@ -1,6 +1,10 @@
 //! Resumable checkpoints: everything a run needs to continue exactly, in one file written
 //! atomically (a temporary file, synced, then renamed over the old one).
 
+use burn::module::Module;
+use burn::optim::{AdamConfig, ModuleOptimizer};
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -9,6 +13,7 @@ use std::path::{Path, PathBuf};
 use super::episodes::EpisodeTracker;
 use super::normalizer::RunningNorm;
 use super::skills::Skills;
+use crate::config::Config;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -63,6 +68,108 @@ impl PolicySnapshot {
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
         read(path)
     }
+}
+
+/// Config fields a run may change when it is resumed: how long it trains, how often it saves,
+/// where its numbers are computed, how it is evaluated. Any other change is refused by name.
+const RESUMABLE_CHANGES: [&str; 5] = [
+    "train.iterations:",
+    "train.checkpoint_every:",
+    "train.device:",
+    "env.num_threads:",
+    "eval.",
+];
+
+/// Whether a run trained with `saved` may continue under `now`: the networks' shapes and the
+/// skill count must agree, and any other change beyond `RESUMABLE_CHANGES` needs `accept_changes`.
+/// The error names the fields.
+pub fn check_resumable(saved: &Config, now: &Config, accept_changes: bool, origin: &Path) -> Result<(), String> {
+    let mismatch = |what: &str, saved: String, now: String| {
+        format!(
+            "checkpoint {} was trained with {what} = {saved}, but this run's config has {what} = {now}",
+            origin.display()
+        )
+    };
+    if saved.policy != now.policy {
+        return Err(mismatch(
+            "[policy]",
+            format!("{:?}", saved.policy),
+            format!("{:?}", now.policy),
+        ));
+    }
+    let discriminators = |c: &Config| {
+        c.discriminator
+            .resolved_groups()
+            .map(|groups| format!("{groups:?} {:?}", c.discriminator.hidden))
+            .map_err(|e| e.to_string())
+    };
+    let (saved_set, now_set) = (discriminators(saved)?, discriminators(now)?);
+    if saved_set != now_set {
+        return Err(mismatch("the discriminator set", saved_set, now_set));
+    }
+    if saved.skills.count != now.skills.count {
+        return Err(mismatch(
+            "skills.count",
+            saved.skills.count.to_string(),
+            now.skills.count.to_string(),
+        ));
+    }
+    let changed: Vec<String> = saved
+        .changed_fields(now)
+        .into_iter()
+        .filter(|f| !RESUMABLE_CHANGES.iter().any(|free| f.starts_with(free)))
+        .collect();
+    if !changed.is_empty() && !accept_changes {
+        return Err(format!(
+            "checkpoint {} was trained with another config than this run's ({}); continue with the new values \
+             only on purpose (`train --resume DIR --accept-config-changes`), or put the old ones back",
+            origin.display(),
+            changed.join("; ")
+        ));
+    }
+    Ok(())
+}
+
+/// A module's parameters as a burn record.
+pub fn module_bytes<M: Module>(module: &M) -> Vec<u8> {
+    module
+        .clone()
+        .into_record()
+        .into_bytes()
+        .expect("burn records serialize")
+        .to_vec()
+}
+
+/// An optimizer's state (Adam's moments) as bytes.
+pub fn optimizer_bytes(optimizer: &ModuleOptimizer) -> Vec<u8> {
+    optimizer.into_bytes().expect("optimizer state serializes").to_vec()
+}
+
+/// `fresh` with the parameters of the record `bytes`, refused (naming `what`) if they do not fit.
+pub fn load_module<M: Module>(fresh: M, bytes: Vec<u8>, what: &str, origin: &Path) -> Result<M, CheckpointError> {
+    let format = |e: String| CheckpointError::Format {
+        path: origin.to_path_buf(),
+        message: format!("{what}: {e}"),
+    };
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes)).map_err(|e| format(format!("{e:?}")))?;
+    fresh.try_load_record(record).map_err(|e| format(format!("{e:?}")))
+}
+
+/// An Adam optimizer (with `epsilon`) continuing from the state `bytes`.
+pub fn load_optimizer(
+    bytes: Vec<u8>,
+    epsilon: f64,
+    what: &str,
+    origin: &Path,
+) -> Result<ModuleOptimizer, CheckpointError> {
+    AdamConfig::new()
+        .with_epsilon(epsilon as f32)
+        .init()
+        .from_bytes(Bytes::from_bytes_vec(bytes))
+        .map_err(|e| CheckpointError::Format {
+            path: origin.to_path_buf(),
+            message: format!("{what}: {e:?}"),
+        })
 }
 
 /// The file's first bytes: what it is and its format's version.

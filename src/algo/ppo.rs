@@ -1,5 +1,7 @@
-//! The PPO update (clipped surrogate, clipped value loss, entropy bonus, global grad-norm
-//! clip, adaptive-KL learning rate), as rsl_rl runs it.
+//! PPO as rsl_rl runs it, behind rsl_rl's contract: `act` (sample an action, its log-probability
+//! and the value), `process_step` (what the env's answer means for the returns), and `update`
+//! (clipped surrogate, clipped value loss, entropy bonus, global grad-norm clip, adaptive-KL
+//! learning rate). The trainer only calls these three.
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
@@ -9,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
 use super::storage::Rollout;
-use crate::models::{gaussian_kl, ActorCritic};
+use crate::models::{gaussian_kl, gaussian_log_prob_cpu, sample_gaussian, ActorCritic};
 
 /// Means over the minibatches of one update.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -40,6 +42,10 @@ pub fn gather_rows(data: &[f32], width: usize, ids: &[usize]) -> Vec<f32> {
 
 pub fn tensor2(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+}
+
+fn to_vec<const D: usize>(x: Tensor<D>) -> Vec<f32> {
+    x.into_data().try_into_vec::<f32>().expect("the policy computes in f32")
 }
 
 pub fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
@@ -99,6 +105,63 @@ impl Ppo {
             optimizer: AdamConfig::new().with_epsilon(config.adam_epsilon as f32).init(),
             learning_rate: config.learning_rate,
         }
+    }
+
+    /// rsl_rl's `act`, for step `t` of every env: stores the policy input x = [normalize(o^p),
+    /// one_hot(k)], a ~ N(μ(x), σ), μ(x), log π(a | x) and V(x) in the rollout's rows of step `t`,
+    /// and returns the actions.
+    pub fn act<'r>(
+        &self,
+        policy: &ActorCritic,
+        inputs: Vec<f32>,
+        t: usize,
+        rollout: &'r mut Rollout,
+        rng: &mut ChaCha8Rng,
+    ) -> &'r [f32] {
+        let (n, d_in, na) = (rollout.envs, rollout.d_input, rollout.d_action);
+        let rows = t * n..(t + 1) * n;
+        let r = rollout;
+        r.inputs[rows.start * d_in..rows.end * d_in].copy_from_slice(&inputs);
+        let x = tensor2(inputs, n, d_in, &policy.log_std.val().device());
+        let mean = to_vec(policy.action_mean(x.clone()));
+        let value = to_vec(policy.value(x));
+        let actions = &mut r.actions[rows.start * na..rows.end * na];
+        sample_gaussian(&mean, &r.std, rng, actions);
+        gaussian_log_prob_cpu(&mean, &r.std, actions, &mut r.log_probs[rows.clone()]);
+        r.means[rows.start * na..rows.end * na].copy_from_slice(&mean);
+        r.values[rows].copy_from_slice(&value);
+        &r.actions[t * n * na..(t + 1) * n * na]
+    }
+
+    /// rsl_rl's `process_step`, after the env has answered step `t`: the trajectories of the envs
+    /// `cut` (time-outs and skill switches) end without a failure, so GAE bootstraps them from
+    /// V of the observation they ended on, whose policy inputs are `cut_inputs`.
+    pub fn process_step(
+        &self,
+        policy: &ActorCritic,
+        t: usize,
+        cut: &[usize],
+        cut_inputs: Vec<f32>,
+        rollout: &mut Rollout,
+    ) {
+        let n = rollout.envs;
+        let bootstrap = &mut rollout.bootstrap[t * n..(t + 1) * n];
+        bootstrap.fill(0.0);
+        if cut.is_empty() {
+            return;
+        }
+        let device = policy.log_std.val().device();
+        let values = to_vec(policy.value(tensor2(cut_inputs, cut.len(), rollout.d_input, &device)));
+        for (&i, v) in cut.iter().zip(values) {
+            bootstrap[i] = v;
+        }
+    }
+
+    /// V(s_T) of every env after the rollout's last step, from its policy inputs: where GAE starts.
+    pub fn finish_rollout(&self, policy: &ActorCritic, last_inputs: Vec<f32>, rollout: &mut Rollout) {
+        let device = policy.log_std.val().device();
+        let x = tensor2(last_inputs, rollout.envs, rollout.d_input, &device);
+        rollout.last_values = to_vec(policy.value(x));
     }
 
     /// `epochs` passes over `minibatches` shuffled minibatches of the rollout.

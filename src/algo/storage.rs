@@ -1,5 +1,7 @@
 //! Rollout storage and generalized advantage estimation.
 
+use crate::envs::StepBuffers;
+
 /// One iteration's experience, T steps × N envs, flat and row-major (step-major: row t·N + i).
 #[derive(Debug, Clone, Default)]
 pub struct Rollout {
@@ -73,6 +75,25 @@ impl Rollout {
             rewards: vec![0.0; n],
             advantages: vec![0.0; n],
             returns: vec![0.0; n],
+        }
+    }
+
+    /// The env's answer to step `t`: o^m reached, how each episode ended, and each reward term
+    /// weighted by `term_weights` (ω^R · w_j) with their sum ω^R r^R.
+    pub fn record_env_step(&mut self, t: usize, step: &StepBuffers, term_weights: &[f64]) {
+        let (n, d_m, n_terms) = (self.envs, self.d_motion, term_weights.len());
+        let rows = t * n..(t + 1) * n;
+        self.motion[rows.start * d_m..rows.end * d_m].copy_from_slice(&step.final_obs_motion);
+        self.terminated[rows.clone()].copy_from_slice(&step.terminated);
+        self.truncated[rows.clone()].copy_from_slice(&step.truncated);
+        self.diverged[rows.clone()].copy_from_slice(&step.diverged);
+        for (i, row) in rows.enumerate() {
+            let raw = &step.reward_terms[i * n_terms..(i + 1) * n_terms];
+            let weighted = &mut self.terms[row * n_terms..(row + 1) * n_terms];
+            for ((w, &x), weight) in weighted.iter_mut().zip(raw).zip(term_weights) {
+                *w = (x as f64 * weight) as f32;
+            }
+            self.regularization[row] = weighted.iter().sum();
         }
     }
 

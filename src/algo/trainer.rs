@@ -10,8 +10,6 @@
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
-use burn::store::ModuleRecord;
-use burn::tensor::Bytes;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -19,20 +17,21 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use super::checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
+use super::checkpoint::{
+    check_resumable, load_module, load_optimizer, module_bytes, optimizer_bytes, Checkpoint, CheckpointError,
+    PolicySnapshot,
+};
 use super::episodes::EpisodeTracker;
 use super::log::{LogError, MetricsLog};
 use super::normalizer::RunningNorm;
 use super::policy_input::PolicyInput;
-use super::ppo::{normalize_advantages, tensor2, Ppo, PpoStats};
+use super::ppo::{normalize_advantages, Ppo, PpoStats};
 use super::run_dir::RunDir;
 use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 use super::storage::Rollout;
 use crate::config::{Config, ConfigError};
 use crate::envs::{EnvError, VecEnv};
-use crate::models::{
-    gaussian_log_prob_cpu, sample_gaussian, ActorCritic, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig,
-};
+use crate::models::{ActorCritic, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig};
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -90,16 +89,6 @@ impl IterationStats {
             })
     }
 }
-
-/// Config fields a run may change when it is resumed: how long it trains, how often it saves,
-/// where its numbers are computed, how it is evaluated. Any other change is refused by name.
-const RESUMABLE_CHANGES: [&str; 5] = [
-    "train.iterations:",
-    "train.checkpoint_every:",
-    "train.device:",
-    "env.num_threads:",
-    "eval.",
-];
 
 /// What one iteration measured.
 #[derive(Debug, Clone, PartialEq)]
@@ -171,7 +160,7 @@ impl<E: VecEnv> Trainer<E> {
         let columns = config.discriminator.resolve(env.motion_layout())?;
         let disc_config = DiscriminatorSetConfig::new(columns, n_k)
             .with_hidden(config.discriminator.hidden.clone())
-            .with_activation(config.policy.activation.into());
+            .with_activation(config.policy.activation);
         let (model, discriminators) = {
             // burn draws parameters from one stream per backend, shared by the process, and
             // lazily: seed it and draw everything now, in a fixed order, holding the stream.
@@ -285,93 +274,43 @@ impl<E: VecEnv> Trainer<E> {
         })
     }
 
-    /// [normalize(o^p), one_hot(k)] of env `i` into `out`.
     /// The policy inputs of the envs `envs`, each with its current skill.
     fn inputs_of(&self, obs: &[f32], envs: &[usize]) -> Vec<f32> {
-        self.input.rows(obs, envs.iter().map(|&i| (i, self.skills.current[i])))
+        inputs_of(&self.input, &self.skills, obs, envs)
     }
 
     /// Algorithm 1, lines 5–11: T steps of every env under the current policy. Returns the
     /// number of falls and time-outs.
     fn collect_rollout(&mut self) -> Result<(usize, usize), TrainError> {
         let policy = self.model.valid();
-        let plain = self.device.clone().without_autodiff();
-        let std = policy.std().into_data().try_into_vec::<f32>().expect("f32 std");
-        let (n, d_in, d_obs, na) = (
-            self.env.num_envs(),
-            self.rollout.d_input,
-            self.input.obs_dims(),
-            self.rollout.d_action,
-        );
-        let (d_m, n_terms) = (self.rollout.d_motion, self.term_weights.len());
+        self.rollout.std = policy.std().into_data().try_into_vec::<f32>().expect("f32 std");
+        let n = self.env.num_envs();
         let all_envs: Vec<usize> = (0..n).collect();
         let (mut falls, mut timeouts) = (0, 0);
-        self.rollout.std = std.clone();
         for t in 0..self.rollout.steps {
             if self.config.ppo.normalize_observations {
-                self.input.obs_norm.update(&self.obs, d_obs);
+                self.input.obs_norm.update(&self.obs, self.input.obs_dims());
             }
             let inputs = self.inputs_of(&self.obs, &all_envs);
-            let x = tensor2(inputs.clone(), n, d_in, &plain);
-            let mean = policy
-                .action_mean(x.clone())
-                .into_data()
-                .try_into_vec::<f32>()
-                .expect("f32 means");
-            let value = policy.value(x).into_data().try_into_vec::<f32>().expect("f32 values");
-
-            let rows = t * n..(t + 1) * n;
-            let r = &mut self.rollout;
-            r.inputs[rows.start * d_in..rows.end * d_in].copy_from_slice(&inputs);
-            let actions = &mut r.actions[rows.start * na..rows.end * na];
-            sample_gaussian(&mean, &std, &mut self.rng, actions);
-            gaussian_log_prob_cpu(&mean, &std, actions, &mut r.log_probs[rows.clone()]);
-            r.means[rows.start * na..rows.end * na].copy_from_slice(&mean);
-            r.values[rows.clone()].copy_from_slice(&value);
-            r.skills[rows.clone()].copy_from_slice(&self.skills.current);
-
-            let step = self.env.step(&r.actions[rows.start * na..rows.end * na])?;
-            r.motion[rows.start * d_m..rows.end * d_m].copy_from_slice(&step.final_obs_motion);
-            r.terminated[rows.clone()].copy_from_slice(&step.terminated);
-            r.truncated[rows.clone()].copy_from_slice(&step.truncated);
-            r.diverged[rows.clone()].copy_from_slice(&step.diverged);
-            for i in 0..n {
-                let (terms, weighted) = (
-                    &step.reward_terms[i * n_terms..(i + 1) * n_terms],
-                    &mut r.terms[(rows.start + i) * n_terms..(rows.start + i + 1) * n_terms],
-                );
-                for ((w, x), weight) in weighted.iter_mut().zip(terms).zip(&self.term_weights) {
-                    *w = (*x as f64 * weight) as f32;
-                }
-                r.regularization[rows.start + i] = weighted.iter().sum();
-            }
+            let actions = self.ppo.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
+            let step = self.env.step(actions)?;
+            self.rollout.record_env_step(t, step, &self.term_weights);
+            self.rollout.skills[t * n..(t + 1) * n].copy_from_slice(&self.skills.current);
             falls += step.terminated.iter().filter(|&&d| d).count();
             timeouts += step.truncated.iter().filter(|&&d| d).count();
             let done: Vec<bool> = (0..n).map(|i| step.done(i)).collect();
             let switched: Vec<bool> = (0..n).map(|i| !done[i] && self.skills.due(i)).collect();
-            // Bootstrapping through time-outs (and skill switches): V of the observation the
-            // trajectory ended on, with the skill it was collected under.
+            // Time-outs and skill switches end a trajectory that the critic bootstraps, from the
+            // observation it ended on, with the skill it was collected under.
             let cut: Vec<usize> = (0..n).filter(|&i| step.truncated[i] || switched[i]).collect();
-            let final_obs = (!cut.is_empty()).then(|| step.final_obs_policy.clone());
+            let cut_inputs = inputs_of(&self.input, &self.skills, &step.final_obs_policy, &cut);
             self.obs.copy_from_slice(&step.obs_policy);
-            self.rollout.switched[rows.clone()].copy_from_slice(&switched);
-            self.rollout.bootstrap[rows.clone()].fill(0.0);
-            if let Some(final_obs) = final_obs {
-                let inputs = self.inputs_of(&final_obs, &cut);
-                let v = policy.value(tensor2(inputs, cut.len(), d_in, &plain));
-                let v = v.into_data().try_into_vec::<f32>().expect("f32 values");
-                for (&i, v) in cut.iter().zip(v) {
-                    self.rollout.bootstrap[rows.start + i] = v;
-                }
-            }
+            self.rollout.switched[t * n..(t + 1) * n].copy_from_slice(&switched);
+            self.ppo.process_step(&policy, t, &cut, cut_inputs, &mut self.rollout);
             self.skills.advance(|i| done[i], &mut self.rng);
         }
-        let inputs = self.inputs_of(&self.obs, &all_envs);
-        self.rollout.last_values = policy
-            .value(tensor2(inputs, n, d_in, &plain))
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32 values");
+        let last_inputs = self.inputs_of(&self.obs, &all_envs);
+        self.ppo.finish_rollout(&policy, last_inputs, &mut self.rollout);
         Ok((falls, timeouts))
     }
 
@@ -433,16 +372,15 @@ impl<E: VecEnv> Trainer<E> {
 
     /// Everything needed to continue exactly from here.
     pub fn checkpoint(&self) -> Checkpoint {
-        let record = |bytes: Result<Bytes, _>| -> Vec<u8> { bytes.expect("burn records serialize").to_vec() };
         Checkpoint {
             iteration: self.iteration,
             env_steps: self.env_steps,
             wall_time_s: self.wall_time_s,
             config: self.config.to_toml(),
-            model: record(self.model.clone().into_record().into_bytes()),
-            discriminators: record(self.discriminators.clone().into_record().into_bytes()),
-            ppo_optimizer: record(self.ppo.optimizer.into_bytes()),
-            discriminator_optimizer: record(self.disc_trainer.optimizer.into_bytes()),
+            model: module_bytes(&self.model),
+            discriminators: module_bytes(&self.discriminators),
+            ppo_optimizer: optimizer_bytes(&self.ppo.optimizer),
+            discriminator_optimizer: optimizer_bytes(&self.disc_trainer.optimizer),
             learning_rate: self.ppo.learning_rate,
             obs_norm: self.input.obs_norm.clone(),
             motion_norm: self.motion_norm.clone(),
@@ -459,13 +397,7 @@ impl<E: VecEnv> Trainer<E> {
         PolicySnapshot {
             iteration: self.iteration,
             config: self.config.to_toml(),
-            model: self
-                .model
-                .clone()
-                .into_record()
-                .into_bytes()
-                .expect("burn records serialize")
-                .to_vec(),
+            model: module_bytes(&self.model),
             obs_norm: self.input.obs_norm.clone(),
         }
     }
@@ -479,91 +411,35 @@ impl<E: VecEnv> Trainer<E> {
 
     pub fn restore(&mut self, checkpoint: Checkpoint, origin: &Path) -> Result<(), TrainError> {
         let saved = Config::from_toml(&checkpoint.config, origin)?;
-        let mismatch = |what: &str, saved: String, now: String| {
-            TrainError::Mismatch(format!(
-                "checkpoint {} was trained with {what} = {saved}, but this run's config has {what} = {now}",
-                origin.display()
-            ))
-        };
-        if saved.policy != self.config.policy {
-            return Err(mismatch(
-                "[policy]",
-                format!("{:?}", saved.policy),
-                format!("{:?}", self.config.policy),
-            ));
-        }
-        if saved.discriminator.resolved_groups()? != self.config.discriminator.resolved_groups()?
-            || saved.discriminator.hidden != self.config.discriminator.hidden
-        {
-            return Err(mismatch(
-                "the discriminator set",
-                format!(
-                    "{:?} {:?}",
-                    saved.discriminator.resolved_groups()?,
-                    saved.discriminator.hidden
-                ),
-                format!(
-                    "{:?} {:?}",
-                    self.config.discriminator.resolved_groups()?,
-                    self.config.discriminator.hidden
-                ),
-            ));
-        }
-        if saved.skills.count != self.config.skills.count {
-            return Err(mismatch(
-                "skills.count",
-                saved.skills.count.to_string(),
-                self.config.skills.count.to_string(),
-            ));
-        }
-        let changed: Vec<String> = saved
-            .changed_fields(&self.config)
-            .into_iter()
-            .filter(|f| !RESUMABLE_CHANGES.iter().any(|free| f.starts_with(free)))
-            .collect();
-        if !changed.is_empty() && !self.accept_config_changes {
+        check_resumable(&saved, &self.config, self.accept_config_changes, origin).map_err(TrainError::Mismatch)?;
+        if checkpoint.obs.len() != self.obs.len() {
             return Err(TrainError::Mismatch(format!(
-                "checkpoint {} was trained with another config than this run's ({}); continue with the new values \
-                 only on purpose (`train --resume DIR --accept-config-changes`), or put the old ones back",
+                "checkpoint {} holds {} policy observations, but this run's envs have {}",
                 origin.display(),
-                changed.join("; ")
+                checkpoint.obs.len(),
+                self.obs.len()
             )));
         }
-        if checkpoint.obs.len() != self.obs.len() {
-            return Err(mismatch(
-                "the env size (observations)",
-                checkpoint.obs.len().to_string(),
-                self.obs.len().to_string(),
-            ));
-        }
-        let format = |what: &str, e: String| {
-            TrainError::Checkpoint(CheckpointError::Format {
-                path: origin.to_path_buf(),
-                message: format!("{what}: {e}"),
-            })
-        };
-        let module = |bytes: Vec<u8>| ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes));
-        let model_record = module(checkpoint.model).map_err(|e| format("actor-critic", format!("{e:?}")))?;
-        self.model = self
-            .model_config
-            .init(&self.device)
-            .try_load_record(model_record)
-            .map_err(|e| format("actor-critic", format!("{e:?}")))?;
-        let disc_record = module(checkpoint.discriminators).map_err(|e| format("discriminators", format!("{e:?}")))?;
-        self.discriminators = self
-            .disc_config
-            .init(&self.device)
-            .try_load_record(disc_record)
-            .map_err(|e| format("discriminators", format!("{e:?}")))?;
-        let optimizer = |bytes: Vec<u8>, what: &str| {
-            burn::optim::AdamConfig::new()
-                .with_epsilon(self.config.ppo.adam_epsilon as f32)
-                .init()
-                .from_bytes(Bytes::from_bytes_vec(bytes))
-                .map_err(|e| format(what, format!("{e:?}")))
-        };
-        self.ppo.optimizer = optimizer(checkpoint.ppo_optimizer, "PPO optimizer")?;
-        self.disc_trainer.optimizer = optimizer(checkpoint.discriminator_optimizer, "discriminator optimizer")?;
+        self.model = load_module(
+            self.model_config.init(&self.device),
+            checkpoint.model,
+            "actor-critic",
+            origin,
+        )?;
+        self.discriminators = load_module(
+            self.disc_config.init(&self.device),
+            checkpoint.discriminators,
+            "discriminators",
+            origin,
+        )?;
+        let epsilon = self.config.ppo.adam_epsilon;
+        self.ppo.optimizer = load_optimizer(checkpoint.ppo_optimizer, epsilon, "PPO optimizer", origin)?;
+        self.disc_trainer.optimizer = load_optimizer(
+            checkpoint.discriminator_optimizer,
+            epsilon,
+            "discriminator optimizer",
+            origin,
+        )?;
         self.ppo.learning_rate = checkpoint.learning_rate;
         self.env.restore(&checkpoint.env)?;
         self.input.obs_norm = checkpoint.obs_norm;
@@ -578,6 +454,11 @@ impl<E: VecEnv> Trainer<E> {
         self.wall_time_s = checkpoint.wall_time_s;
         Ok(())
     }
+}
+
+/// [normalize(o^p), one_hot(k)] of the envs `envs`, each with its current skill.
+fn inputs_of(input: &PolicyInput, skills: &Skills, obs: &[f32], envs: &[usize]) -> Vec<f32> {
+    input.rows(obs, envs.iter().map(|&i| (i, skills.current[i])))
 }
 
 /// Finds the first parameter tensor holding a NaN or an infinity.
