@@ -7,6 +7,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use super::config::EvalConfig;
+use super::coverage::Bounds;
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
 use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
@@ -225,28 +227,50 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
 /// Rebuilds the tables and figures of the plan's ablation from every finished run there is.
 /// Returns the markdown of the coverage table.
 pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
-    let command = plan.command();
+    let runs = evaluate_finished_runs(plan)?;
+    let out = plan.dir();
+    std::fs::create_dir_all(&out).map_err(|source| EvalError::Io {
+        path: out.clone(),
+        source,
+    })?;
+    let report = AblationReport::new(plan, &runs);
+    write_file(&out.join("coverage.csv"), &report.coverage_csv())?;
+    let md = report.coverage_markdown();
+    write_file(&out.join("coverage.md"), &md)?;
+    plot_panels(&out.join("reward_curves"), &report.reward_panels(), (900, 900)).map_err(EvalError::Usage)?;
+    plot_coverage(&out.join("coverage"), &report.normalized_samples()).map_err(EvalError::Usage)?;
+    if plan.ablation == Ablation::Policy {
+        write_file(&out.join("params.md"), &report.parameter_counts())?;
+    }
+    Ok(md)
+}
+
+/// Every finished run of the plan, its skills rolled out and evaluated (each run's own files
+/// rewritten on the way); runs still training are left out.
+fn evaluate_finished_runs(plan: &AblationPlan) -> Result<Vec<EvaluatedRun>, EvalError> {
     let eval = &plan.base.eval;
     let mut runs = Vec::new();
-    for &variant in plan.ablation.variants() {
-        for seed in 0..plan.seeds {
-            let dir = plan.run_dir(variant, seed);
-            let iterations = plan.ablation.configure(&plan.base, variant, seed)?.train.iterations;
-            if !finished(&dir, iterations) {
-                continue; // not trained, or still training: no half-trained run in the table
-            }
-            let policy = TrainedPolicy::load(&dir)?;
-            let skills = EvaluatedSkills::new(&policy, &policy.config.env, eval)?;
-            skills.write(&dir, &format!("{variant}, seed {}", policy.config.seed), eval)?;
-            let log = read_log(&RunDir::new(&dir).log())?;
-            runs.push(EvaluatedRun {
-                variant,
-                seed: policy.config.seed,
-                skills,
-                log,
-                iterations: policy.iteration,
-            });
+    let cells = plan
+        .ablation
+        .variants()
+        .iter()
+        .flat_map(|&v| (0..plan.seeds).map(move |seed| (v, seed)));
+    for (variant, seed) in cells {
+        let dir = plan.run_dir(variant, seed);
+        let iterations = plan.ablation.configure(&plan.base, variant, seed)?.train.iterations;
+        if !finished(&dir, iterations) {
+            continue; // not trained, or still training: no half-trained run in the table
         }
+        let policy = TrainedPolicy::load(&dir)?;
+        let skills = EvaluatedSkills::new(&policy, &policy.config.env, eval)?;
+        skills.write(&dir, &format!("{variant}, seed {}", policy.config.seed), eval)?;
+        runs.push(EvaluatedRun {
+            variant,
+            seed: policy.config.seed,
+            skills,
+            log: read_log(&RunDir::new(&dir).log())?,
+            iterations: policy.iteration,
+        });
     }
     if runs.is_empty() {
         return Err(EvalError::Usage(format!(
@@ -254,188 +278,240 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
             plan.dir().join("runs").display()
         )));
     }
-    let out = plan.dir();
-    std::fs::create_dir_all(&out).map_err(|source| EvalError::Io {
-        path: out.clone(),
-        source,
-    })?;
-    let bounds = EvaluatedSkills::shared_bounds(eval, runs.iter().map(|r| &r.skills));
-    let rows: Vec<(&EvaluatedRun, CoverageRow)> = runs.iter().map(|r| (r, r.skills.coverage(&bounds, eval))).collect();
+    Ok(runs)
+}
 
-    // coverage.csv: one row per run.
-    let columns: Vec<&str> = rows
-        .first()
-        .map_or(vec![], |(_, row)| row.fields(eval).map(|f| f.column).to_vec());
-    let mut csv = format!("variant,seed,iterations,env_steps,{}\n", columns.join(","));
-    for (r, row) in &rows {
-        let steps = r.log.last().map_or(0.0, |l| l.env_steps);
-        let values: Vec<String> = row.fields(eval).iter().map(|f| format!("{:.4}", f.value)).collect();
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{}",
-            r.variant,
-            r.seed,
-            r.iterations,
-            steps,
-            values.join(",")
-        );
-    }
-    write_file(&out.join("coverage.csv"), &csv)?;
+/// The finished runs of one ablation, measured against shared normalization bounds.
+struct AblationReport<'a> {
+    plan: &'a AblationPlan,
+    eval: &'a EvalConfig,
+    runs: &'a [EvaluatedRun],
+    /// The variants that have at least one finished run, in the ablation's order.
+    variants: Vec<&'static str>,
+    bounds: Bounds,
+    /// Each run's coverage row, in the order of `runs`.
+    coverage: Vec<CoverageRow>,
+}
 
-    // coverage.md: the paper's Table II layout, one column per variant.
-    let variants: Vec<&str> = plan
-        .ablation
-        .variants()
-        .iter()
-        .copied()
-        .filter(|v| runs.iter().any(|r| r.variant == *v))
-        .collect();
-    let wall: f64 = runs.iter().filter_map(|r| r.log.last()).map(|l| l.wall_time_s).sum();
-    let mut md = String::new();
-    let _ = writeln!(md, "# {} ablation: state-space coverage\n", plan.ablation.name());
-    let _ = writeln!(md, "- command: `{command}`");
-    let _ = writeln!(
-        md,
-        "- config: {} (each run's resolved config is in runs/<variant>-seed<seed>/config.toml)",
-        plan.config_label
-    );
-    let _ = writeln!(md, "- machine: {}; report date: {}", machine_description(), today());
-    let _ = writeln!(
-        md,
-        "- runs: {} ({} seed(s) per variant), {} iterations and {:.2} M env steps each, {:.1} min of training in all",
-        runs.len(),
-        plan.seeds,
-        runs[0].iterations,
-        runs[0].log.last().map_or(0.0, |l| l.env_steps) / 1e6,
-        wall / 60.0
-    );
-    let _ = writeln!(
-        md,
-        "- rollouts: every skill's mean action for {} s with randomization off, starting from the settled standing pose \
-         ({} s of zero action first, so the drop onto the ground is not counted)",
-        eval.seconds, eval.settle_s
-    );
-    let _ = writeln!(
-        md,
-        "- normalization: {}; {} bins per dimension",
-        bounds_description(eval),
-        eval.bins
-    );
-    let _ = writeln!(
-        md,
-        "- \"upright\" rows use only the skills that never fell, after their first {} s: falls and transients do not \
-         pass for diversity there",
-        eval.transient_s
-    );
-    let _ = writeln!(
-        md,
-        "- physics audit (runs/<variant>-seed<seed>/skills.md, audit.csv): a skill is flagged when the 95th percentile \
-         of its joint speeds exceeds the motors' velocity limit or its joints are at the torque limit in more than \
-         {:.0} % of physics steps\n",
-        100.0 * eval.saturated_fraction
-    );
-    let _ = writeln!(
-        md,
-        "| % (mean ± std over n seeds) | {} |",
-        variants
+impl<'a> AblationReport<'a> {
+    fn new(plan: &'a AblationPlan, runs: &'a [EvaluatedRun]) -> Self {
+        let eval = &plan.base.eval;
+        let bounds = EvaluatedSkills::shared_bounds(eval, runs.iter().map(|r| &r.skills));
+        let coverage = runs.iter().map(|r| r.skills.coverage(&bounds, eval)).collect();
+        let variants = plan
+            .ablation
+            .variants()
             .iter()
-            .map(|v| v.to_uppercase())
-            .collect::<Vec<_>>()
-            .join(" | ")
-    );
-    let _ = writeln!(
-        md,
-        "|---|{}|",
-        variants.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
-    );
-    let names = CoverageRow::default().fields(eval).map(|f| f.name);
-    for (m, name) in names.iter().enumerate() {
-        let cells: Vec<String> = variants
-            .iter()
-            .map(|v| {
-                let values: Vec<f64> = rows
-                    .iter()
-                    .filter(|(r, _)| r.variant == *v)
-                    .map(|(_, row)| 100.0 * row.fields(eval)[m].value)
-                    .collect();
-                match mean_std(&values) {
-                    (mean, _) if values.len() == 1 => format!("{mean:.1} (n = 1)"),
-                    (mean, std) => format!("{mean:.1} ± {std:.1} (n = {})", values.len()),
-                }
-            })
+            .copied()
+            .filter(|v| runs.iter().any(|r| r.variant == *v))
             .collect();
-        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        Self {
+            plan,
+            eval,
+            runs,
+            variants,
+            bounds,
+            coverage,
+        }
     }
-    let paper: Vec<Option<f64>> = variants.iter().map(|v| plan.ablation.paper_coverage(v)).collect();
-    if paper.iter().all(Option::is_some) {
-        let cells: Vec<String> = paper.iter().flatten().map(|p| format!("{p:.1}")).collect();
+
+    /// The runs of `variant`, each with its coverage row.
+    fn of<'s>(&'s self, variant: &'s str) -> impl Iterator<Item = (&'s EvaluatedRun, &'s CoverageRow)> + 's {
+        self.runs
+            .iter()
+            .zip(&self.coverage)
+            .filter(move |(r, _)| r.variant == variant)
+    }
+
+    /// coverage.csv: one row per run.
+    fn coverage_csv(&self) -> String {
+        let columns: Vec<&str> = self.coverage[0].fields(self.eval).map(|f| f.column).to_vec();
+        let mut csv = format!("variant,seed,iterations,env_steps,{}\n", columns.join(","));
+        for (r, row) in self.runs.iter().zip(&self.coverage) {
+            let steps = r.log.last().map_or(0.0, |l| l.env_steps);
+            let values: Vec<String> = row
+                .fields(self.eval)
+                .iter()
+                .map(|f| format!("{:.4}", f.value))
+                .collect();
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{}",
+                r.variant,
+                r.seed,
+                r.iterations,
+                steps,
+                values.join(",")
+            );
+        }
+        csv
+    }
+
+    /// coverage.md: how the runs were made and measured, then the paper's Table II layout, one
+    /// column per variant.
+    fn coverage_markdown(&self) -> String {
+        let mut md = String::new();
+        let _ = writeln!(md, "# {} ablation: state-space coverage\n", self.plan.ablation.name());
+        md.push_str(&self.provenance());
         let _ = writeln!(
             md,
-            "| paper, Table II (4096 envs × 10 000 iterations, Isaac Sim) | {} |",
-            cells.join(" | ")
+            "| % (mean ± std over n seeds) | {} |",
+            self.variants
+                .iter()
+                .map(|v| v.to_uppercase())
+                .collect::<Vec<_>>()
+                .join(" | ")
         );
+        let _ = writeln!(
+            md,
+            "|---|{}|",
+            self.variants.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
+        );
+        let names = CoverageRow::default().fields(self.eval).map(|f| f.name);
+        for (m, name) in names.iter().enumerate() {
+            let cells: Vec<String> = self
+                .variants
+                .iter()
+                .map(|v| {
+                    let values: Vec<f64> = self
+                        .of(v)
+                        .map(|(_, row)| 100.0 * row.fields(self.eval)[m].value)
+                        .collect();
+                    match mean_std(&values) {
+                        (mean, _) if values.len() == 1 => format!("{mean:.1} (n = 1)"),
+                        (mean, std) => format!("{mean:.1} ± {std:.1} (n = {})", values.len()),
+                    }
+                })
+                .collect();
+            let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        }
+        let paper: Vec<Option<f64>> = self
+            .variants
+            .iter()
+            .map(|v| self.plan.ablation.paper_coverage(v))
+            .collect();
+        if paper.iter().all(Option::is_some) {
+            let cells: Vec<String> = paper.iter().flatten().map(|p| format!("{p:.1}")).collect();
+            let _ = writeln!(
+                md,
+                "| paper, Table II (4096 envs × 10 000 iterations, Isaac Sim) | {} |",
+                cells.join(" | ")
+            );
+        }
+        md
     }
-    let md_path = out.join("coverage.md");
-    std::fs::write(&md_path, &md).map_err(|source| EvalError::Io { path: md_path, source })?;
 
-    // Reward curves (paper Figs. 2 and 5): full episode reward on top, skill reward below.
-    let curves = |pick: fn(&LogRow) -> Option<f64>| -> Vec<Curve> {
-        variants
+    /// The bullet list above the table: command, config, machine, budget, how skills were rolled
+    /// out and measured.
+    fn provenance(&self) -> String {
+        let (plan, eval, runs) = (self.plan, self.eval, self.runs);
+        let wall: f64 = runs.iter().filter_map(|r| r.log.last()).map(|l| l.wall_time_s).sum();
+        let mut md = String::new();
+        let _ = writeln!(md, "- command: `{}`", plan.command());
+        let _ = writeln!(
+            md,
+            "- config: {} (each run's resolved config is in runs/<variant>-seed<seed>/config.toml)",
+            plan.config_label
+        );
+        let _ = writeln!(md, "- machine: {}; report date: {}", machine_description(), today());
+        let _ = writeln!(
+            md,
+            "- runs: {} ({} seed(s) per variant), {} iterations and {:.2} M env steps each, {:.1} min of training in all",
+            runs.len(),
+            plan.seeds,
+            runs[0].iterations,
+            runs[0].log.last().map_or(0.0, |l| l.env_steps) / 1e6,
+            wall / 60.0
+        );
+        let _ = writeln!(
+            md,
+            "- rollouts: every skill's mean action for {} s with randomization off, starting from the settled standing \
+             pose ({} s of zero action first, so the drop onto the ground is not counted)",
+            eval.seconds, eval.settle_s
+        );
+        let _ = writeln!(
+            md,
+            "- normalization: {}; {} bins per dimension",
+            bounds_description(eval),
+            eval.bins
+        );
+        let _ = writeln!(
+            md,
+            "- \"upright\" rows use only the skills that never fell, after their first {} s: falls and transients do \
+             not pass for diversity there",
+            eval.transient_s
+        );
+        let _ = writeln!(
+            md,
+            "- physics audit (runs/<variant>-seed<seed>/skills.md, audit.csv): a skill is flagged when the 95th \
+             percentile of its joint speeds exceeds the motors' velocity limit or its joints are at the torque limit in \
+             more than {:.0} % of physics steps\n",
+            100.0 * eval.saturated_fraction
+        );
+        md
+    }
+
+    /// The paper's Figs. 2 and 5: full episode reward on top, skill reward below, each variant's
+    /// mean (and band) over its seeds.
+    fn reward_panels(&self) -> [Panel; 2] {
+        let curves = |pick: fn(&LogRow) -> Option<f64>| -> Vec<Curve> {
+            self.variants
+                .iter()
+                .map(|v| {
+                    let seeds: Vec<Vec<(f64, f64)>> = self
+                        .of(v)
+                        .map(|(r, _)| r.log.iter().filter_map(|l| pick(l).map(|y| (l.iteration, y))).collect())
+                        .collect();
+                    Curve::over_seeds(v, &seeds)
+                })
+                .collect()
+        };
+        [
+            Panel {
+                title: "Full episode reward".into(),
+                x_label: "training iteration".into(),
+                y_label: "episode return (sum of r per episode)".into(),
+                curves: curves(|l| l.episode_return),
+            },
+            Panel {
+                title: "Skill reward".into(),
+                x_label: "training iteration".into(),
+                y_label: "episode sum of ω^S r^S".into(),
+                curves: curves(|l| l.episode_skill_reward),
+            },
+        ]
+    }
+
+    /// The paper's Fig. 3: every variant's samples of (v, ω, g), normalized by the shared bounds,
+    /// over all its seeds.
+    fn normalized_samples(&self) -> Vec<(String, Vec<[f64; 9]>)> {
+        self.variants
             .iter()
             .map(|v| {
-                let seeds: Vec<Vec<(f64, f64)>> = runs
-                    .iter()
-                    .filter(|r| r.variant == *v)
-                    .map(|r| r.log.iter().filter_map(|l| pick(l).map(|y| (l.iteration, y))).collect())
+                let samples = self
+                    .of(v)
+                    .flat_map(|(r, _)| r.skills.trajectories.iter().flat_map(|t| t.motion.iter()))
+                    .map(|s| std::array::from_fn(|d| self.bounds.normalize(d, s[d])))
                     .collect();
-                Curve::over_seeds(v, &seeds)
+                (v.to_string(), samples)
             })
             .collect()
-    };
-    let panels = [
-        Panel {
-            title: "Full episode reward".into(),
-            x_label: "training iteration".into(),
-            y_label: "episode return (sum of r per episode)".into(),
-            curves: curves(|l| l.episode_return),
-        },
-        Panel {
-            title: "Skill reward".into(),
-            x_label: "training iteration".into(),
-            y_label: "episode sum of ω^S r^S".into(),
-            curves: curves(|l| l.episode_skill_reward),
-        },
-    ];
-    plot_panels(&out.join("reward_curves"), &panels, (900, 900)).map_err(EvalError::Usage)?;
+    }
 
-    // The paper's Fig. 3: the normalized samples of each variant (all seeds).
-    let normalized: Vec<(String, Vec<[f64; 9]>)> = variants
-        .iter()
-        .map(|v| {
-            let samples = runs
-                .iter()
-                .filter(|r| r.variant == *v)
-                .flat_map(|r| r.skills.trajectories.iter().flat_map(|t| t.motion.iter()))
-                .map(|s| std::array::from_fn(|d| bounds.normalize(d, s[d])))
-                .collect();
-            (v.to_string(), samples)
-        })
-        .collect();
-    plot_coverage(&out.join("coverage"), &normalized).map_err(EvalError::Usage)?;
-
-    if plan.ablation == Ablation::Policy {
-        let model = plan.base.policy.model(POLICY_OBS, plan.base.skills.count, NUM_JOINTS);
+    /// params.md of the policy ablation: MLP, MoE and OMoE side by side.
+    fn parameter_counts(&self) -> String {
+        let base = &self.plan.base;
+        let model = base.policy.model(POLICY_OBS, base.skills.count, NUM_JOINTS);
         let mut params = format!(
-            "# Parameter counts (policy ablation)\n\n- command: `{command}`\n- config: {}\n\n",
-            plan.config_label
+            "# Parameter counts (policy ablation)\n\n- command: `{}`\n- config: {}\n\n",
+            self.plan.command(),
+            self.plan.config_label
         );
         params.push_str(&params_markdown(
             &model,
             &ObsLayout::a1_motion(),
-            &plan.base.discriminator.hidden,
+            &base.discriminator.hidden,
         ));
-        let path = out.join("params.md");
-        std::fs::write(&path, params).map_err(|source| EvalError::Io { path, source })?;
+        params
     }
-    Ok(md)
 }
