@@ -1,6 +1,7 @@
 //! modskill: MOD-Skill (multi-discriminator DIAYN + Orthogonal Mixture-of-Experts policy,
 //! trained with PPO) for the Unitree A1 in MuJoCo.
 
+pub mod a1_training;
 pub mod algo;
 pub mod allocator;
 pub mod bench;
@@ -8,5 +9,4 @@ pub mod config;
 pub mod envs;
 pub mod eval;
 pub mod models;
-pub mod run;
 pub mod validate;

@@ -4,6 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
+use modskill::a1_training::train_a1;
 use modskill::algo::{DeviceKind, RunDir};
 use modskill::bench;
 use modskill::config::Config;
@@ -15,7 +16,6 @@ use modskill::eval::{
     TrainedPolicy,
 };
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch};
-use modskill::run::train_a1;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -234,13 +234,13 @@ enum BenchWhat {
 
 fn main() {
     modskill::allocator::keep_freed_memory();
-    if let Err(err) = run(Cli::parse()) {
+    if let Err(err) = dispatch(Cli::parse()) {
         eprintln!("error: {err:#}");
         std::process::exit(1);
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Check { env, envs } => check(&env.load()?, envs),
         Command::Train(args) => train(args),

@@ -2,7 +2,7 @@
 //! reward, DIAYN's discriminator separates 4 skills and the skills end in different places;
 //! a run interrupted and resumed continues exactly.
 
-use modskill::algo::{run, IterationStats, RunDir, Trainer};
+use modskill::algo::{train_resumably, IterationStats, RunDir, Trainer};
 use modskill::config::Config;
 use modskill::envs::{A1VecEnv, PointMassConfig, PointMassVecEnv, VecEnv};
 use modskill::models::DiscriminatorSpec;
@@ -170,9 +170,9 @@ fn a1_config() -> Config {
 
 fn a1_run(config: &Config, dir: &std::path::Path, stop_after: Option<usize>) {
     let env = A1VecEnv::new(&config.env, config.seed).unwrap();
-    let mut trainer = Trainer::new(config, env, modskill::run::a1_term_weights(config)).unwrap();
+    let mut trainer = Trainer::new(config, env, modskill::a1_training::a1_term_weights(config)).unwrap();
     let stop = AtomicBool::new(false);
-    run(&mut trainer, &RunDir::new(dir), &stop, |s| {
+    train_resumably(&mut trainer, &RunDir::new(dir), &stop, |s| {
         if Some(s.iteration) == stop_after {
             stop.store(true, Ordering::SeqCst);
         }
@@ -219,8 +219,8 @@ fn a_checkpoint_of_another_architecture_is_refused_by_name() {
     config.policy.arch = modskill::models::PolicyArch::Mlp;
     config.train.iterations = 2;
     let env = A1VecEnv::new(&config.env, config.seed).unwrap();
-    let mut trainer = Trainer::new(&config, env, modskill::run::a1_term_weights(&config)).unwrap();
-    let err = run(&mut trainer, &RunDir::new(&root), &AtomicBool::new(false), |_| {})
+    let mut trainer = Trainer::new(&config, env, modskill::a1_training::a1_term_weights(&config)).unwrap();
+    let err = train_resumably(&mut trainer, &RunDir::new(&root), &AtomicBool::new(false), |_| {})
         .unwrap_err()
         .to_string();
     assert!(
@@ -338,7 +338,7 @@ fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
     };
     let weights = vec![1.0; env.reward_terms().len()];
     let mut trainer = Trainer::new(&config, env, weights).unwrap();
-    let err = run(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {}).unwrap_err();
+    let err = train_resumably(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {}).unwrap_err();
     let message = err.to_string();
     assert!(
         matches!(
@@ -360,7 +360,7 @@ fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
     let log = std::fs::read_to_string(RunDir::new(&dir).log()).unwrap();
     assert_eq!(log.lines().count(), 1 + 2, "no row for the diverged iteration: {log}");
     // Resuming from it, on a healthy env, trains on.
-    run(
+    train_resumably(
         &mut point_mass_trainer(&config),
         &RunDir::new(&dir),
         &AtomicBool::new(false),
@@ -378,8 +378,9 @@ fn a_diverging_run_stops_and_keeps_its_last_finite_checkpoint() {
 #[test]
 fn a_resumed_run_refuses_a_changed_config_by_field_unless_asked() {
     let dir = fresh_run_dir("changed-config");
-    let resume =
-        |trainer: &mut Trainer<PointMassVecEnv>| run(trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {});
+    let resume = |trainer: &mut Trainer<PointMassVecEnv>| {
+        train_resumably(trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {})
+    };
     let mut config = point_mass_config(true, 1);
     config.train.iterations = 1;
     resume(&mut point_mass_trainer(&config)).unwrap();
@@ -405,7 +406,7 @@ fn a_damaged_checkpoint_is_refused_and_the_previous_one_offered() {
     let mut config = point_mass_config(true, 1);
     config.train.iterations = 2;
     let train = |config: &Config| {
-        run(
+        train_resumably(
             &mut point_mass_trainer(config),
             &RunDir::new(&dir),
             &AtomicBool::new(false),

@@ -14,7 +14,7 @@ fn one_iteration(device: DeviceKind) -> IterationStats {
     config.train.device = device;
     let env = A1VecEnv::new(&config.env, config.seed).unwrap();
     let mut trainer =
-        Trainer::new(&config, env, modskill::run::a1_term_weights(&config)).unwrap_or_else(|e| panic!("{e}"));
+        Trainer::new(&config, env, modskill::a1_training::a1_term_weights(&config)).unwrap_or_else(|e| panic!("{e}"));
     trainer.train_iteration().unwrap()
 }
 

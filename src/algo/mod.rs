@@ -27,4 +27,4 @@ pub use ppo::{Ppo, PpoStats};
 pub use run_dir::RunDir;
 pub use skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 pub use storage::{gae, GaeInputs, Rollout};
-pub use trainer::{log_columns, log_fields, run, IterationStats, TrainError, Trainer};
+pub use trainer::{log_columns, log_fields, train_resumably, IterationStats, TrainError, Trainer};

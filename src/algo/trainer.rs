@@ -574,7 +574,7 @@ fn offer_previous(error: CheckpointError, dir: &RunDir) -> TrainError {
 /// Trains to `config.train.iterations` in `dir`, resuming from its checkpoint when there is
 /// one. `stop` (set by SIGINT/SIGTERM) ends the run after the current iteration, with a
 /// checkpoint. `on_iteration` sees every iteration's stats (progress display).
-pub fn run<E: VecEnv>(
+pub fn train_resumably<E: VecEnv>(
     trainer: &mut Trainer<E>,
     dir: &RunDir,
     stop: &AtomicBool,

@@ -265,11 +265,11 @@ pub fn training_loop(
     base: &crate::config::Config,
     backend: crate::algo::DeviceKind,
     num_envs: usize,
-) -> Result<LoopRow, crate::run::RunError> {
+) -> Result<LoopRow, crate::a1_training::A1TrainError> {
     let mut config = base.clone();
     config.env.num_envs = num_envs;
     config.train.device = backend;
-    let mut trainer = crate::run::a1_trainer(&config)?;
+    let mut trainer = crate::a1_training::a1_trainer(&config)?;
     trainer.train_iteration()?;
     let s = trainer.train_iteration()?;
     let policy_weights = burn::module::Module::num_params(trainer.model()) as f64;

@@ -13,12 +13,12 @@ use super::plots::{plot_coverage, plot_panels, Curve, Panel};
 use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
+use crate::a1_training::{train_a1, A1TrainError};
 use crate::algo::{PolicySnapshot, RunDir};
 use crate::bench::{machine_description, today};
 use crate::config::Config;
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use crate::models::{params_markdown, PolicyArch, PRESETS};
-use crate::run::{train_a1, RunError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Ablation {
@@ -143,16 +143,16 @@ pub fn finished(dir: &Path, iterations: usize) -> bool {
 }
 
 /// Trains every cell of the plan that is not finished (resuming interrupted ones).
-pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), RunError> {
+pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1TrainError> {
     for (variant, seed) in plan.cells() {
         let config = plan
             .ablation
             .configure(&plan.base, variant, seed)
-            .map_err(|e| RunError::Other(e.to_string()))?;
+            .map_err(|e| A1TrainError::Other(e.to_string()))?;
         let dir = plan.run_dir(variant, seed);
         if plan.retrain && dir.exists() {
             std::fs::remove_dir_all(&dir)
-                .map_err(|e| RunError::Other(format!("cannot delete {}: {e}", dir.display())))?;
+                .map_err(|e| A1TrainError::Other(format!("cannot delete {}: {e}", dir.display())))?;
         }
         if finished(&dir, config.train.iterations) {
             println!(

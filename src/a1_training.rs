@@ -5,12 +5,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
-use crate::algo::{run, IterationStats, RunDir, TrainError, Trainer};
+use crate::algo::{train_resumably, IterationStats, RunDir, TrainError, Trainer};
 use crate::config::Config;
 use crate::envs::{A1EnvError, A1VecEnv};
 
 #[derive(Debug, thiserror::Error)]
-pub enum RunError {
+pub enum A1TrainError {
     #[error(transparent)]
     Env(#[from] A1EnvError),
     #[error(transparent)]
@@ -30,7 +30,7 @@ pub fn a1_term_weights(config: &Config) -> Vec<f64> {
     rewards.weights().iter().map(|w| w * scale).collect()
 }
 
-pub fn a1_trainer(config: &Config) -> Result<Trainer<A1VecEnv>, RunError> {
+pub fn a1_trainer(config: &Config) -> Result<Trainer<A1VecEnv>, A1TrainError> {
     let env = A1VecEnv::new(&config.env, config.seed)?;
     Ok(Trainer::new(config, env, a1_term_weights(config))?)
 }
@@ -59,7 +59,7 @@ pub fn train_a1(
     stop: &AtomicBool,
     label: &str,
     accept_config_changes: bool,
-) -> Result<(), RunError> {
+) -> Result<(), A1TrainError> {
     let mut trainer = a1_trainer(config)?;
     if accept_config_changes {
         trainer.accept_config_changes();
@@ -70,7 +70,7 @@ pub fn train_a1(
             .expect("a valid template"),
     );
     bar.set_prefix(label.to_string());
-    run(&mut trainer, &RunDir::new(dir), stop, |s| {
+    train_resumably(&mut trainer, &RunDir::new(dir), stop, |s| {
         bar.set_position(s.iteration as u64);
         bar.set_message(headline(s));
     })?;
