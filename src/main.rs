@@ -15,7 +15,7 @@ use modskill::eval::{
     write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics,
     TrainedPolicy,
 };
-use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch};
+use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -203,6 +203,10 @@ struct BenchArgs {
     /// Backends of the network and loop measurements.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [DeviceKind::Flex, DeviceKind::Ndarray])]
     backends: Vec<DeviceKind>,
+    /// Precisions of the networks' products, each measured beside the others (bf16 on flex only,
+    /// where the CPU has AVX-512-BF16).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Precision::F32, Precision::Bf16])]
+    precisions: Vec<Precision>,
     /// Where to write the markdown tables.
     #[arg(long, default_value = "results/bench.md")]
     out: PathBuf,
@@ -516,6 +520,7 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
         loop_envs,
         steps,
         backends,
+        precisions,
         out,
         torch,
     } = args;
@@ -539,14 +544,20 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
     if what != BenchWhat::Physics {
         let envs = config.env.num_envs;
         let minibatch = envs * config.train.steps_per_env / config.ppo.minibatches;
-        let networks: Vec<_> = backends
+        // bf16 products exist on flex, where the CPU has the kernel.
+        let variants: Vec<(DeviceKind, Precision)> = backends
             .iter()
-            .map(|&b| bench::networks::networks(b, envs, minibatch, config.skills.count))
+            .flat_map(|&b| precisions.iter().map(move |&p| (b, p)))
+            .filter(|&(b, p)| p == Precision::F32 || (b == DeviceKind::Flex && p.runs_here()))
+            .collect();
+        let networks: Vec<_> = variants
+            .iter()
+            .map(|&(b, p)| bench::networks::networks(b, p, envs, minibatch, config.skills.count))
             .collect::<Result<_, _>>()?;
         let mut loops = Vec::new();
-        for &b in backends {
+        for &(b, p) in &variants {
             for &n in loop_envs {
-                loops.push(bench::training_loop(&config, b, n)?);
+                loops.push(bench::training_loop(&config, b, p, n)?);
             }
         }
         if let Some(python) = torch {

@@ -5,7 +5,7 @@
 use modskill::algo::{train_resumably, IterationStats, RunDir, Trainer};
 use modskill::config::Config;
 use modskill::envs::{A1VecEnv, PointMassConfig, PointMassVecEnv, VecEnv};
-use modskill::models::DiscriminatorSpec;
+use modskill::models::{DiscriminatorSpec, Precision};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Small networks and a point mass: an iteration takes a few milliseconds.
@@ -68,8 +68,22 @@ fn random_policy_return(config: &PointMassConfig) -> f64 {
 
 #[test]
 fn ppo_solves_the_point_mass_goal_task() {
+    ppo_solves_the_point_mass_goal_task_in(Precision::F32);
+}
+
+#[test]
+fn ppo_solves_the_point_mass_goal_task_with_bf16_products() {
+    if !Precision::Bf16.runs_here() {
+        eprintln!("skipped: this CPU has no AVX-512-BF16");
+        return;
+    }
+    ppo_solves_the_point_mass_goal_task_in(Precision::Bf16);
+}
+
+fn ppo_solves_the_point_mass_goal_task_in(precision: Precision) {
     let mut config = point_mass_config(true, 1);
     config.skills.skill_weight = 0.0;
+    config.train.precision = precision;
     let random = random_policy_return(&config.point_mass);
     let (_, stats) = train(&config, 60);
     let final_return = stats.last().unwrap().episode.as_ref().unwrap().0[0];
@@ -83,7 +97,21 @@ fn ppo_solves_the_point_mass_goal_task() {
 
 #[test]
 fn four_skills_become_distinguishable_and_end_apart() {
-    let config = point_mass_config(false, 4);
+    four_skills_become_distinguishable_and_end_apart_in(Precision::F32);
+}
+
+#[test]
+fn four_skills_become_distinguishable_and_end_apart_with_bf16_products() {
+    if !Precision::Bf16.runs_here() {
+        eprintln!("skipped: this CPU has no AVX-512-BF16");
+        return;
+    }
+    four_skills_become_distinguishable_and_end_apart_in(Precision::Bf16);
+}
+
+fn four_skills_become_distinguishable_and_end_apart_in(precision: Precision) {
+    let mut config = point_mass_config(false, 4);
+    config.train.precision = precision;
     let (trainer, stats) = train(&config, 60);
     let accuracy = stats.last().unwrap().discriminators.accuracy[0];
     assert!(accuracy > 0.8, "discriminator accuracy {accuracy}");

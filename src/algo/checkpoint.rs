@@ -71,11 +71,13 @@ impl PolicySnapshot {
 }
 
 /// Config fields a run may change when it is resumed: how long it trains, how often it saves,
-/// where its numbers are computed, how it is evaluated. Any other change is refused by name.
-const RESUMABLE_CHANGES: [&str; 5] = [
+/// where and in which precision its numbers are computed, how it is evaluated. Any other change
+/// is refused by name.
+const RESUMABLE_CHANGES: [&str; 6] = [
     "train.iterations:",
     "train.checkpoint_every:",
     "train.device:",
+    "train.precision:",
     "env.num_threads:",
     "eval.",
 ];

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 pub use super::device::DeviceKind;
 use super::device::BUILD_WITH_WGPU;
-use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch};
+use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch, Precision};
 use crate::validate::{check, ConfigError};
 
 /// The outer loop (`[train]`).
@@ -21,6 +21,10 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// The burn backend.
     pub device: DeviceKind,
+    /// Of the networks' matrix products: `f32`, or `bf16` (operands rounded to bf16, f32
+    /// accumulation; master weights, optimizer and everything element-wise stay f32). bf16 runs
+    /// on flex where the CPU has AVX-512-BF16 and falls back to f32 elsewhere, with a note.
+    pub precision: Precision,
 }
 
 impl Default for TrainConfig {
@@ -30,6 +34,7 @@ impl Default for TrainConfig {
             steps_per_env: 24,
             checkpoint_every: 1,
             device: DeviceKind::Flex,
+            precision: Precision::F32,
         }
     }
 }

@@ -156,11 +156,16 @@ impl<E: VecEnv> Trainer<E> {
         let device = config.train.device.open()?.autodiff();
         let (n, n_k) = (env.num_envs(), config.skills.count);
         let (d_obs, d_motion, d_action) = (env.policy_obs_size(), env.motion_obs_size(), env.action_size());
-        let model_config = config.policy.model(d_obs, n_k, d_action);
+        let precision = config.train.precision;
+        if !precision.runs_here() {
+            eprintln!("note: [train] precision = \"bf16\" needs AVX-512-BF16, which this CPU lacks: computing in f32");
+        }
+        let model_config = config.policy.model(d_obs, n_k, d_action).with_precision(precision);
         let columns = config.discriminator.resolve(env.motion_layout())?;
         let disc_config = DiscriminatorSetConfig::new(columns, n_k)
             .with_hidden(config.discriminator.hidden.clone())
-            .with_activation(config.policy.activation);
+            .with_activation(config.policy.activation)
+            .with_precision(precision);
         let (model, discriminators) = {
             // burn draws parameters from one stream per backend, shared by the process, and
             // lazily: seed it and draw everything now, in a fixed order, holding the stream.

@@ -10,6 +10,7 @@ use std::fmt::Write as _;
 use std::time::Instant;
 
 use crate::envs::{A1Config, A1Context, A1Env, A1EnvError, A1VecEnv, ContactConfig, FrictionCone, VecEnv, NUM_JOINTS};
+use crate::models::Precision;
 
 /// One row of the physics table.
 #[derive(Debug, Clone)]
@@ -238,6 +239,7 @@ pub fn physics_markdown(rows: &[PhysicsRow], command: &str, steps: usize) -> Str
 #[derive(Debug, Clone)]
 pub struct LoopRow {
     pub backend: crate::algo::DeviceKind,
+    pub precision: Precision,
     pub num_envs: usize,
     pub rollout: f64,
     pub update: f64,
@@ -264,11 +266,13 @@ pub fn network_flops_per_env_step(config: &crate::config::Config, policy_weights
 pub fn training_loop(
     base: &crate::config::Config,
     backend: crate::algo::DeviceKind,
+    precision: Precision,
     num_envs: usize,
 ) -> Result<LoopRow, crate::a1_training::A1TrainError> {
     let mut config = base.clone();
     config.env.num_envs = num_envs;
     config.train.device = backend;
+    config.train.precision = precision;
     let mut trainer = crate::a1_training::a1_trainer(&config)?;
     trainer.train_iteration()?;
     let s = trainer.train_iteration()?;
@@ -276,6 +280,7 @@ pub fn training_loop(
     let disc_weights = burn::module::Module::num_params(trainer.discriminators()) as f64;
     Ok(LoopRow {
         backend,
+        precision,
         num_envs,
         rollout: s.rollout_steps_per_s,
         update: s.update_steps_per_s,
@@ -307,7 +312,7 @@ pub fn networks_markdown(
         let _ = writeln!(
             md,
             "| {} | {:.0} | {:.1} | {:.1} | {:.1} / {:.1} / {:.1} | {:.0} | {:.0} | {:.0} |",
-            n.backend.name(),
+            n.label(),
             n.matmul_gflops,
             n.mlp_step_elu_ms,
             n.mlp_step_relu_ms,
@@ -340,7 +345,7 @@ pub fn networks_markdown(
         let ratio = physics.map_or("–".to_string(), |p| format!("{:.1}%", 100.0 * l.total / p));
         let matmul = networks
             .iter()
-            .find(|n| n.backend == l.backend)
+            .find(|n| n.backend == l.backend && n.precision == l.precision)
             .map(|n| n.matmul_gflops);
         let ceiling = match (physics, matmul) {
             (Some(p), Some(g)) => format!("{:.0}", 1.0 / (1.0 / p + l.flops_per_env_step / (g * 1e9))),
@@ -349,7 +354,7 @@ pub fn networks_markdown(
         let _ = writeln!(
             md,
             "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} |",
-            l.backend.name(),
+            networks::variant_label(l.backend, l.precision),
             l.num_envs,
             l.rollout,
             l.update,

@@ -11,7 +11,7 @@ use std::time::Instant;
 use crate::algo::{DeviceError, DeviceKind};
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use crate::models::{
-    Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, MlpConfig,
+    Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, MlpConfig, Precision,
 };
 
 /// Median of `repeats` timings of `f` after `warmup` calls, in milliseconds.
@@ -31,11 +31,12 @@ pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
 }
 
 /// One training step of the reference MLP 45 → 256 → 256 → 128 → 12 (MSE, Adam) at `batch`.
-pub fn mlp_train_step_ms(plain: &Device, activation: Activation, batch: usize) -> f64 {
+pub fn mlp_train_step_ms(plain: &Device, activation: Activation, batch: usize, precision: Precision) -> f64 {
     let device = plain.clone().autodiff();
     device.seed(0);
     let mut mlp = MlpConfig::new(POLICY_OBS, NUM_JOINTS)
         .with_activation(activation)
+        .with_precision(precision)
         .init(&device);
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let x = Tensor::<2>::random([batch, POLICY_OBS], Distribution::Uniform(-1.0, 1.0), &device);
@@ -69,12 +70,12 @@ pub fn activation_ms(plain: &Device) -> [f64; 3] {
 }
 
 /// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest.
-pub fn matmul_gflops(device: &Device) -> f64 {
+pub fn matmul_gflops(device: &Device, precision: Precision) -> f64 {
     device.seed(0);
     let a = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), device);
     let b = Tensor::<2>::random([256, 256], Distribution::Normal(0.0, 1.0), device);
     let ms = median_ms(3, 25, || {
-        std::hint::black_box(a.clone().matmul(b.clone()).into_data());
+        std::hint::black_box(precision.product(a.clone(), b.clone()).into_data());
     });
     2.0 * 4096.0 * 256.0 * 256.0 / (ms * 1e-3) / 1e9
 }
@@ -83,6 +84,7 @@ pub fn matmul_gflops(device: &Device) -> f64 {
 #[derive(Debug, Clone)]
 pub struct NetworkRow {
     pub backend: DeviceKind,
+    pub precision: Precision,
     /// GFLOP/s of one [4096, 256] × [256, 256] matrix product.
     pub matmul_gflops: f64,
     /// ms per MLP training step at B = 4096 with ELU (the paper's activation).
@@ -99,11 +101,33 @@ pub struct NetworkRow {
     pub discriminator_update: f64,
 }
 
+impl NetworkRow {
+    /// "flex, bf16": the backend and the precision of the products.
+    pub fn label(&self) -> String {
+        variant_label(self.backend, self.precision)
+    }
+}
+
+/// How bench tables name a backend with a precision.
+pub fn variant_label(backend: DeviceKind, precision: Precision) -> String {
+    let precision = match precision {
+        Precision::F32 => "f32",
+        Precision::Bf16 => "bf16",
+    };
+    format!("{}, {precision}", backend.name())
+}
+
 /// Measures the network side at `envs` parallel envs and `minibatch` samples per update, with
 /// the paper's networks, N_k skills and the MLP policy.
-pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize) -> Result<NetworkRow, DeviceError> {
+pub fn networks(
+    kind: DeviceKind,
+    precision: Precision,
+    envs: usize,
+    minibatch: usize,
+    n_skills: usize,
+) -> Result<NetworkRow, DeviceError> {
     let d_in = POLICY_OBS + n_skills;
-    let config = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS);
+    let config = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS).with_precision(precision);
     let plain = kind.open()?;
     let train_device = plain.clone().autodiff();
     train_device.seed(0);
@@ -134,7 +158,9 @@ pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize
     let columns = DiscriminatorSpec::preset("md")
         .and_then(|s| s.resolve(&ObsLayout::a1_motion()))
         .expect("md resolves");
-    let mut set = DiscriminatorSetConfig::new(columns, n_skills).init(&train_device);
+    let mut set = DiscriminatorSetConfig::new(columns, n_skills)
+        .with_precision(precision)
+        .init(&train_device);
     let mut disc_optim = AdamConfig::new().with_epsilon(1e-8).init();
     let motion = Tensor::<2>::random([minibatch, 33], Distribution::Normal(0.0, 1.0), &train_device);
     let ids: Vec<i64> = (0..minibatch).map(|i| (i % n_skills) as i64).collect();
@@ -147,9 +173,10 @@ pub fn networks(kind: DeviceKind, envs: usize, minibatch: usize, n_skills: usize
 
     Ok(NetworkRow {
         backend: kind,
-        matmul_gflops: matmul_gflops(&plain),
-        mlp_step_elu_ms: mlp_train_step_ms(&plain, Activation::Elu, 4096),
-        mlp_step_relu_ms: mlp_train_step_ms(&plain, Activation::Relu, 4096),
+        precision,
+        matmul_gflops: matmul_gflops(&plain, precision),
+        mlp_step_elu_ms: mlp_train_step_ms(&plain, Activation::Elu, 4096, precision),
+        mlp_step_relu_ms: mlp_train_step_ms(&plain, Activation::Relu, 4096, precision),
         activation_ms: activation_ms(&plain),
         inference: envs as f64 / (inference_ms * 1e-3),
         ppo_update: minibatch as f64 / (ppo_ms * 1e-3),

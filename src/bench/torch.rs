@@ -58,7 +58,7 @@ pub fn torch_reference(python: &Path, networks: &[NetworkRow]) -> Result<String,
     for n in networks {
         md.push_str(&format!(
             "- {}: MLP train step at B = 4096 {:.1} ms vs PyTorch {:.1} ms → {:.2}× PyTorch's time\n",
-            n.backend.name(),
+            n.label(),
             n.mlp_step_elu_ms,
             torch_ms,
             n.mlp_step_elu_ms / torch_ms

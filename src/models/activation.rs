@@ -3,10 +3,10 @@
 use burn::backend::Dispatch;
 use burn::nn::Linear;
 use burn::prelude::*;
-use burn::tensor::module::linear;
 use burn::tensor::{activation, DType};
 
 use super::fused::BiasActivationOps;
+use super::precision::Precision;
 
 /// The hidden nonlinearity, spelled `elu`, `relu` or `tanh` in configs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -31,11 +31,12 @@ impl Activation {
         }
     }
 
-    /// σ(x W + b) of one linear layer.
-    pub fn linear<const D: usize>(&self, layer: &Linear, x: Tensor<D>) -> Tensor<D> {
+    /// σ(x W + b) of one linear layer, x W computed in `precision`.
+    pub fn linear<const D: usize>(&self, layer: &Linear, x: Tensor<D>, precision: Precision) -> Tensor<D> {
+        let z = precision.product(x, layer.weight.val());
         match &layer.bias {
-            Some(bias) => self.biased(linear(x, layer.weight.val(), None), bias.val()),
-            None => self.composed(layer.forward(x)),
+            Some(bias) => self.biased(z, bias.val()),
+            None => self.composed(z),
         }
     }
 
@@ -74,7 +75,7 @@ mod tests {
                 Tensor::<2>::random([5000, 40], Distribution::Normal(0.0, 2.0), &device),
             ] {
                 let w = Tensor::<2>::random([x.dims()[0], 70], Distribution::Normal(0.0, 1.0), &device);
-                let ours = sigma.linear(&layer, x.clone());
+                let ours = sigma.linear(&layer, x.clone(), Precision::F32);
                 let theirs = sigma.composed(layer.forward(x.clone()));
                 assert!(max_abs_diff(ours.clone(), theirs.clone()) < 1e-5, "{sigma:?} values");
                 let g_ours = (ours * w.clone()).sum().backward();
@@ -90,7 +91,10 @@ mod tests {
                 }
             }
             let x3 = Tensor::<3>::random([4, 9, 40], Distribution::Normal(0.0, 2.0), &device);
-            let diff = max_abs_diff(sigma.linear(&layer, x3.clone()), sigma.composed(layer.forward(x3)));
+            let diff = max_abs_diff(
+                sigma.linear(&layer, x3.clone(), Precision::F32),
+                sigma.composed(layer.forward(x3)),
+            );
             assert!(diff < 1e-5, "{sigma:?}: 3-D values differ by {diff}");
         }
     }
@@ -123,7 +127,10 @@ mod tests {
                 device.seed(4);
                 let layer = LinearConfig::new(6, 5).init(&device);
                 let x = Tensor::<2>::random([7, 6], Distribution::Normal(0.0, 2.0), &device);
-                let diff = max_abs_diff(sigma.linear(&layer, x.clone()), sigma.composed(layer.forward(x)));
+                let diff = max_abs_diff(
+                    sigma.linear(&layer, x.clone(), Precision::F32),
+                    sigma.composed(layer.forward(x)),
+                );
                 assert!(diff < 1e-6, "{device:?} {sigma:?}: values differ by {diff}");
             }
         }

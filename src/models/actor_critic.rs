@@ -9,6 +9,7 @@ use super::activation::Activation;
 use super::gaussian::{gaussian_entropy, gaussian_log_prob};
 use super::mlp::{Mlp, MlpConfig};
 use super::moe::{ExpertWeighting, Moe, MoeConfig};
+use super::precision::Precision;
 
 /// The policy architecture of the paper's second ablation (Section V-B), spelled `mlp`, `moe`
 /// or `omoe` in configs and on the command line.
@@ -86,6 +87,9 @@ pub struct ActorCriticConfig {
     pub init_std: f64,
     #[config(default = "Activation::Elu")]
     pub activation: Activation,
+    /// Of the matrix products, in training and in rollouts.
+    #[config(default = "Precision::F32")]
+    pub precision: Precision,
 }
 
 #[derive(Module, Debug)]
@@ -116,7 +120,8 @@ impl ActorCriticConfig {
                 .with_normalize_features(self.normalize_features)
                 .with_weighting(self.weighting)
                 .with_tanh_mixture(self.tanh_mixture)
-                .with_activation(self.activation),
+                .with_activation(self.activation)
+                .with_precision(self.precision),
         )
     }
 
@@ -126,6 +131,7 @@ impl ActorCriticConfig {
                 MlpConfig::new(self.d_input(), self.d_action)
                     .with_hidden(self.actor_hidden.clone())
                     .with_activation(self.activation)
+                    .with_precision(self.precision)
                     .init(device),
             ),
             Some(moe) => PolicyTrunk::Moe(moe.init(device)),
@@ -133,6 +139,7 @@ impl ActorCriticConfig {
         let critic = MlpConfig::new(self.d_input(), 1)
             .with_hidden(self.critic_hidden.clone())
             .with_activation(self.activation)
+            .with_precision(self.precision)
             .init(device);
         let log_std = Tensor::<1>::full([self.d_action], self.init_std.ln(), device);
         ActorCritic {

@@ -6,6 +6,7 @@ use burn::tensor::activation;
 
 use super::activation::Activation;
 use super::mlp::{Mlp, MlpConfig};
+use super::precision::Precision;
 
 #[derive(Config, Debug)]
 pub struct DiscriminatorSetConfig {
@@ -18,6 +19,8 @@ pub struct DiscriminatorSetConfig {
     pub hidden: Vec<usize>,
     #[config(default = "Activation::Elu")]
     pub activation: Activation,
+    #[config(default = "Precision::F32")]
+    pub precision: Precision,
 }
 
 /// Which columns of o^m a discriminator reads.
@@ -88,6 +91,7 @@ impl DiscriminatorSetConfig {
                 net: MlpConfig::new(cols.len(), self.n_skills)
                     .with_hidden(self.hidden.clone())
                     .with_activation(self.activation)
+                    .with_precision(self.precision)
                     .init(device),
                 columns: Columns::new(cols),
             })

@@ -149,7 +149,7 @@ fn owned_f32(mut tensor: FlexTensor) -> FlexTensor {
 }
 
 /// The values of a tensor as one contiguous f32 slice (a copy only when strided).
-fn contiguous_f32(tensor: FlexTensor) -> FlexTensor {
+pub(super) fn contiguous_f32(tensor: FlexTensor) -> FlexTensor {
     if tensor.as_slice::<f32>().is_some() {
         tensor
     } else {

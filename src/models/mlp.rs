@@ -5,6 +5,7 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 
 use super::activation::Activation;
+use super::precision::Precision;
 
 #[derive(Config, Debug)]
 pub struct MlpConfig {
@@ -14,6 +15,8 @@ pub struct MlpConfig {
     pub hidden: Vec<usize>,
     #[config(default = "Activation::Elu")]
     pub activation: Activation,
+    #[config(default = "Precision::F32")]
+    pub precision: Precision,
 }
 
 /// y = W_L σ(… σ(W_1 x + b_1) …) + b_L: the activation after every layer but the last.
@@ -22,6 +25,8 @@ pub struct Mlp {
     layers: Vec<Linear>,
     #[module(skip)]
     activation: Activation,
+    #[module(skip)]
+    precision: Precision,
 }
 
 impl MlpConfig {
@@ -37,6 +42,7 @@ impl MlpConfig {
         Mlp {
             layers,
             activation: self.activation,
+            precision: self.precision,
         }
     }
 }
@@ -46,9 +52,9 @@ impl Mlp {
         let last = self.layers.len() - 1;
         self.layers.iter().enumerate().fold(x, |h, (i, layer)| {
             if i < last {
-                self.activation.linear(layer, h)
+                self.activation.linear(layer, h, self.precision)
             } else {
-                layer.forward(h)
+                self.precision.linear(layer, h)
             }
         })
     }

@@ -3,6 +3,7 @@
 
 mod activation;
 mod actor_critic;
+mod bf16_gemm;
 mod discriminator;
 mod discriminator_spec;
 mod fused;
@@ -11,6 +12,7 @@ mod gram_schmidt;
 mod mlp;
 mod moe;
 mod params;
+mod precision;
 
 pub use activation::Activation;
 pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
@@ -22,3 +24,4 @@ pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
 pub use mlp::{Mlp, MlpConfig};
 pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
 pub use params::{params_markdown, policy_params, PolicyParams};
+pub use precision::{Bf16MatmulOps, Precision};

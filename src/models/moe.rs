@@ -11,6 +11,7 @@ use burn::tensor::activation;
 
 use super::activation::Activation;
 use super::gram_schmidt::gram_schmidt;
+use super::precision::Precision;
 
 /// How the task encoder T weighs the experts, spelled `softmax` or `skill_linear` in configs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -55,6 +56,8 @@ pub struct MoeConfig {
     pub tanh_mixture: bool,
     #[config(default = "Activation::Elu")]
     pub activation: Activation,
+    #[config(default = "Precision::F32")]
+    pub precision: Precision,
 }
 
 /// N_e linear layers applied side by side: x [E, B, in] → [E, B, out], one batched product.
@@ -77,13 +80,13 @@ impl ExpertLayer {
         }
     }
 
-    fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        x.matmul(self.weight.val()) + self.bias.val()
+    fn forward(&self, x: Tensor<3>, precision: Precision) -> Tensor<3> {
+        precision.batched_product(x, self.weight.val()) + self.bias.val()
     }
 
     /// σ(x W + b), the activation fused with the bias where it can be.
-    fn forward_activated(&self, x: Tensor<3>, activation: Activation) -> Tensor<3> {
-        activation.biased(x.matmul(self.weight.val()), self.bias.val())
+    fn forward_activated(&self, x: Tensor<3>, activation: Activation, precision: Precision) -> Tensor<3> {
+        activation.biased(precision.batched_product(x, self.weight.val()), self.bias.val())
     }
 }
 
@@ -103,6 +106,8 @@ pub struct Moe {
     weighting: ExpertWeighting,
     #[module(skip)]
     activation: Activation,
+    #[module(skip)]
+    precision: Precision,
 }
 
 impl MoeConfig {
@@ -129,6 +134,7 @@ impl MoeConfig {
             tanh_mixture: self.tanh_mixture,
             weighting: self.weighting,
             activation: self.activation,
+            precision: self.precision,
         }
     }
 }
@@ -149,15 +155,15 @@ impl Moe {
         let [batch, d_input] = x.dims();
         let e = self.n_experts;
         // u_i = E_i(o^p, k): every expert's hidden layers as one batched product per depth.
-        let h = self.activation.linear(&self.expert_input, x.clone());
+        let h = self.activation.linear(&self.expert_input, x.clone(), self.precision);
         let width = h.dims()[1] / e;
         let mut h3 = h.reshape([batch, e, width]).swap_dims(0, 1); // [E, B, h₀]
         let last = self.expert_layers.len() - 1;
         for (i, layer) in self.expert_layers.iter().enumerate() {
             h3 = if i < last {
-                layer.forward_activated(h3, self.activation)
+                layer.forward_activated(h3, self.activation, self.precision)
             } else {
-                layer.forward(h3)
+                layer.forward(h3, self.precision)
             };
         }
         let experts = h3.swap_dims(0, 1); // [B, E, F]
@@ -168,10 +174,10 @@ impl Moe {
         };
         // α = T(o^p, k)
         let weights = match self.weighting {
-            ExpertWeighting::Softmax => activation::softmax(self.task_encoder.forward(x), 1),
+            ExpertWeighting::Softmax => activation::softmax(self.precision.linear(&self.task_encoder, x), 1),
             ExpertWeighting::SkillLinear => {
                 let skill = x.slice(s![.., d_input - self.n_skills..d_input]);
-                self.task_encoder.forward(skill)
+                self.precision.linear(&self.task_encoder, skill)
             }
         };
         MoeFeatures {
@@ -193,6 +199,6 @@ impl Moe {
         } else {
             mixture
         };
-        self.head.forward(mixture)
+        self.precision.linear(&self.head, mixture)
     }
 }

@@ -1,0 +1,289 @@
+//! Where the networks' matrix products are computed: in f32, or mixed precision as large-model
+//! training does it — f32 master weights, optimizer state, element-wise work and losses, and
+//! each linear layer's three products (forward X W, backward ∂Y Wᵀ and Xᵀ ∂Y) on bf16 operands
+//! with f32 accumulation (`bf16_gemm`).
+//!
+//! The bf16 product is one burn backend op with its own backward, on the Flex backend and its
+//! autodiff wrapper, where the CPU has AVX-512-BF16; everywhere else `Precision::Bf16` computes
+//! what `Precision::F32` does.
+
+use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{backend_extension, Autodiff, Backend, Dispatch, Flex, TensorMetadata};
+use burn::nn::Linear;
+use burn::prelude::*;
+use burn::tensor::module::linear;
+use burn::tensor::{DType, Shape};
+
+use super::bf16_gemm::{self, Operand};
+use super::fused::contiguous_f32;
+
+/// The precision of the matrix products (`[train] precision`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Everything in f32.
+    #[default]
+    F32,
+    /// bf16 operands, f32 accumulation, for every linear layer's products.
+    Bf16,
+}
+
+impl Precision {
+    /// Whether this precision's products run as asked on this CPU (bf16 needs AVX-512-BF16).
+    pub fn runs_here(&self) -> bool {
+        match self {
+            Precision::F32 => true,
+            Precision::Bf16 => bf16_gemm::available(),
+        }
+    }
+
+    fn bf16_on<const D: usize>(&self, x: &Tensor<D>) -> bool {
+        *self == Precision::Bf16 && x.device() == Device::flex() && x.dtype() == DType::F32 && bf16_gemm::available()
+    }
+
+    /// x W for x [.., M, K] and W [K, N].
+    pub fn product<const D: usize>(&self, x: Tensor<D>, w: Tensor<2>) -> Tensor<D> {
+        if self.bf16_on(&x) && w.dtype() == DType::F32 {
+            Tensor::from_dispatch(<Dispatch as Bf16MatmulOps>::bf16_matmul(
+                x.into_dispatch(),
+                w.into_dispatch(),
+            ))
+        } else {
+            linear(x, w, None)
+        }
+    }
+
+    /// x_g W_g for every g: x [G, M, K], W [G, K, N] (the experts of one layer, side by side).
+    pub fn batched_product(&self, x: Tensor<3>, w: Tensor<3>) -> Tensor<3> {
+        if self.bf16_on(&x) && w.dtype() == DType::F32 {
+            Tensor::from_dispatch(<Dispatch as Bf16MatmulOps>::bf16_matmul(
+                x.into_dispatch(),
+                w.into_dispatch(),
+            ))
+        } else {
+            x.matmul(w)
+        }
+    }
+
+    /// x W + b of one linear layer.
+    pub fn linear<const D: usize>(&self, layer: &Linear, x: Tensor<D>) -> Tensor<D> {
+        let y = self.product(x, layer.weight.val());
+        match &layer.bias {
+            Some(bias) => y + bias.val().unsqueeze::<D>(),
+            None => y,
+        }
+    }
+}
+
+/// lhs · rhs with bf16 operands and f32 accumulation: lhs [.., M, K] with rhs [K, N] (shared by
+/// every leading index), or lhs [G, M, K] with rhs [G, K, N] (one per group).
+#[backend_extension(Flex, Autodiff)]
+pub trait Bf16MatmulOps: Backend {
+    fn bf16_matmul(lhs: FloatTensor<Self>, rhs: FloatTensor<Self>) -> FloatTensor<Self>;
+}
+
+/// The gradients of `bf16_matmul`: ∂lhs = ∂out · rhsᵀ, ∂rhs = lhsᵀ · ∂out, both in bf16.
+pub trait Bf16MatmulBackward: Backend {
+    fn bf16_matmul_backward(
+        lhs: FloatTensor<Self>,
+        rhs: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>);
+}
+
+/// The sizes of one `bf16_matmul`: groups G, rows M per group, K, N.
+struct ProductShape {
+    groups: usize,
+    m: usize,
+    k: usize,
+    n: usize,
+}
+
+impl ProductShape {
+    fn of(lhs: &Shape, rhs: &Shape) -> Self {
+        let (r, l) = (rhs.as_slice(), lhs.as_slice());
+        assert!(
+            matches!(r.len(), 2 | 3) && l.len() >= 2 && l[l.len() - 1] == r[r.len() - 2],
+            "bf16_matmul: lhs {l:?} and rhs {r:?} do not chain"
+        );
+        let (k, n) = (r[r.len() - 2], r[r.len() - 1]);
+        let groups = if r.len() == 3 { r[0] } else { 1 };
+        assert!(
+            r.len() == 2 || (l.len() == 3 && l[0] == groups),
+            "bf16_matmul: a per-group rhs {r:?} needs lhs [G, M, K], got {l:?}"
+        );
+        let m = lhs.num_elements() / (groups * k).max(1);
+        Self { groups, m, k, n }
+    }
+}
+
+fn f32_values(tensor: FlexTensor) -> (FlexTensor, Shape) {
+    let shape = tensor.shape();
+    (contiguous_f32(tensor), shape)
+}
+
+fn flex_tensor(values: Vec<f32>, shape: Shape) -> FlexTensor {
+    FlexTensor::from_data(burn::tensor::TensorData::new(values, shape))
+}
+
+impl Bf16MatmulOps for Flex {
+    fn bf16_matmul(lhs: FlexTensor, rhs: FlexTensor) -> FlexTensor {
+        let ((lhs, lhs_shape), (rhs, rhs_shape)) = (f32_values(lhs), f32_values(rhs));
+        let s = ProductShape::of(&lhs_shape, &rhs_shape);
+        let (a, b) = (lhs.as_slice::<f32>().expect("f32"), rhs.as_slice::<f32>().expect("f32"));
+        let mut out = Vec::with_capacity(s.groups * s.m * s.n);
+        for g in 0..s.groups {
+            let x = Operand::new(&a[g * s.m * s.k..(g + 1) * s.m * s.k], s.m, s.k);
+            let w = Operand::new(&b[g * s.k * s.n..(g + 1) * s.k * s.n], s.k, s.n);
+            out.extend(bf16_gemm::gemm(x, w));
+        }
+        let mut dims = lhs_shape.as_slice().to_vec();
+        *dims.last_mut().expect("lhs has rows and columns") = s.n;
+        flex_tensor(out, Shape::from(dims))
+    }
+}
+
+impl Bf16MatmulBackward for Flex {
+    fn bf16_matmul_backward(lhs: FlexTensor, rhs: FlexTensor, grad: FlexTensor) -> (FlexTensor, FlexTensor) {
+        let ((lhs, lhs_shape), (rhs, rhs_shape)) = (f32_values(lhs), f32_values(rhs));
+        let s = ProductShape::of(&lhs_shape, &rhs_shape);
+        let (grad, _) = f32_values(grad);
+        let (x, w, dy) = (
+            lhs.as_slice::<f32>().expect("f32"),
+            rhs.as_slice::<f32>().expect("f32"),
+            grad.as_slice::<f32>().expect("f32"),
+        );
+        let (mut grad_lhs, mut grad_rhs) = (Vec::with_capacity(x.len()), Vec::with_capacity(w.len()));
+        for g in 0..s.groups {
+            let x = &x[g * s.m * s.k..(g + 1) * s.m * s.k];
+            let w = &w[g * s.k * s.n..(g + 1) * s.k * s.n];
+            let dy = &dy[g * s.m * s.n..(g + 1) * s.m * s.n];
+            // ∂X = ∂Y Wᵀ (M × N · N × K) and ∂W = Xᵀ ∂Y (K × M · M × N).
+            grad_lhs.extend(bf16_gemm::gemm(
+                Operand::new(dy, s.m, s.n),
+                Operand::transpose_of(w, s.k, s.n),
+            ));
+            grad_rhs.extend(bf16_gemm::gemm(
+                Operand::transpose_of(x, s.m, s.k),
+                Operand::new(dy, s.m, s.n),
+            ));
+        }
+        (flex_tensor(grad_lhs, lhs_shape), flex_tensor(grad_rhs, rhs_shape))
+    }
+}
+
+#[derive(Debug)]
+struct Bf16Matmul;
+
+impl<B: Backend + Bf16MatmulBackward> Backward<B, 2> for Bf16Matmul {
+    /// The operands.
+    type State = (B::FloatTensorPrimitive, B::FloatTensorPrimitive);
+
+    fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let [lhs_node, rhs_node] = ops.parents;
+        let (lhs, rhs) = ops.state;
+        let (grad_lhs, grad_rhs) = B::bf16_matmul_backward(lhs, rhs, grads.consume::<B>(&ops.node));
+        if let Some(node) = lhs_node {
+            grads.register::<B>(node.id, grad_lhs);
+        }
+        if let Some(node) = rhs_node {
+            grads.register::<B>(node.id, grad_rhs);
+        }
+    }
+}
+
+impl<B: Backend + Bf16MatmulOps + Bf16MatmulBackward, C: CheckpointStrategy> Bf16MatmulOps for Autodiff<B, C> {
+    fn bf16_matmul(lhs: FloatTensor<Self>, rhs: FloatTensor<Self>) -> FloatTensor<Self> {
+        let ((lhs, lhs_node), (rhs, rhs_node)) = (lhs.into_parts(), rhs.into_parts());
+        let out = B::bf16_matmul(lhs.clone(), rhs.clone());
+        match Bf16Matmul.prepare::<C>([lhs_node, rhs_node]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => prep.finish((lhs, rhs), out),
+            OpsKind::UnTracked(prep) => prep.finish(out),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    fn values<const D: usize>(x: Tensor<D>) -> Vec<f32> {
+        x.into_data().try_into_vec::<f32>().unwrap()
+    }
+
+    /// max |a − b| / max |b|.
+    fn relative_error(a: &[f32], b: &[f32]) -> f64 {
+        let scale = b.iter().map(|v| v.abs() as f64).fold(0.0, f64::max);
+        let worst = a.iter().zip(b).map(|(x, y)| (x - y).abs() as f64).fold(0.0, f64::max);
+        worst / scale
+    }
+
+    /// Forward values and the gradients of both operands, in f32 and in bf16, through a loss
+    /// that weighs every output differently.
+    fn both_precisions(lhs: [usize; 3], rhs: Vec<usize>) -> [(Vec<f32>, Vec<f32>, Vec<f32>); 2] {
+        let device = Device::flex().autodiff();
+        device.seed(11);
+        let x0 = Tensor::<3>::random(lhs, Distribution::Uniform(-1.0, 1.0), &device);
+        let w3 = rhs.len() == 3;
+        let w0: Tensor<3> = if w3 {
+            Tensor::random([rhs[0], rhs[1], rhs[2]], Distribution::Uniform(-1.0, 1.0), &device)
+        } else {
+            Tensor::random([1, rhs[0], rhs[1]], Distribution::Uniform(-1.0, 1.0), &device)
+        };
+        let weights = Tensor::<3>::random([lhs[0], lhs[1], *rhs.last().unwrap()], Distribution::Default, &device);
+        [Precision::F32, Precision::Bf16].map(|p| {
+            let x = x0.clone().detach().require_grad();
+            let w = w0.clone().detach().require_grad();
+            let y = if w3 {
+                p.batched_product(x.clone(), w.clone())
+            } else {
+                p.product(x.clone(), w.clone().squeeze_dim::<2>(0))
+            };
+            let grads = (y.clone() * weights.clone()).sum().backward();
+            let gx = x.grad(&grads).expect("x has a gradient");
+            let gw = w.grad(&grads).expect("w has a gradient");
+            (values(y.inner()), values(gx), values(gw))
+        })
+    }
+
+    #[test]
+    fn bf16_products_and_gradients_agree_with_f32_within_bf16_precision() {
+        if !Precision::Bf16.runs_here() {
+            eprintln!("skipped: this CPU has no AVX-512-BF16");
+            return;
+        }
+        // A shared weight over a batch of rows (a linear layer), and one weight per group (experts).
+        for (lhs, rhs) in [([2, 300, 61], vec![61, 96]), ([6, 200, 64], vec![6, 64, 40])] {
+            let [(y32, gx32, gw32), (y16, gx16, gw16)] = both_precisions(lhs, rhs.clone());
+            for (what, got, want) in [("y", &y16, &y32), ("∂x", &gx16, &gx32), ("∂w", &gw16, &gw32)] {
+                let error = relative_error(got, want);
+                // Operands rounded to 8 significant bits: 2⁻⁸ relative error each, far less on
+                // sums of many terms of random sign. Zero error would mean bf16 was not used.
+                assert!(
+                    error < 2f64.powi(-8),
+                    "{what} of {lhs:?} · {rhs:?}: relative error {error}"
+                );
+                assert!(
+                    error > 1e-6,
+                    "{what} of {lhs:?} · {rhs:?}: no bf16 rounding seen ({error})"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn f32_precision_is_burns_matmul() {
+        let device = Device::flex();
+        let x = Tensor::<2>::random([5, 7], Distribution::Default, &device);
+        let w = Tensor::<2>::random([7, 3], Distribution::Default, &device);
+        assert_eq!(
+            values(Precision::F32.product(x.clone(), w.clone())),
+            values(x.matmul(w))
+        );
+    }
+}
