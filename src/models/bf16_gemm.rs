@@ -17,8 +17,9 @@ use rayon::prelude::*;
 const NR: usize = 32;
 /// Rows of C per register tile.
 const MR: usize = 12;
-/// Rows of C per parallel task.
-const ROWS_PER_TASK: usize = 8 * MR;
+/// Pairs of k per pass over a B block: 128 pairs × 32 columns × 4 bytes = 16 KiB, which stays in
+/// L1 while every row tile of the task reads it.
+const KC: usize = 128;
 
 /// A logical `rows × cols` view of f32 values: row-major, or the transpose of a row-major
 /// `cols × rows` matrix.
@@ -97,12 +98,22 @@ pub fn gemm(a: Operand, b: Operand) -> Vec<f32> {
     let a_pairs = unsafe { x86::pack_a(a) };
     let b_blocks = unsafe { x86::pack_b(b) };
     let kp = a.cols.div_ceil(2);
-    c.par_chunks_mut(ROWS_PER_TASK * n)
+    let rows_per_task = rows_per_task(m);
+    c.par_chunks_mut(rows_per_task * n)
         .enumerate()
         .for_each(|(task, c_rows)| unsafe {
-            x86::multiply_rows(&a_pairs, task * ROWS_PER_TASK, kp, &b_blocks, c_rows, n)
+            x86::multiply_rows(&a_pairs, task * rows_per_task, kp, &b_blocks, c_rows, n)
         });
     c
+}
+
+/// Rows of C per parallel task, whole register tiles: one task per thread, as every task reads
+/// all of B, and four per thread for tall products, where the reads are few beside the work and
+/// more tasks even out the threads' loads.
+fn rows_per_task(m: usize) -> usize {
+    let tasks_per_thread = if m >= 2048 { 4 } else { 1 };
+    let tasks = rayon::current_num_threads() * tasks_per_thread;
+    m.div_ceil(tasks).div_ceil(MR) * MR
 }
 
 /// A packed for the kernel: pair p of row i at `words[i * row_stride + p * pair_stride]`.
@@ -237,24 +248,27 @@ mod x86 {
     pub(super) unsafe fn multiply_rows(a: &PackedA, first: usize, kp: usize, b: &[u32], c_rows: &mut [f32], n: usize) {
         let rows = c_rows.len() / n;
         for j in 0..n.div_ceil(NR) {
-            let mut r = 0;
-            while r < rows {
-                let tile = Tile {
-                    a: a.words.as_ptr().add((first + r) * a.row_stride),
-                    row_stride: a.row_stride,
-                    pair_stride: a.pair_stride,
-                    pairs: kp,
-                    b: b.as_ptr().add(j * kp * NR),
-                    c: c_rows.as_mut_ptr().add(r * n + j * NR),
-                    c_stride: n,
-                    width: (n - j * NR).min(NR),
-                };
-                r += match rows - r {
-                    MR.. => tile_kernel::<MR>(tile),
-                    8.. => tile_kernel::<8>(tile),
-                    4.. => tile_kernel::<4>(tile),
-                    _ => tile_kernel::<1>(tile),
-                };
+            for p0 in (0..kp).step_by(KC) {
+                let mut r = 0;
+                while r < rows {
+                    let tile = Tile {
+                        a: a.words.as_ptr().add((first + r) * a.row_stride + p0 * a.pair_stride),
+                        row_stride: a.row_stride,
+                        pair_stride: a.pair_stride,
+                        pairs: (kp - p0).min(KC),
+                        b: b.as_ptr().add((j * kp + p0) * NR),
+                        c: c_rows.as_mut_ptr().add(r * n + j * NR),
+                        c_stride: n,
+                        width: (n - j * NR).min(NR),
+                        accumulate: p0 > 0,
+                    };
+                    r += match rows - r {
+                        MR.. => tile_kernel::<MR>(tile),
+                        8.. => tile_kernel::<8>(tile),
+                        4.. => tile_kernel::<4>(tile),
+                        _ => tile_kernel::<1>(tile),
+                    };
+                }
             }
         }
     }
@@ -272,13 +286,25 @@ mod x86 {
         c_stride: usize,
         /// Columns of C stored (≤ NR).
         width: usize,
+        /// Add to C (a later range of k) rather than overwrite it.
+        accumulate: bool,
     }
 
     /// One R × NR tile of C: Σ_p A[r, pair p] · B[pair p, c]. Returns R.
     #[inline]
     #[target_feature(enable = "avx512f,avx512bf16")]
     unsafe fn tile_kernel<const R: usize>(t: Tile) -> usize {
+        let (left, right) = (lanes(t.width), lanes(t.width.saturating_sub(16)));
         let mut acc = [[_mm512_setzero_ps(); 2]; R];
+        if t.accumulate {
+            for (r, acc) in acc.iter_mut().enumerate() {
+                let row = t.c.add(r * t.c_stride);
+                *acc = [
+                    _mm512_maskz_loadu_ps(left, row),
+                    _mm512_maskz_loadu_ps(right, row.add(16)),
+                ];
+            }
+        }
         for p in 0..t.pairs {
             let b0: __m512bh = std::mem::transmute(_mm512_loadu_si512(t.b.add(p * NR) as *const _));
             let b1: __m512bh = std::mem::transmute(_mm512_loadu_si512(t.b.add(p * NR + 16) as *const _));
@@ -289,7 +315,6 @@ mod x86 {
                 acc[1] = _mm512_dpbf16_ps(acc[1], pair, b1);
             }
         }
-        let (left, right) = (lanes(t.width), lanes(t.width.saturating_sub(16)));
         for (r, acc) in acc.iter().enumerate() {
             let row = t.c.add(r * t.c_stride);
             _mm512_mask_storeu_ps(row, left, acc[0]);
@@ -367,6 +392,7 @@ mod tests {
             (100, 256, 12),
             (5, 300, 64),
             (130, 2, 31),
+            (20, 1100, 40),
         ] {
             let (a, b) = (random(m * k, &mut rng), random(k * n, &mut rng));
             for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {

@@ -3,7 +3,7 @@
 
 mod activation;
 mod actor_critic;
-mod bf16_gemm;
+pub mod bf16_gemm;
 mod discriminator;
 mod discriminator_spec;
 mod fused;

@@ -21,6 +21,9 @@ use burn::tensor::{DType, Shape};
 use super::bf16_gemm::{self, Operand};
 use super::fused::contiguous_f32;
 
+/// The narrowest product output that runs in bf16.
+const MIN_BF16_COLUMNS: usize = 32;
+
 /// The precision of the matrix products (`[train] precision`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -41,13 +44,21 @@ impl Precision {
         }
     }
 
-    fn bf16_on<const D: usize>(&self, x: &Tensor<D>) -> bool {
-        *self == Precision::Bf16 && x.device() == Device::flex() && x.dtype() == DType::F32 && bf16_gemm::available()
+    /// Whether x W runs in bf16: asked for, on flex, in f32, and wide enough (N ≥ 32, one
+    /// register tile) that the kernel's 32-column tiles are not mostly padding — the narrow heads
+    /// (actions, values, skill logits) cost little and stay f32.
+    fn bf16_for<const D: usize, const DW: usize>(&self, x: &Tensor<D>, w: &Tensor<DW>) -> bool {
+        *self == Precision::Bf16
+            && x.device() == Device::flex()
+            && x.dtype() == DType::F32
+            && w.dtype() == DType::F32
+            && w.dims()[DW - 1] >= MIN_BF16_COLUMNS
+            && bf16_gemm::available()
     }
 
     /// x W for x [.., M, K] and W [K, N].
     pub fn product<const D: usize>(&self, x: Tensor<D>, w: Tensor<2>) -> Tensor<D> {
-        if self.bf16_on(&x) && w.dtype() == DType::F32 {
+        if self.bf16_for(&x, &w) {
             Tensor::from_dispatch(<Dispatch as Bf16MatmulOps>::bf16_matmul(
                 x.into_dispatch(),
                 w.into_dispatch(),
@@ -59,7 +70,7 @@ impl Precision {
 
     /// x_g W_g for every g: x [G, M, K], W [G, K, N] (the experts of one layer, side by side).
     pub fn batched_product(&self, x: Tensor<3>, w: Tensor<3>) -> Tensor<3> {
-        if self.bf16_on(&x) && w.dtype() == DType::F32 {
+        if self.bf16_for(&x, &w) {
             Tensor::from_dispatch(<Dispatch as Bf16MatmulOps>::bf16_matmul(
                 x.into_dispatch(),
                 w.into_dispatch(),
@@ -86,13 +97,15 @@ pub trait Bf16MatmulOps: Backend {
     fn bf16_matmul(lhs: FloatTensor<Self>, rhs: FloatTensor<Self>) -> FloatTensor<Self>;
 }
 
-/// The gradients of `bf16_matmul`: ∂lhs = ∂out · rhsᵀ, ∂rhs = lhsᵀ · ∂out, both in bf16.
+/// The gradients of `bf16_matmul` that are `wanted` (lhs, rhs): ∂lhs = ∂out · rhsᵀ and
+/// ∂rhs = lhsᵀ · ∂out, both in bf16.
 pub trait Bf16MatmulBackward: Backend {
     fn bf16_matmul_backward(
         lhs: FloatTensor<Self>,
         rhs: FloatTensor<Self>,
         grad: FloatTensor<Self>,
-    ) -> (FloatTensor<Self>, FloatTensor<Self>);
+        wanted: (bool, bool),
+    ) -> (Option<FloatTensor<Self>>, Option<FloatTensor<Self>>);
 }
 
 /// The sizes of one `bf16_matmul`: groups G, rows M per group, K, N.
@@ -148,7 +161,12 @@ impl Bf16MatmulOps for Flex {
 }
 
 impl Bf16MatmulBackward for Flex {
-    fn bf16_matmul_backward(lhs: FlexTensor, rhs: FlexTensor, grad: FlexTensor) -> (FlexTensor, FlexTensor) {
+    fn bf16_matmul_backward(
+        lhs: FlexTensor,
+        rhs: FlexTensor,
+        grad: FlexTensor,
+        (want_lhs, want_rhs): (bool, bool),
+    ) -> (Option<FlexTensor>, Option<FlexTensor>) {
         let ((lhs, lhs_shape), (rhs, rhs_shape)) = (f32_values(lhs), f32_values(rhs));
         let s = ProductShape::of(&lhs_shape, &rhs_shape);
         let (grad, _) = f32_values(grad);
@@ -163,16 +181,23 @@ impl Bf16MatmulBackward for Flex {
             let w = &w[g * s.k * s.n..(g + 1) * s.k * s.n];
             let dy = &dy[g * s.m * s.n..(g + 1) * s.m * s.n];
             // ∂X = ∂Y Wᵀ (M × N · N × K) and ∂W = Xᵀ ∂Y (K × M · M × N).
-            grad_lhs.extend(bf16_gemm::gemm(
-                Operand::new(dy, s.m, s.n),
-                Operand::transpose_of(w, s.k, s.n),
-            ));
-            grad_rhs.extend(bf16_gemm::gemm(
-                Operand::transpose_of(x, s.m, s.k),
-                Operand::new(dy, s.m, s.n),
-            ));
+            if want_lhs {
+                grad_lhs.extend(bf16_gemm::gemm(
+                    Operand::new(dy, s.m, s.n),
+                    Operand::transpose_of(w, s.k, s.n),
+                ));
+            }
+            if want_rhs {
+                grad_rhs.extend(bf16_gemm::gemm(
+                    Operand::transpose_of(x, s.m, s.k),
+                    Operand::new(dy, s.m, s.n),
+                ));
+            }
         }
-        (flex_tensor(grad_lhs, lhs_shape), flex_tensor(grad_rhs, rhs_shape))
+        (
+            want_lhs.then(|| flex_tensor(grad_lhs, lhs_shape)),
+            want_rhs.then(|| flex_tensor(grad_rhs, rhs_shape)),
+        )
     }
 }
 
@@ -186,12 +211,14 @@ impl<B: Backend + Bf16MatmulBackward> Backward<B, 2> for Bf16Matmul {
     fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let [lhs_node, rhs_node] = ops.parents;
         let (lhs, rhs) = ops.state;
-        let (grad_lhs, grad_rhs) = B::bf16_matmul_backward(lhs, rhs, grads.consume::<B>(&ops.node));
-        if let Some(node) = lhs_node {
-            grads.register::<B>(node.id, grad_lhs);
+        let wanted = (lhs_node.is_some(), rhs_node.is_some());
+        let grad = grads.consume::<B>(&ops.node);
+        let (grad_lhs, grad_rhs) = B::bf16_matmul_backward(lhs, rhs, grad, wanted);
+        if let (Some(node), Some(g)) = (lhs_node, grad_lhs) {
+            grads.register::<B>(node.id, g);
         }
-        if let Some(node) = rhs_node {
-            grads.register::<B>(node.id, grad_rhs);
+        if let (Some(node), Some(g)) = (rhs_node, grad_rhs) {
+            grads.register::<B>(node.id, g);
         }
     }
 }
