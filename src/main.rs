@@ -210,8 +210,9 @@ struct BenchArgs {
     /// Where to write the markdown tables.
     #[arg(long, default_value = "results/bench.md")]
     out: PathBuf,
-    /// A Python with PyTorch: also run the reference training step
-    /// (../shared/reference/torch_mlp_step.py, B = 4096) in this run, for the ratio.
+    /// A Python with PyTorch: also run the reference training step in f32
+    /// (../shared/reference/torch_mlp_step.py) and with bf16 autocast
+    /// (scripts/torch_mlp_step_autocast.py), B = 4096, in this run, for the ratios.
     #[arg(long)]
     torch: Option<PathBuf>,
 }

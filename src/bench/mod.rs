@@ -263,6 +263,9 @@ pub fn network_flops_per_env_step(config: &crate::config::Config, policy_weights
 
 /// Env-steps/s of the training loop (the second of two iterations, after warm-up) with
 /// `base`'s settings at `num_envs` envs on `backend`.
+/// Iterations measured per loop row, after one warm-up; the row is the median one.
+pub const LOOP_ITERATIONS: usize = 3;
+
 pub fn training_loop(
     base: &crate::config::Config,
     backend: crate::algo::DeviceKind,
@@ -274,8 +277,12 @@ pub fn training_loop(
     config.train.device = backend;
     config.train.precision = precision;
     let mut trainer = crate::a1_training::a1_trainer(&config)?;
-    trainer.train_iteration()?;
-    let s = trainer.train_iteration()?;
+    trainer.train_iteration()?; // warm-up: allocations, first-touch of buffers
+    let mut measured = (0..LOOP_ITERATIONS)
+        .map(|_| trainer.train_iteration())
+        .collect::<Result<Vec<_>, _>>()?;
+    measured.sort_by(|a, b| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
+    let s = &measured[LOOP_ITERATIONS / 2];
     let policy_weights = burn::module::Module::num_params(trainer.model()) as f64;
     let disc_weights = burn::module::Module::num_params(trainer.discriminators()) as f64;
     Ok(LoopRow {
@@ -326,7 +333,7 @@ pub fn networks_markdown(
     }
     let _ = writeln!(
         md,
-        "\n## The whole training loop ({config_label}; env-steps/s, second iteration)\n"
+        "\n## The whole training loop ({config_label}; env-steps/s, the median of {LOOP_ITERATIONS} iterations after one warm-up)\n"
     );
     let _ = writeln!(
         md,

@@ -17,13 +17,19 @@ pub enum TorchError {
         script: PathBuf,
         stderr: String,
     },
-    #[error("the reference script printed no `train B=  4096` line")]
+    #[error("a PyTorch reference script printed no `train B=  4096` line")]
     Output,
 }
 
-/// Runs the PyTorch side of the MLP training step and states the ratio to ours, as markdown.
-pub fn torch_reference(python: &Path, networks: &[NetworkRow]) -> Result<String, TorchError> {
-    let script = Path::new("../shared/reference/torch_mlp_step.py");
+/// The PyTorch scripts, each timing the same MLP training step: in f32 (the shared reference)
+/// and under bf16 autocast (this project's).
+const SCRIPTS: [(&str, &str); 2] = [
+    ("f32", "../shared/reference/torch_mlp_step.py"),
+    ("bf16 autocast", "scripts/torch_mlp_step_autocast.py"),
+];
+
+/// Runs one script at B = 4096: its output and the train step's milliseconds.
+fn run_script(python: &Path, script: &Path) -> Result<(String, f64), TorchError> {
     if !script.exists() {
         return Err(TorchError::Script(script.to_path_buf()));
     }
@@ -43,25 +49,35 @@ pub fn torch_reference(python: &Path, networks: &[NetworkRow]) -> Result<String,
         });
     }
     let text = String::from_utf8_lossy(&output.stdout).to_string();
-    let torch_ms: f64 = text
+    let ms = text
         .lines()
         .find(|l| l.starts_with("train B=  4096"))
         .and_then(|l| l.split_whitespace().nth(3))
         .and_then(|v| v.parse().ok())
         .ok_or(TorchError::Output)?;
-    let mut md = format!(
-        "\n## PyTorch reference, same run (`{} {} 4096`)\n\n```\n{}```\n\n",
-        python.display(),
-        script.display(),
-        text
-    );
+    Ok((text, ms))
+}
+
+/// Runs the PyTorch side of the MLP training step, in f32 and with bf16 autocast, and states the
+/// ratio of each of ours to each, as markdown.
+pub fn torch_reference(python: &Path, networks: &[NetworkRow]) -> Result<String, TorchError> {
+    let mut md = String::from("\n## PyTorch reference, same run\n\n");
+    let mut timings = Vec::new();
+    for (label, script) in SCRIPTS {
+        let (text, ms) = run_script(python, Path::new(script))?;
+        md.push_str(&format!("`{} {script} 4096`:\n\n```\n{text}```\n\n", python.display()));
+        timings.push((label, ms));
+    }
     for n in networks {
+        let ratios: Vec<String> = timings
+            .iter()
+            .map(|(label, ms)| format!("{:.2}× PyTorch {label}'s {ms:.1} ms", n.mlp_step_elu_ms / ms))
+            .collect();
         md.push_str(&format!(
-            "- {}: MLP train step at B = 4096 {:.1} ms vs PyTorch {:.1} ms → {:.2}× PyTorch's time\n",
+            "- {}: MLP train step at B = 4096 {:.1} ms → {}\n",
             n.label(),
             n.mlp_step_elu_ms,
-            torch_ms,
-            n.mlp_step_elu_ms / torch_ms
+            ratios.join(", ")
         ));
     }
     Ok(md)

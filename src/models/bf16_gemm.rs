@@ -12,6 +12,7 @@
 //! operands the kernel sees, for tests).
 
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Columns of C per register tile: two vectors of 16 f32.
 const NR: usize = 32;
@@ -90,21 +91,37 @@ pub fn gemm(a: Operand, b: Operand) -> Vec<f32> {
         a.rows, a.cols, b.rows, b.cols
     );
     let (m, n) = (a.rows, b.cols);
-    let mut c = vec![0.0f32; m * n];
-    if m == 0 || n == 0 {
-        return c;
+    if m == 0 || n == 0 || a.cols == 0 {
+        return vec![0.0; m * n];
     }
     // SAFETY (all calls below): `available()` holds.
     let a_pairs = unsafe { x86::pack_a(a) };
     let b_blocks = unsafe { x86::pack_b(b) };
     let kp = a.cols.div_ceil(2);
     let rows_per_task = rows_per_task(m);
+    // C is written, not added to, by the first pass over k: no need to zero it first.
+    let mut c = uninit(m * n);
     c.par_chunks_mut(rows_per_task * n)
         .enumerate()
         .for_each(|(task, c_rows)| unsafe {
             x86::multiply_rows(&a_pairs, task * rows_per_task, kp, &b_blocks, c_rows, n)
         });
-    c
+    // SAFETY: every element of C was stored.
+    unsafe { assume_init(c) }
+}
+
+/// `len` values to be written before they are read.
+fn uninit<T>(len: usize) -> Vec<MaybeUninit<T>> {
+    let mut v = Vec::with_capacity(len);
+    // SAFETY: MaybeUninit values need no initialization.
+    unsafe { v.set_len(len) };
+    v
+}
+
+/// SAFETY: every element of `v` must have been written.
+unsafe fn assume_init<T>(v: Vec<MaybeUninit<T>>) -> Vec<T> {
+    let mut v = std::mem::ManuallyDrop::new(v);
+    Vec::from_raw_parts(v.as_mut_ptr() as *mut T, v.len(), v.capacity())
 }
 
 /// Rows of C per parallel task, whole register tiles: one task per thread, as every task reads
@@ -245,7 +262,14 @@ mod x86 {
 
     /// Rows `first..first + c_rows.len() / n` of C.
     #[target_feature(enable = "avx512f,avx512bf16")]
-    pub(super) unsafe fn multiply_rows(a: &PackedA, first: usize, kp: usize, b: &[u32], c_rows: &mut [f32], n: usize) {
+    pub(super) unsafe fn multiply_rows(
+        a: &PackedA,
+        first: usize,
+        kp: usize,
+        b: &[u32],
+        c_rows: &mut [MaybeUninit<f32>],
+        n: usize,
+    ) {
         let rows = c_rows.len() / n;
         for j in 0..n.div_ceil(NR) {
             for p0 in (0..kp).step_by(KC) {
@@ -257,7 +281,7 @@ mod x86 {
                         pair_stride: a.pair_stride,
                         pairs: (kp - p0).min(KC),
                         b: b.as_ptr().add((j * kp + p0) * NR),
-                        c: c_rows.as_mut_ptr().add(r * n + j * NR),
+                        c: (c_rows.as_mut_ptr() as *mut f32).add(r * n + j * NR),
                         c_stride: n,
                         width: (n - j * NR).min(NR),
                         accumulate: p0 > 0,
@@ -333,7 +357,14 @@ mod x86 {
     pub(super) unsafe fn pack_b(_: Operand) -> Vec<u32> {
         unreachable!("available() is false off x86-64")
     }
-    pub(super) unsafe fn multiply_rows(_: &PackedA, _: usize, _: usize, _: &[u32], _: &mut [f32], _: usize) {
+    pub(super) unsafe fn multiply_rows(
+        _: &PackedA,
+        _: usize,
+        _: usize,
+        _: &[u32],
+        _: &mut [MaybeUninit<f32>],
+        _: usize,
+    ) {
         unreachable!("available() is false off x86-64")
     }
 }
