@@ -2,6 +2,9 @@
 bfloat16: the mixed-precision reference that `modskill bench --torch PYTHON` sets beside
 modskill's bf16 products.
 
+Also times the [4096, 256] x [256, 256] product alone in f32 and bf16, to set PyTorch's own
+kernels (oneDNN / MKL) beside modskill's.
+
 Same network (45 -> 256 -> 256 -> 128 -> 12, ELU), MSE loss, backward, one Adam step (lr 1e-3),
 2 threads, median over 25 steps after 5 warm-up steps; the forward pass and the loss run inside
 torch.autocast("cpu", dtype=torch.bfloat16), which computes the linear layers in bf16 and keeps
@@ -50,3 +53,10 @@ for b in [int(a) for a in sys.argv[1:]] or [4096]:
 
     ms = timed(train_step, STEPS)
     print(f"train B={b:6d}  {ms:8.3f} ms  {3 * FWD_FLOPS * b / (ms * 1e-3) / 1e9:6.1f} GFLOP/s")
+
+# The largest product alone, in each precision (oneDNN / MKL's kernels), beside modskill's matmul column.
+a, w = torch.randn(4096, 256), torch.randn(256, 256)
+for dtype in (torch.float32, torch.bfloat16):
+    x, y = a.to(dtype), w.to(dtype)
+    ms = timed(lambda: x @ y, STEPS)
+    print(f"matmul 4096x256x256 {str(dtype):15s} {ms:8.3f} ms  {2 * 4096 * 256 * 256 / (ms * 1e-3) / 1e9:6.1f} GFLOP/s")

@@ -11,8 +11,8 @@ use modskill::config::Config;
 use modskill::envs::FrictionCone;
 use modskill::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use modskill::eval::{
-    bounds_description, compare_runs, comparison_markdown, report, rollout_skills, train_cells, write_file,
-    write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics,
+    bounds_description, compare_runs, comparison_markdown, plot_reward_curves, report, rollout_skills, train_cells,
+    write_file, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics,
     TrainedPolicy,
 };
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
@@ -136,6 +136,7 @@ struct TrainArgs {
     /// Policy architecture (overrides the config).
     #[arg(long, value_enum)]
     policy: Option<PolicyArch>,
+    /// Seed of the networks, the envs and the skill draws (overrides the config)
     #[arg(long)]
     seed: Option<u64>,
     /// Training iterations (overrides the config).
@@ -457,7 +458,12 @@ fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     write_file(out, &md)?;
-    println!("\nwritten to {}", out.display());
+    let stem = out.with_file_name(format!(
+        "{}-rewards",
+        out.file_stem().map_or("comparison".into(), |s| s.to_string_lossy())
+    ));
+    plot_reward_curves(runs, &stem)?;
+    println!("\nwritten to {} and {}.png", out.display(), stem.display());
     Ok(())
 }
 

@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::config::EvalConfig;
 use super::coverage::Bounds;
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
-use super::report::{bounds_description, read_log_columns, CoverageRow};
+use super::report::{bounds_description, mean_std, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use crate::a1_training::{train_a1, A1TrainError};
@@ -211,17 +211,6 @@ fn read_log(path: &Path) -> Result<Vec<LogRow>, EvalError> {
             episode_skill_reward: v[4],
         })
         .collect())
-}
-
-fn mean_std(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = if values.len() > 1 {
-        values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
-    (mean, var.sqrt())
 }
 
 /// Rebuilds the tables and figures of the plan's ablation from every finished run there is.

@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 
 use super::audit::{SkillAudit, MIN_SWING_S};
 use super::config::EvalConfig;
-use super::report::{bounds_description, read_log_columns, CoverageRow};
+use super::coverage::Bounds;
+use super::plots::{plot_panels, Curve, Panel};
+use super::report::{bounds_description, mean_std, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::EvaluatedSkills;
 use crate::algo::RunDir;
@@ -39,6 +41,106 @@ pub fn reward_balance(log: &Path, window: usize) -> Result<RewardBalance, EvalEr
         episode_length: mean(&|r| r[1]),
         regularization: mean(&|r| r[2..].iter().copied().sum()),
     })
+}
+
+/// The variant a run folder belongs to: its name without a trailing `-seed<N>`.
+pub fn variant_of(dir: &Path) -> String {
+    let name = dir
+        .file_name()
+        .map_or(String::new(), |n| n.to_string_lossy().to_string());
+    match name.rsplit_once("-seed") {
+        Some((variant, seed)) if !seed.is_empty() && seed.chars().all(|c| c.is_ascii_digit()) => variant.to_string(),
+        _ => name,
+    }
+}
+
+/// The runs grouped by variant, in the order each variant first appears.
+fn by_variant<'a, T>(items: &'a [T], dir: impl Fn(&T) -> &Path) -> Vec<(String, Vec<&'a T>)> {
+    let mut groups: Vec<(String, Vec<&T>)> = Vec::new();
+    for item in items {
+        let variant = variant_of(dir(item));
+        match groups.iter_mut().find(|(v, _)| *v == variant) {
+            Some((_, members)) => members.push(item),
+            None => groups.push((variant, vec![item])),
+        }
+    }
+    groups
+}
+
+/// Coverage as mean ± std over each variant's seeds, when some variant has more than one.
+fn over_seeds_markdown(runs: &[ComparedRun], bounds: &Bounds, eval: &EvalConfig) -> String {
+    let groups = by_variant(runs, |r| &r.dir);
+    if groups.iter().all(|(_, members)| members.len() < 2) {
+        return String::new();
+    }
+    let mut md = String::from("\n### Over seeds (runs grouped by folder name without `-seed<N>`)\n\n");
+    let names: Vec<&str> = groups.iter().map(|(v, _)| v.as_str()).collect();
+    let _ = writeln!(md, "| % (mean ± std over n seeds) | {} |", names.join(" | "));
+    let _ = writeln!(
+        md,
+        "|---|{}|",
+        names.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
+    );
+    let fields = CoverageRow::default().fields(eval).map(|f| f.name);
+    for (m, name) in fields.iter().enumerate() {
+        let cells: Vec<String> = groups
+            .iter()
+            .map(|(_, members)| {
+                let values: Vec<f64> = members
+                    .iter()
+                    .map(|r| 100.0 * r.skills.coverage(bounds, eval).fields(eval)[m].value)
+                    .collect();
+                let (mean, std) = mean_std(&values);
+                format!("{mean:.1} ± {std:.1} (n = {})", values.len())
+            })
+            .collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    }
+    md
+}
+
+/// The runs' reward curves (episode return above, episode skill reward below), one curve per
+/// variant: the mean over its seeds with their range as a band. Written to `stem`.png and .svg.
+pub fn plot_reward_curves(dirs: &[PathBuf], stem: &Path) -> Result<(), EvalError> {
+    let groups = by_variant(dirs, |d| d.as_path());
+    let mut logs = Vec::new();
+    for (variant, members) in &groups {
+        let mut seeds = Vec::new();
+        for dir in members {
+            let rows = read_log_columns(
+                &RunDir::new(dir).log(),
+                &["iteration", "episode_return", "episode_skill_reward"],
+            )?;
+            seeds.push(rows);
+        }
+        logs.push((variant.clone(), seeds));
+    }
+    let curves = |column: usize| -> Vec<Curve> {
+        logs.iter()
+            .map(|(variant, seeds)| {
+                let series: Vec<Vec<(f64, f64)>> = seeds
+                    .iter()
+                    .map(|rows| rows.iter().filter_map(|r| Some((r[0]?, r[column]?))).collect())
+                    .collect();
+                Curve::over_seeds(variant, &series)
+            })
+            .collect()
+    };
+    let panels = [
+        Panel {
+            title: "Full episode reward".into(),
+            x_label: "training iteration".into(),
+            y_label: "episode return (sum of r per episode)".into(),
+            curves: curves(1),
+        },
+        Panel {
+            title: "Skill reward".into(),
+            x_label: "training iteration".into(),
+            y_label: "episode sum of ω^S r^S".into(),
+            curves: curves(2),
+        },
+    ];
+    plot_panels(stem, &panels, (900, 900)).map_err(EvalError::Usage)
 }
 
 /// One run of a comparison.
@@ -143,6 +245,7 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
     line("episode length (steps)", &|r| {
         format!("{:.0}", r.balance.episode_length)
     });
+    md.push_str(&over_seeds_markdown(&runs, &bounds, eval));
     let _ = writeln!(
         md,
         "\nEach run's per-skill audit: <run>/skills.md and audit.csv (written by this command)."
@@ -151,4 +254,23 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
         r.skills.write(&r.dir, &r.label, eval)?;
     }
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_of_one_variant_group_together() {
+        assert_eq!(variant_of(Path::new("results/precision/bf16-seed12")), "bf16");
+        assert_eq!(variant_of(Path::new("runs/md-seed1/")), "md");
+        assert_eq!(variant_of(Path::new("runs/my-seedless-run")), "my-seedless-run");
+        assert_eq!(variant_of(Path::new("runs/x-seed")), "x-seed");
+        let dirs: Vec<PathBuf> = ["a/f32-seed1", "a/bf16-seed1", "a/f32-seed2"]
+            .map(PathBuf::from)
+            .to_vec();
+        let groups = by_variant(&dirs, |d| d.as_path());
+        let sizes: Vec<(&str, usize)> = groups.iter().map(|(v, m)| (v.as_str(), m.len())).collect();
+        assert_eq!(sizes, [("f32", 2), ("bf16", 1)]);
+    }
 }

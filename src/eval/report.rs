@@ -234,3 +234,15 @@ pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), Eval
     }
     std::fs::write(path, out).map_err(io)
 }
+
+/// Mean and sample standard deviation (0 for one value).
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = if values.len() > 1 {
+        values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (mean, var.sqrt())
+}

@@ -71,11 +71,13 @@ pub fn available() -> bool {
     }
 }
 
-/// x rounded to the nearest bf16 (ties to even), as the kernel rounds its operands.
+/// x rounded to the nearest bf16 (ties to even), as `vcvtneps2bf16` rounds the kernel's
+/// operands: NaN stays NaN (quieted). (The instruction also flushes subnormals to zero, which
+/// `vdpbf16ps` does with its inputs anyway.)
 pub fn bf16_round(x: f32) -> f32 {
     let bits = x.to_bits();
     if x.is_nan() {
-        return x;
+        return f32::from_bits((bits | 0x0040_0000) & 0xffff_0000);
     }
     let rounded = bits.wrapping_add(0x7fff + ((bits >> 16) & 1)) & 0xffff_0000;
     f32::from_bits(rounded)
@@ -157,7 +159,7 @@ mod x86 {
 
     /// out[j] = (bf16(first[j]), bf16(second[j])) for j < out.len() ≤ 16, `second` zero if absent.
     #[inline]
-    #[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
+    #[target_feature(enable = "avx512f,avx512bf16")]
     unsafe fn pair_up(first: *const f32, second: Option<*const f32>, out: &mut [u32]) {
         let mask = lanes(out.len());
         let lo = _mm512_cvtneps_pbh(_mm512_maskz_loadu_ps(mask, first));
@@ -172,7 +174,7 @@ mod x86 {
     }
 
     /// The pairs of the row-major rows `first` and `second` (of equal length) side by side.
-    #[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
+    #[target_feature(enable = "avx512f,avx512bf16")]
     unsafe fn pair_rows(first: &[f32], second: Option<&[f32]>, out: &mut [u32]) {
         for (j, chunk) in out.chunks_mut(16).enumerate() {
             let at = j * 16;
@@ -181,7 +183,7 @@ mod x86 {
     }
 
     /// The consecutive pairs of one row: (row[2p], row[2p + 1]), the last one zero-padded.
-    #[target_feature(enable = "avx512f,avx512bf16,avx512bw")]
+    #[target_feature(enable = "avx512f,avx512bf16")]
     unsafe fn pair_within(row: &[f32], out: &mut [u32]) {
         let full = row.len() / 32;
         for v in 0..full {
@@ -325,7 +327,7 @@ mod x86 {
                 let row = t.c.add(r * t.c_stride);
                 *acc = [
                     _mm512_maskz_loadu_ps(left, row),
-                    _mm512_maskz_loadu_ps(right, row.add(16)),
+                    _mm512_maskz_loadu_ps(right, row.wrapping_add(16)),
                 ];
             }
         }
@@ -342,7 +344,7 @@ mod x86 {
         for (r, acc) in acc.iter().enumerate() {
             let row = t.c.add(r * t.c_stride);
             _mm512_mask_storeu_ps(row, left, acc[0]);
-            _mm512_mask_storeu_ps(row.add(16), right, acc[1]);
+            _mm512_mask_storeu_ps(row.wrapping_add(16), right, acc[1]);
         }
         R
     }
@@ -379,9 +381,9 @@ mod tests {
         (0..len).map(|_| rng.random_range(-1.0f32..1.0)).collect()
     }
 
-    /// C = A B in f64 from the bf16-rounded operands: what the kernel computes, up to the order
-    /// of its f32 sums.
-    fn reference(a: Operand, b: Operand) -> Vec<f64> {
+    /// C = A B in f64 from the bf16-rounded operands (what the kernel computes, up to the
+    /// rounding of its f32 sums), with Σ_p |A[i, p] B[p, j]| for each element.
+    fn reference(a: Operand, b: Operand) -> Vec<(f64, f64)> {
         let at = |x: Operand, i: usize, j: usize| {
             let v = if x.transposed {
                 x.data[j * x.rows + i]
@@ -390,10 +392,11 @@ mod tests {
             };
             bf16_round(v) as f64
         };
-        let mut c = vec![0.0; a.rows * b.cols];
+        let mut c = vec![(0.0, 0.0); a.rows * b.cols];
         for i in 0..a.rows {
             for j in 0..b.cols {
-                c[i * b.cols + j] = (0..a.cols).map(|p| at(a, i, p) * at(b, p, j)).sum();
+                let terms = (0..a.cols).map(|p| at(a, i, p) * at(b, p, j));
+                c[i * b.cols + j] = terms.fold((0.0, 0.0), |(s, abs), t| (s + t, abs + t.abs()));
             }
         }
         c
@@ -406,6 +409,9 @@ mod tests {
         assert_eq!(bf16_round(1.0 + 1.0 / 256.0), 1.0);
         assert_eq!(bf16_round(1.0 + 3.0 / 256.0), 1.0 + 4.0 / 256.0);
         assert_eq!(bf16_round(-2.5), -2.5);
+        // A NaN whose payload lies in the bits that rounding drops stays NaN, not infinity.
+        assert!(bf16_round(f32::from_bits(0x7f80_0001)).is_nan());
+        assert_eq!(bf16_round(f32::INFINITY), f32::INFINITY);
     }
 
     #[test]
@@ -445,12 +451,14 @@ mod tests {
                 let (oa, ob) = (op(&sa, m, k, ta), op(&sb, k, n, tb));
                 let got = gemm(oa, ob);
                 let want = reference(oa, ob);
-                for (g, w) in got.iter().zip(&want) {
-                    // f32 sums of k exact products: error ≤ k · 2⁻²⁴ · Σ|terms| ≤ k² · 2⁻²⁴.
-                    let bound = 1e-6 + (k * k) as f64 * 6e-8;
+                for (g, (w, abs)) in got.iter().zip(&want) {
+                    // The products of bf16 values are exact in f32; what remains is the rounding
+                    // of k f32 additions, ~√k · 2⁻²⁴ · Σ|terms| (4× that as the bound). bf16
+                    // rounding of the operands, were it missing or doubled, would be ~2⁻⁹ · Σ|terms| / √k.
+                    let bound = 1e-7 + 4.0 * (k as f64).sqrt() * 2f64.powi(-24) * abs;
                     assert!(
                         (*g as f64 - w).abs() <= bound,
-                        "{m}×{k}×{n} (A transposed {ta}, B transposed {tb}): got {g}, want {w}"
+                        "{m}×{k}×{n} (A transposed {ta}, B transposed {tb}): got {g}, want {w} (bound {bound})"
                     );
                 }
             }
@@ -475,8 +483,11 @@ mod tests {
                 worst = worst.max((got[i * n + j] as f64 - exact).abs() / scale);
             }
         }
-        // Each operand carries a relative error ≤ 2⁻⁹; random signs make the sum's far smaller.
-        assert!(worst < 2.0 * 2f64.powi(-9), "worst error {worst} of Σ|a b|");
+        // Each operand carries a relative error ≤ 2⁻⁹ of random sign, so the sum's has a standard
+        // deviation of about 1.1 · 2⁻⁹ · Σ|a b| / √k for these uniform operands; the bound is
+        // 8 · 2⁻⁹ / √k, beyond the largest of 6 144 such errors (about 5 · 2⁻⁹ / √k).
+        let bound = 8.0 * 2f64.powi(-9) / (k as f64).sqrt();
+        assert!(worst < bound, "worst error {worst} of Σ|a b| (bound {bound})");
         assert!(worst > 1e-6, "bf16 rounding must show ({worst}): is this f32?");
     }
 }

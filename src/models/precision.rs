@@ -48,11 +48,16 @@ impl Precision {
     /// register tile) that the kernel's 32-column tiles are not mostly padding — the narrow heads
     /// (actions, values, skill logits) cost little and stay f32.
     fn bf16_for<const D: usize, const DW: usize>(&self, x: &Tensor<D>, w: &Tensor<DW>) -> bool {
+        let (xd, wd) = (x.dims(), w.dims());
+        // A per-group W needs x with as many groups (burn's broadcasting of one group stays f32).
+        let groups_match = DW == 2 || xd[0] == wd[0];
         *self == Precision::Bf16
             && x.device() == Device::flex()
             && x.dtype() == DType::F32
             && w.dtype() == DType::F32
-            && w.dims()[DW - 1] >= MIN_BF16_COLUMNS
+            && wd[DW - 1] >= MIN_BF16_COLUMNS
+            && wd[DW - 2] > 0
+            && groups_match
             && bf16_gemm::available()
     }
 
@@ -237,6 +242,7 @@ impl<B: Backend + Bf16MatmulOps + Bf16MatmulBackward, C: CheckpointStrategy> Bf1
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::models::{ActorCriticConfig, PolicyArch};
     use burn::tensor::Distribution;
 
     fn values<const D: usize>(x: Tensor<D>) -> Vec<f32> {
@@ -250,44 +256,98 @@ mod tests {
         worst / scale
     }
 
-    /// Forward values and the gradients of both operands, in f32 and in bf16, through a loss
-    /// that weighs every output differently.
-    fn both_precisions(lhs: [usize; 3], rhs: Vec<usize>) -> [(Vec<f32>, Vec<f32>, Vec<f32>); 2] {
+    /// Whether the bf16 tests can run; `MODSKILL_REQUIRE_BF16=1` makes a CPU without
+    /// AVX-512-BF16 fail them instead of skipping.
+    fn bf16_here() -> bool {
+        let here = Precision::Bf16.runs_here();
+        assert!(
+            here || std::env::var_os("MODSKILL_REQUIRE_BF16").is_none(),
+            "MODSKILL_REQUIRE_BF16 is set but this CPU has no AVX-512-BF16"
+        );
+        if !here {
+            eprintln!("skipped: this CPU has no AVX-512-BF16");
+        }
+        here
+    }
+
+    /// How an operand enters the product.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Lhs {
+        /// Tracked, contiguous.
+        Tracked,
+        /// Not tracked (the network's input): only ∂W is computed.
+        Input,
+        /// Tracked and stored transposed ([M, G, K] seen as [G, M, K], as the experts' input is).
+        Strided,
+    }
+
+    /// Forward values and the gradients of the operands, in f32 and in bf16, through a loss that
+    /// weighs every output differently. ∂x is empty for an untracked input.
+    fn both_precisions(lhs: [usize; 3], rhs: &[usize], how: Lhs) -> [(Vec<f32>, Vec<f32>, Vec<f32>); 2] {
         let device = Device::flex().autodiff();
         device.seed(11);
-        let x0 = Tensor::<3>::random(lhs, Distribution::Uniform(-1.0, 1.0), &device);
-        let w3 = rhs.len() == 3;
-        let w0: Tensor<3> = if w3 {
-            Tensor::random([rhs[0], rhs[1], rhs[2]], Distribution::Uniform(-1.0, 1.0), &device)
-        } else {
-            Tensor::random([1, rhs[0], rhs[1]], Distribution::Uniform(-1.0, 1.0), &device)
-        };
-        let weights = Tensor::<3>::random([lhs[0], lhs[1], *rhs.last().unwrap()], Distribution::Default, &device);
+        let [g, m, k] = lhs;
+        let stored = Tensor::<3>::random([m, g, k], Distribution::Uniform(-1.0, 1.0), &device);
+        let per_group = rhs.len() == 3;
+        let w0: Tensor<3> = Tensor::random(
+            [if per_group { g } else { 1 }, k, *rhs.last().unwrap()],
+            Distribution::Uniform(-1.0, 1.0),
+            &device,
+        );
+        let weights = Tensor::<3>::random([g, m, *rhs.last().unwrap()], Distribution::Default, &device);
         [Precision::F32, Precision::Bf16].map(|p| {
-            let x = x0.clone().detach().require_grad();
+            // The strided case differentiates through the transposed view of a tracked leaf; the
+            // others get a contiguous copy of the same values as their own leaf.
+            let x_leaf = match how {
+                Lhs::Strided => stored.clone().detach().require_grad(),
+                _ => Tensor::<3>::from_data(stored.clone().swap_dims(0, 1).into_data(), &device),
+            };
+            let x_leaf = if how == Lhs::Tracked {
+                x_leaf.require_grad()
+            } else {
+                x_leaf
+            };
+            let x = match how {
+                Lhs::Strided => x_leaf.clone().swap_dims(0, 1),
+                _ => x_leaf.clone(),
+            };
             let w = w0.clone().detach().require_grad();
-            let y = if w3 {
+            let y = if per_group {
                 p.batched_product(x.clone(), w.clone())
             } else {
                 p.product(x.clone(), w.clone().squeeze_dim::<2>(0))
             };
             let grads = (y.clone() * weights.clone()).sum().backward();
-            let gx = x.grad(&grads).expect("x has a gradient");
-            let gw = w.grad(&grads).expect("w has a gradient");
-            (values(y.inner()), values(gx), values(gw))
+            let gx = match how {
+                Lhs::Input => vec![],
+                Lhs::Strided => values(x_leaf.grad(&grads).expect("x has a gradient").swap_dims(0, 1)),
+                Lhs::Tracked => values(x.grad(&grads).expect("x has a gradient")),
+            };
+            let gw = values(w.grad(&grads).expect("w has a gradient"));
+            (values(y.inner()), gx, gw)
         })
     }
 
     #[test]
     fn bf16_products_and_gradients_agree_with_f32_within_bf16_precision() {
-        if !Precision::Bf16.runs_here() {
-            eprintln!("skipped: this CPU has no AVX-512-BF16");
+        if !bf16_here() {
             return;
         }
-        // A shared weight over a batch of rows (a linear layer), and one weight per group (experts).
-        for (lhs, rhs) in [([2, 300, 61], vec![61, 96]), ([6, 200, 64], vec![6, 64, 40])] {
-            let [(y32, gx32, gw32), (y16, gx16, gw16)] = both_precisions(lhs, rhs.clone());
+        // A shared weight over a batch of rows (a linear layer), one weight per group (experts,
+        // odd k), the network's untracked input, and the experts' strided input.
+        let cases: [([usize; 3], &[usize], Lhs); 4] = [
+            ([2, 300, 61], &[61, 96], Lhs::Tracked),
+            ([6, 200, 63], &[6, 63, 40], Lhs::Tracked),
+            ([1, 257, 45], &[45, 64], Lhs::Input),
+            ([6, 130, 64], &[6, 64, 64], Lhs::Strided),
+        ];
+        for (lhs, rhs, how) in cases {
+            let [(y32, gx32, gw32), (y16, gx16, gw16)] = both_precisions(lhs, rhs, how);
+            assert_eq!(gx16.is_empty(), how == Lhs::Input);
             for (what, got, want) in [("y", &y16, &y32), ("∂x", &gx16, &gx32), ("∂w", &gw16, &gw32)] {
+                if got.is_empty() {
+                    continue;
+                }
                 let error = relative_error(got, want);
                 // Operands rounded to 8 significant bits: 2⁻⁸ relative error each, far less on
                 // sums of many terms of random sign. Zero error would mean bf16 was not used.
@@ -304,13 +364,42 @@ mod tests {
     }
 
     #[test]
-    fn f32_precision_is_burns_matmul() {
+    fn narrow_heads_stay_f32() {
         let device = Device::flex();
-        let x = Tensor::<2>::random([5, 7], Distribution::Default, &device);
-        let w = Tensor::<2>::random([7, 3], Distribution::Default, &device);
+        let x = Tensor::<2>::random([64, 128], Distribution::Default, &device);
+        let w = Tensor::<2>::random([128, 12], Distribution::Default, &device);
         assert_eq!(
-            values(Precision::F32.product(x.clone(), w.clone())),
-            values(x.matmul(w))
+            values(Precision::Bf16.product(x.clone(), w.clone())),
+            values(Precision::F32.product(x, w))
         );
+    }
+
+    #[test]
+    fn an_omoe_policy_in_bf16_acts_like_its_f32_twin() {
+        if !bf16_here() {
+            return;
+        }
+        let device = Device::flex();
+        let config = ActorCriticConfig::new(45, 16, 12).with_arch(PolicyArch::Omoe);
+        device.seed(5);
+        let f32_policy = config.init(&device);
+        let bf16_policy = config
+            .clone()
+            .with_precision(Precision::Bf16)
+            .init(&device)
+            .load_record(f32_policy.clone().into_record());
+        let x = Tensor::<2>::random([256, 61], Distribution::Uniform(-1.0, 1.0), &device);
+        let (a32, a16) = (
+            values(f32_policy.action_mean(x.clone())),
+            values(bf16_policy.action_mean(x.clone())),
+        );
+        let error = relative_error(&a16, &a32);
+        assert!(
+            error < 2f64.powi(-6) && error > 1e-6,
+            "OMoE action means: relative error {error}"
+        );
+        let (v32, v16) = (values(f32_policy.value(x.clone())), values(bf16_policy.value(x)));
+        let error = relative_error(&v16, &v32);
+        assert!(error < 2f64.powi(-6) && error > 1e-6, "values: relative error {error}");
     }
 }
