@@ -8,5 +8,6 @@ pub mod bench;
 pub mod config;
 pub mod envs;
 pub mod eval;
+pub mod export;
 pub mod models;
 pub mod validate;

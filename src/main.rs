@@ -12,8 +12,8 @@ use modskill::envs::FrictionCone;
 use modskill::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use modskill::eval::{
     bounds_description, compare_runs, comparison_markdown, plot_reward_curves, report, rollout_skills, train_cells,
-    write_file, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics,
-    TrainedPolicy,
+    write_file, write_qpos_csv, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills,
+    OtherPhysics, TrainedPolicy,
 };
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -115,6 +115,15 @@ enum Command {
         /// Output CSV (default: <run>/skill<K>.csv).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Writes a trained policy for deployment: DIR2/policy.onnx ([o^p, one_hot(k)] → action
+    /// mean, normalizer inside) and DIR2/policy.json (observation layout, action scale, default
+    /// pose, PD gains, motor limits, rates, skill count).
+    Export {
+        #[arg(long)]
+        run: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Prints facts about the project's pieces.
     Info {
@@ -264,6 +273,11 @@ fn dispatch(cli: Cli) -> Result<()> {
             seconds,
             out,
         } => play(&run, skill, seconds, out),
+        Command::Export { run, out } => {
+            let [onnx, spec] = modskill::export::export(&run, &out)?;
+            println!("written {} and {}", onnx.display(), spec.display());
+            Ok(())
+        }
         Command::Info {
             what: InfoWhat::Models { skills },
         } => info_models(skills),
@@ -477,18 +491,18 @@ fn play(run: &Path, skill: usize, seconds: Option<f64>, out: Option<PathBuf>) ->
     let trajectory = rollout_skills(&policy, &[skill], &eval)?.remove(0);
     let out = out.unwrap_or_else(|| run.join(format!("skill{skill}.csv")));
     write_trajectory_csv(&trajectory, &out)?;
+    let qpos = out.with_extension("qpos.csv");
+    write_qpos_csv(&trajectory, &qpos)?;
+    let steps = trajectory.motion.len();
     match trajectory.fell_at {
-        Some(t) => println!(
-            "skill {skill} fell after {t:.2} s; {} steps written to {}",
-            trajectory.motion.len(),
-            out.display()
-        ),
-        None => println!(
-            "skill {skill}: {} steps written to {}",
-            trajectory.motion.len(),
-            out.display()
-        ),
+        Some(t) => print!("skill {skill} fell after {t:.2} s; "),
+        None => print!("skill {skill}: "),
     }
+    println!(
+        "{steps} steps written to {} (MuJoCo qpos: {})",
+        out.display(),
+        qpos.display()
+    );
     Ok(())
 }
 

@@ -68,6 +68,11 @@ impl RunningNorm {
         self.count = total;
     }
 
+    /// std + ε: what `normalize_into` divides by.
+    pub fn divisor(&self) -> Vec<f64> {
+        self.var.iter().map(|v| v.sqrt() + STD_EPS).collect()
+    }
+
     /// (x − mean) / (std + ε) for the first `dims` values of `x`, into `out`.
     pub fn normalize_into(&self, x: &[f32], out: &mut [f32]) {
         for j in 0..self.dims() {

@@ -351,6 +351,12 @@ impl A1Env {
         }
     }
 
+    /// MuJoCo's generalized positions: the free joint (x, y, z, quaternion w x y z), then the
+    /// 12 leg joints in the model's order.
+    pub fn qpos(&self) -> &[f64] {
+        self.data.qpos()
+    }
+
     pub fn joint_pos(&self, a1: &A1Model) -> [f64; 12] {
         a1.joint_qpos_adr.map(|i| self.data.qpos()[i])
     }

@@ -313,6 +313,7 @@ mod tests {
             base_position: (1..=50).map(|i| [i as f64 * 0.04, 0.0, 0.3]).collect(),
             start_position: [0.0, 0.0, 0.3],
             joint_pos: vec![[0.0; 12]; 50],
+            qpos: vec![vec![0.0; 19]; 50],
             feet: vec![[true; 4]; 50],
             fell_at: None,
             dt: 0.02,

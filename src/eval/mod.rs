@@ -18,7 +18,7 @@ pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIO
 pub use plots::{plot_coverage, plot_panels, variant_color, Curve, Panel};
 pub use report::{
     all_samples, bounds_description, coverage_row, read_log_columns, skill_summary, table_bounds, upright_samples,
-    write_trajectory_csv, CoverageField, CoverageRow,
+    write_qpos_csv, write_trajectory_csv, CoverageField, CoverageRow,
 };
 pub use rollout::{
     audit_limits, evaluation_env, rollout_skills, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy,

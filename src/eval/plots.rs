@@ -20,7 +20,15 @@ fn register_font() {
 }
 
 /// The colour of a variant, the same in every figure.
-pub fn variant_color(name: &str) -> RGBColor {
+/// The color of a variant: the ablations' variants keep theirs in every figure; any other
+/// variant (a `compare` of one's own runs) takes the `index`-th of the remaining colors.
+pub fn variant_color(name: &str, index: usize) -> RGBColor {
+    const OTHERS: [RGBColor; 4] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
     match name {
         "sd1" => RGBColor(31, 119, 180),
         "sd2" => RGBColor(255, 127, 14),
@@ -29,7 +37,7 @@ pub fn variant_color(name: &str) -> RGBColor {
         "mlp" => RGBColor(148, 103, 189),
         "moe" => RGBColor(140, 86, 75),
         "omoe" => RGBColor(227, 119, 194),
-        _ => RGBColor(90, 90, 90),
+        _ => OTHERS[index % OTHERS.len()],
     }
 }
 
@@ -109,8 +117,8 @@ fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel
             .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| e.to_string())?;
-        for curve in &panel.curves {
-            let color = variant_color(&curve.variant);
+        for (index, curve) in panel.curves.iter().enumerate() {
+            let color = variant_color(&curve.variant, index);
             let band: Vec<(f64, f64)> = curve
                 .x
                 .iter()
@@ -167,7 +175,12 @@ pub fn plot_coverage(stem: &Path, variants: &[(String, Vec<[f64; 9]>)]) -> Resul
     let root = BitMapBackend::new(&png, size).into_drawing_area();
     let err = |e: String| format!("{}: {e}", png.display());
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    for (area, (name, samples)) in root.split_evenly((variants.len().max(1), 1)).iter().zip(variants) {
+    for (index, (area, (name, samples))) in root
+        .split_evenly((variants.len().max(1), 1))
+        .iter()
+        .zip(variants)
+        .enumerate()
+    {
         let mut chart = ChartBuilder::on(area)
             .caption(
                 format!("{}: normalized samples of every skill", name.to_uppercase()),
@@ -190,7 +203,7 @@ pub fn plot_coverage(stem: &Path, variants: &[(String, Vec<[f64; 9]>)]) -> Resul
             .label_style(("sans-serif", 13))
             .draw()
             .map_err(|e| err(e.to_string()))?;
-        let color = variant_color(name);
+        let color = variant_color(name, index);
         // A deterministic pseudo-random jitter spreads each dimension's samples across its strip.
         let stride = (samples.len() / 3000).max(1);
         let points = samples.iter().step_by(stride).enumerate().flat_map(|(i, s)| {

@@ -8,6 +8,7 @@ use super::audit::SkillAudit;
 use super::config::{CoverageBounds, EvalConfig};
 use super::coverage::{coverage, joint_coverage, marginal_coverage, Bounds};
 use super::rollout::{EvalError, SkillTrajectory};
+use super::skills::write_file;
 use crate::envs::LEGS;
 
 /// A run's coverage figures (fractions in [0, 1]).
@@ -204,6 +205,25 @@ pub fn read_log_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<Option<f6
 }
 
 /// One skill's trajectory: time, base position, v, ω, g, joint angles, foot contacts.
+/// The rollout's MuJoCo qpos with time, one row per policy step: what MuJoCo's viewer replays
+/// (README, "Replaying a skill in MuJoCo's viewer").
+pub fn write_qpos_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError> {
+    let width = t.qpos.first().map_or(0, Vec::len);
+    let mut out = String::from("time_s");
+    for i in 0..width {
+        let _ = write!(out, ",qpos_{i}");
+    }
+    out.push('\n');
+    for (s, qpos) in t.qpos.iter().enumerate() {
+        let _ = write!(out, "{:.2}", (s + 1) as f64 * t.dt);
+        for v in qpos {
+            let _ = write!(out, ",{v:.6}");
+        }
+        out.push('\n');
+    }
+    write_file(path, &out)
+}
+
 pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError> {
     let io = |source| EvalError::Io {
         path: path.to_path_buf(),
@@ -245,4 +265,31 @@ pub fn mean_std(values: &[f64]) -> (f64, f64) {
         0.0
     };
     (mean, var.sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_qpos_csv_has_time_and_every_qpos_value_per_step() {
+        let trajectory = SkillTrajectory {
+            qpos: vec![vec![0.1, 0.2, 0.3], vec![0.4, 0.5, 0.6]],
+            dt: 0.02,
+            ..Default::default()
+        };
+        let path = std::env::temp_dir().join(format!("modskill-qpos-{}.csv", std::process::id()));
+        write_qpos_csv(&trajectory, &path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(
+            lines,
+            [
+                "time_s,qpos_0,qpos_1,qpos_2",
+                "0.02,0.100000,0.200000,0.300000",
+                "0.04,0.400000,0.500000,0.600000"
+            ]
+        );
+    }
 }

@@ -110,6 +110,8 @@ pub struct SkillTrajectory {
     /// Where the base was when the rollout began (after settling).
     pub start_position: [f64; 3],
     pub joint_pos: Vec<[f64; 12]>,
+    /// MuJoCo's qpos at every policy step, for replaying the rollout in MuJoCo's own viewer.
+    pub qpos: Vec<Vec<f64>>,
     /// Ground contact of the FR, FL, RR, RL feet.
     pub feet: Vec<[bool; 4]>,
     /// Seconds into the rollout at which the trunk touched the ground.
@@ -221,6 +223,7 @@ pub fn rollout_skills_in(
             traj.motion.push(std::array::from_fn(|d| motion[i * d_m + d] as f64));
             traj.base_position.push(e.base_state(a1).position);
             traj.joint_pos.push(e.joint_pos(a1));
+            traj.qpos.push(e.qpos().to_vec());
             traj.feet.push(e.ground_contacts(a1).feet);
             traj.physics.extend(physics);
         }

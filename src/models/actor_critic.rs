@@ -9,6 +9,7 @@ use super::activation::Activation;
 use super::gaussian::{gaussian_entropy, gaussian_log_prob};
 use super::mlp::{Mlp, MlpConfig};
 use super::moe::{ExpertWeighting, Moe, MoeConfig};
+use super::onnx::OnnxGraph;
 use super::precision::Precision;
 
 /// The policy architecture of the paper's second ablation (Section V-B), spelled `mlp`, `moe`
@@ -154,6 +155,14 @@ impl ActorCritic {
     /// μ(o^p, k): [B, d_input] → [B, A]; the deterministic action used in evaluation.
     pub fn action_mean(&self, input: Tensor<2>) -> Tensor<2> {
         self.actor.forward(input)
+    }
+
+    /// The action mean as ONNX nodes from the value `input` ([B, d_input]).
+    pub fn action_mean_onnx(&self, g: &mut OnnxGraph, input: &str) -> String {
+        match &self.actor {
+            PolicyTrunk::Mlp(m) => m.to_onnx(g, input),
+            PolicyTrunk::Moe(m) => m.to_onnx(g, input),
+        }
     }
 
     /// V(o^p, k): [B, d_input] → [B].

@@ -1,6 +1,7 @@
 //! The Gram–Schmidt process across the expert outputs of each sample (paper Eq. 8), in batched
 //! tensor ops so that autodiff differentiates through it.
 
+use super::onnx::{Attribute, OnnxGraph};
 use burn::prelude::*;
 
 /// Guards every squared norm: a degenerate input (two equal expert outputs) gives a zero
@@ -33,6 +34,41 @@ pub fn gram_schmidt(u: Tensor<3>, normalize: bool) -> Tensor<3> {
     } else {
         v
     }
+}
+
+/// `gram_schmidt` as ONNX nodes over the value `u` ([B, E, F], E = `experts`), the loop unrolled.
+pub fn gram_schmidt_onnx(g: &mut OnnxGraph, u: &str, experts: usize, normalize: bool) -> String {
+    let eps = g.constant("gram_schmidt_eps", &[], &[GRAM_SCHMIDT_EPS as f32]);
+    let mut v: Vec<String> = Vec::with_capacity(experts);
+    for i in 0..experts as i64 {
+        let u_i = g.slice(u, 1, i, i + 1);
+        let v_i = if i == 0 {
+            u_i
+        } else {
+            let refs: Vec<&str> = v.iter().map(String::as_str).collect();
+            let previous = g.node("Concat", &refs, &[Attribute::Int("axis", 1)]);
+            let products = g.node("Mul", &[&previous, &u_i], &[]);
+            let dot = g.reduce_sum(&products, &[2]);
+            let squares = g.node("Mul", &[&previous, &previous], &[]);
+            let squares = g.reduce_sum(&squares, &[2]);
+            let norm_sq = g.node("Add", &[&squares, &eps], &[]);
+            let coefficient = g.node("Div", &[&dot, &norm_sq], &[]);
+            let projections = g.node("Mul", &[&previous, &coefficient], &[]);
+            let projection = g.reduce_sum(&projections, &[1]);
+            g.node("Sub", &[&u_i, &projection], &[])
+        };
+        v.push(v_i);
+    }
+    let refs: Vec<&str> = v.iter().map(String::as_str).collect();
+    let v = g.node("Concat", &refs, &[Attribute::Int("axis", 1)]);
+    if !normalize {
+        return v;
+    }
+    let squares = g.node("Mul", &[&v, &v], &[]);
+    let squares = g.reduce_sum(&squares, &[2]);
+    let norm_sq = g.node("Add", &[&squares, &eps], &[]);
+    let norm = g.node("Sqrt", &[&norm_sq], &[]);
+    g.node("Div", &[&v, &norm], &[])
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 
 use super::activation::Activation;
+use super::onnx::OnnxGraph;
 use super::precision::Precision;
 
 #[derive(Config, Debug)]
@@ -55,6 +56,21 @@ impl Mlp {
                 self.activation.linear(layer, h, self.precision)
             } else {
                 self.precision.linear(layer, h)
+            }
+        })
+    }
+}
+
+impl Mlp {
+    /// The same computation as ONNX nodes from the value `x`; returns the output's name.
+    pub fn to_onnx(&self, g: &mut OnnxGraph, x: &str) -> String {
+        let last = self.layers.len() - 1;
+        self.layers.iter().enumerate().fold(x.to_string(), |h, (i, layer)| {
+            let z = g.linear(layer, &h);
+            if i < last {
+                g.activation(self.activation, &z)
+            } else {
+                z
             }
         })
     }

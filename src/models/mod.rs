@@ -11,6 +11,7 @@ mod gaussian;
 mod gram_schmidt;
 mod mlp;
 mod moe;
+mod onnx;
 mod params;
 mod precision;
 
@@ -23,5 +24,6 @@ pub use gaussian::{gaussian_entropy, gaussian_kl, gaussian_log_prob, gaussian_lo
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
 pub use mlp::{Mlp, MlpConfig};
 pub use moe::{ExpertLayer, ExpertWeighting, Moe, MoeConfig, MoeFeatures};
+pub use onnx::{Attribute as OnnxAttribute, OnnxGraph, OPSET as ONNX_OPSET};
 pub use params::{params_markdown, policy_params, PolicyParams};
 pub use precision::{Bf16MatmulOps, Precision};

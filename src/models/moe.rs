@@ -10,7 +10,8 @@ use burn::prelude::*;
 use burn::tensor::activation;
 
 use super::activation::Activation;
-use super::gram_schmidt::gram_schmidt;
+use super::gram_schmidt::{gram_schmidt, gram_schmidt_onnx};
+use super::onnx::{Attribute, OnnxGraph};
 use super::precision::Precision;
 
 /// How the task encoder T weighs the experts, spelled `softmax` or `skill_linear` in configs.
@@ -185,6 +186,50 @@ impl Moe {
             features,
             weights,
         }
+    }
+
+    /// `forward` as ONNX nodes from the value `x` ([B, d_input]); returns the actions' name.
+    pub fn to_onnx(&self, g: &mut OnnxGraph, x: &str) -> String {
+        let (e, d_input) = (self.n_experts as i64, self.expert_input.weight.dims()[0] as i64);
+        let h = g.linear(&self.expert_input, x);
+        let h = g.activation(self.activation, &h);
+        let h = g.reshape(&h, &[0, e, -1]);
+        let mut h3 = g.node("Transpose", &[&h], &[Attribute::Ints("perm", vec![1, 0, 2])]); // [E, B, h₀]
+        let last = self.expert_layers.len() - 1;
+        for (i, layer) in self.expert_layers.iter().enumerate() {
+            let w = g.tensor("expert_weight", layer.weight.val());
+            let b = g.tensor("expert_bias", layer.bias.val());
+            let z = g.node("MatMul", &[&h3, &w], &[]);
+            let z = g.node("Add", &[&z, &b], &[]);
+            h3 = if i < last { g.activation(self.activation, &z) } else { z };
+        }
+        let experts = g.node("Transpose", &[&h3], &[Attribute::Ints("perm", vec![1, 0, 2])]); // [B, E, F]
+        let features = if self.orthogonal {
+            gram_schmidt_onnx(g, &experts, self.n_experts, self.normalize_features)
+        } else {
+            experts
+        };
+        let weights = match self.weighting {
+            ExpertWeighting::Softmax => {
+                let logits = g.linear(&self.task_encoder, x);
+                g.node("Softmax", &[&logits], &[Attribute::Int("axis", 1)])
+            }
+            ExpertWeighting::SkillLinear => {
+                let skill = g.slice(x, 1, d_input - self.n_skills as i64, d_input);
+                g.linear(&self.task_encoder, &skill)
+            }
+        };
+        // Σ_i α_i v_i as one batched product: [B, 1, E] · [B, E, F] → [B, 1, F].
+        let axis = g.ints("axes", &[1]);
+        let weights = g.node("Unsqueeze", &[&weights, &axis], &[]);
+        let mixture = g.node("MatMul", &[&weights, &features], &[]);
+        let mixture = g.reshape(&mixture, &[0, -1]);
+        let mixture = if self.tanh_mixture {
+            g.node("Tanh", &[&mixture], &[])
+        } else {
+            mixture
+        };
+        g.linear(&self.head, &mixture)
     }
 
     /// a = f(Σ_i α_i v_i): [B, d_input] → [B, d_output].
