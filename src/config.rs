@@ -53,10 +53,15 @@ impl Default for Config {
 impl Config {
     /// Parses and validates a config from TOML text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &Path) -> Result<Self, ConfigError> {
-        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let parse_error = |e: toml::de::Error| ConfigError::Parse {
             path: origin.to_path_buf(),
             message: e.to_string(),
-        })?;
+        };
+        let config: Config = match moved_fields(text) {
+            Some(rewritten) => toml::from_str(&rewritten),
+            None => toml::from_str(text),
+        }
+        .map_err(parse_error)?;
         config.validate()?;
         Ok(config)
     }
@@ -174,6 +179,20 @@ impl Config {
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a Config always serializes")
     }
+}
+
+/// The TOML `text` with fields of an older layout moved to where they are now, or None when it
+/// has none: `[ppo] normalize_observations` is `[policy] normalize_observations` (so run
+/// folders and checkpoints written before the move stay readable).
+fn moved_fields(text: &str) -> Option<String> {
+    let mut root: toml::Table = toml::from_str(text).ok()?;
+    let value = root.get_mut("ppo")?.as_table_mut()?.remove("normalize_observations")?;
+    let policy = root
+        .entry("policy")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()?;
+    policy.entry("normalize_observations").or_insert(value);
+    toml::to_string(&root).ok()
 }
 
 #[cfg(test)]
@@ -313,5 +332,17 @@ mod tests {
         config.env.model = Some(PathBuf::from("scene.xml"));
         let again = parse(&config.to_toml()).unwrap();
         assert_eq!(again, config);
+    }
+
+    #[test]
+    fn an_older_layout_is_read_with_its_moved_fields_in_their_new_place() {
+        let old = parse("[ppo]\nnormalize_observations = false\nlearning_rate = 0.002\n").unwrap();
+        assert!(!old.policy.normalize_observations);
+        assert_eq!(old.ppo.learning_rate, 0.002);
+        let mut today = Config::default();
+        today.policy.normalize_observations = false;
+        today.ppo.learning_rate = 0.002;
+        assert_eq!(old, today);
+        assert!(parse("[policy]\nnormalize_observations = false\n").is_ok());
     }
 }

@@ -89,8 +89,6 @@ pub struct PpoConfig {
     pub adam_epsilon: f64,
     /// Normalize the advantages over the batch.
     pub normalize_advantages: bool,
-    /// Running mean/std normalization of o^p (policy and critic input).
-    pub normalize_observations: bool,
 }
 
 impl Default for PpoConfig {
@@ -112,7 +110,6 @@ impl Default for PpoConfig {
             max_lr: 1e-2,
             adam_epsilon: 1e-8,
             normalize_advantages: true,
-            normalize_observations: true,
         }
     }
 }
@@ -171,6 +168,10 @@ pub struct PolicyConfig {
     /// Initial action std.
     pub init_std: f64,
     pub activation: Activation,
+    /// Feed the networks normalize(o^p), o^p by its running mean and std (rsl_rl's empirical
+    /// normalization); the normalizer travels with the policy (`policy.bin`, the ONNX export).
+    /// Before this field moved here it was `[ppo] normalize_observations`, which is still read.
+    pub normalize_observations: bool,
 }
 
 impl Default for PolicyConfig {
@@ -187,6 +188,7 @@ impl Default for PolicyConfig {
             normalize_features: false,
             init_std: 1.0,
             activation: Activation::Elu,
+            normalize_observations: true,
         }
     }
 }

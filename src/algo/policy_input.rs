@@ -7,7 +7,7 @@ use super::normalizer::RunningNorm;
 pub struct PolicyInput {
     /// The running mean / std of o^p.
     pub obs_norm: RunningNorm,
-    /// Feed normalize(o^p) (`[ppo] normalize_observations`); off: o^p as it is.
+    /// Feed normalize(o^p) (`[policy] normalize_observations`); off: o^p as it is.
     pub normalize: bool,
     /// N_k, the width of one_hot(k).
     pub skills: usize,

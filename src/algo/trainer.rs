@@ -189,7 +189,7 @@ impl<E: VecEnv> Trainer<E> {
             rollout: Rollout::new(config.train.steps_per_env, n, d_obs + n_k, d_action, d_motion, n_terms),
             disc_input: Vec::new(),
             episodes: EpisodeTracker::new(n, 2 + n_terms),
-            input: PolicyInput::new(RunningNorm::new(d_obs), config.ppo.normalize_observations, n_k),
+            input: PolicyInput::new(RunningNorm::new(d_obs), config.policy.normalize_observations, n_k),
             motion_norm: RunningNorm::new(d_motion),
             ppo: Ppo::new(&config.ppo),
             disc_trainer: DiscriminatorTrainer::new(&config.discriminator, config.ppo.adam_epsilon),
@@ -293,7 +293,7 @@ impl<E: VecEnv> Trainer<E> {
         let all_envs: Vec<usize> = (0..n).collect();
         let (mut falls, mut timeouts) = (0, 0);
         for t in 0..self.rollout.steps {
-            if self.config.ppo.normalize_observations {
+            if self.config.policy.normalize_observations {
                 self.input.obs_norm.update(&self.obs, self.input.obs_dims());
             }
             let inputs = self.inputs_of(&self.obs, &all_envs);

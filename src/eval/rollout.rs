@@ -75,7 +75,7 @@ impl TrainedPolicy {
             .map_err(|e| bad(format!("{e:?}")))?;
         let input = PolicyInput::new(
             snapshot.obs_norm,
-            config.ppo.normalize_observations,
+            config.policy.normalize_observations,
             config.skills.count,
         );
         Ok(Self {
