@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::algorithm::AlgorithmKind;
 pub use super::device::DeviceKind;
 use super::device::BUILD_WITH_WGPU;
 use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch, Precision};
@@ -19,6 +20,8 @@ pub struct TrainConfig {
     /// Write the resumable checkpoint every this many iterations (and at the end). 1 means an
     /// interruption of any kind loses at most the iteration in progress.
     pub checkpoint_every: usize,
+    /// The on-policy algorithm: `ppo` (rsl_rl's PPO, configured in `[ppo]`).
+    pub algorithm: AlgorithmKind,
     /// The burn backend.
     pub device: DeviceKind,
     /// Of the networks' matrix products: `f32`, or `bf16` (operands rounded to bf16, f32
@@ -33,6 +36,7 @@ impl Default for TrainConfig {
             iterations: 10_000,
             steps_per_env: 24,
             checkpoint_every: 1,
+            algorithm: AlgorithmKind::Ppo,
             device: DeviceKind::Flex,
             precision: Precision::F32,
         }

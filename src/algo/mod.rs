@@ -1,6 +1,7 @@
 //! The learning side: PPO, rollout storage and GAE, the skill prior and intrinsic reward,
 //! and the trainer that ties them to a `VecEnv` (the paper's Algorithm 1).
 
+mod algorithm;
 mod checkpoint;
 mod config;
 mod device;
@@ -15,6 +16,7 @@ mod skills;
 mod storage;
 mod trainer;
 
+pub use algorithm::{AlgorithmKind, AlgorithmState, OnPolicyAlgorithm};
 pub use checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
 pub use config::{DeviceKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
 pub use device::DeviceError;

@@ -7,7 +7,10 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use std::path::Path;
 
+use super::algorithm::{AlgorithmState, OnPolicyAlgorithm};
+use super::checkpoint::{load_optimizer, optimizer_bytes, CheckpointError};
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
 use super::storage::Rollout;
@@ -106,11 +109,13 @@ impl Ppo {
             learning_rate: config.learning_rate,
         }
     }
+}
 
+impl OnPolicyAlgorithm for Ppo {
     /// rsl_rl's `act`, for step `t` of every env: stores the policy input x = [normalize(o^p),
     /// one_hot(k)], a ~ N(μ(x), σ), μ(x), log π(a | x) and V(x) in the rollout's rows of step `t`,
     /// and returns the actions.
-    pub fn act<'r>(
+    fn act<'r>(
         &self,
         policy: &ActorCritic,
         inputs: Vec<f32>,
@@ -136,14 +141,7 @@ impl Ppo {
     /// rsl_rl's `process_step`, after the env has answered step `t`: the trajectories of the envs
     /// `cut` (time-outs and skill switches) end without a failure, so GAE bootstraps them from
     /// V of the observation they ended on, whose policy inputs are `cut_inputs`.
-    pub fn process_step(
-        &self,
-        policy: &ActorCritic,
-        t: usize,
-        cut: &[usize],
-        cut_inputs: Vec<f32>,
-        rollout: &mut Rollout,
-    ) {
+    fn process_step(&self, policy: &ActorCritic, t: usize, cut: &[usize], cut_inputs: Vec<f32>, rollout: &mut Rollout) {
         let n = rollout.envs;
         let bootstrap = &mut rollout.bootstrap[t * n..(t + 1) * n];
         bootstrap.fill(0.0);
@@ -158,14 +156,14 @@ impl Ppo {
     }
 
     /// V(s_T) of every env after the rollout's last step, from its policy inputs: where GAE starts.
-    pub fn finish_rollout(&self, policy: &ActorCritic, last_inputs: Vec<f32>, rollout: &mut Rollout) {
+    fn finish_rollout(&self, policy: &ActorCritic, last_inputs: Vec<f32>, rollout: &mut Rollout) {
         let device = policy.log_std.val().device();
         let x = tensor2(last_inputs, rollout.envs, rollout.d_input, &device);
         rollout.last_values = to_vec(policy.value(x));
     }
 
     /// `epochs` passes over `minibatches` shuffled minibatches of the rollout.
-    pub fn update(
+    fn update(
         &mut self,
         mut model: ActorCritic,
         rollout: &Rollout,
@@ -236,6 +234,27 @@ impl Ppo {
             learning_rate: self.learning_rate,
         };
         (model, stats)
+    }
+
+    /// GAE(γ, λ), then the advantages normalized over the batch when so configured.
+    fn compute_returns(&self, rollout: &mut Rollout) {
+        rollout.compute_gae(self.config.gamma, self.config.lambda);
+        if self.config.normalize_advantages {
+            normalize_advantages(&mut rollout.advantages);
+        }
+    }
+
+    fn state(&self) -> AlgorithmState {
+        AlgorithmState {
+            optimizer: optimizer_bytes(&self.optimizer),
+            learning_rate: self.learning_rate,
+        }
+    }
+
+    fn restore(&mut self, state: AlgorithmState, origin: &Path) -> Result<(), CheckpointError> {
+        self.optimizer = load_optimizer(state.optimizer, self.config.adam_epsilon, "PPO optimizer", origin)?;
+        self.learning_rate = state.learning_rate;
+        Ok(())
     }
 }
 

@@ -17,6 +17,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use super::algorithm::{AlgorithmState, OnPolicyAlgorithm};
 use super::checkpoint::{
     check_resumable, load_module, load_optimizer, module_bytes, optimizer_bytes, Checkpoint, CheckpointError,
     PolicySnapshot,
@@ -25,7 +26,7 @@ use super::episodes::EpisodeTracker;
 use super::log::{LogError, MetricsLog};
 use super::normalizer::RunningNorm;
 use super::policy_input::PolicyInput;
-use super::ppo::{normalize_advantages, Ppo, PpoStats};
+use super::ppo::PpoStats;
 use super::run_dir::RunDir;
 use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 use super::storage::Rollout;
@@ -122,7 +123,8 @@ pub struct Trainer<E: VecEnv> {
     disc_config: DiscriminatorSetConfig,
     model: ActorCritic,
     discriminators: DiscriminatorSet,
-    ppo: Ppo,
+    /// PPO, or whichever on-policy algorithm `[train] algorithm` names.
+    algorithm: Box<dyn OnPolicyAlgorithm>,
     disc_trainer: DiscriminatorTrainer,
     /// [normalize(o^p), one_hot(k)], with the running normalizer of o^p.
     input: PolicyInput,
@@ -191,7 +193,7 @@ impl<E: VecEnv> Trainer<E> {
             episodes: EpisodeTracker::new(n, 2 + n_terms),
             input: PolicyInput::new(RunningNorm::new(d_obs), config.policy.normalize_observations, n_k),
             motion_norm: RunningNorm::new(d_motion),
-            ppo: Ppo::new(&config.ppo),
+            algorithm: config.train.algorithm.build(config),
             disc_trainer: DiscriminatorTrainer::new(&config.discriminator, config.ppo.adam_epsilon),
             term_weights: term_weights
                 .iter()
@@ -246,10 +248,7 @@ impl<E: VecEnv> Trainer<E> {
 
         let update_start = Instant::now();
         let discriminators = self.assign_rewards();
-        self.rollout.compute_gae(self.config.ppo.gamma, self.config.ppo.lambda);
-        if self.config.ppo.normalize_advantages {
-            normalize_advantages(&mut self.rollout.advantages);
-        }
+        self.algorithm.compute_returns(&mut self.rollout);
         self.train_discriminators();
         let ppo = self.update_policy();
         let update_time = update_start.elapsed().as_secs_f64();
@@ -297,7 +296,7 @@ impl<E: VecEnv> Trainer<E> {
                 self.input.obs_norm.update(&self.obs, self.input.obs_dims());
             }
             let inputs = self.inputs_of(&self.obs, &all_envs);
-            let actions = self.ppo.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
+            let actions = self.algorithm.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
             let step = self.env.step(actions)?;
             self.rollout.record_env_step(t, step, &self.term_weights);
             self.rollout.skills[t * n..(t + 1) * n].copy_from_slice(&self.skills.current);
@@ -311,11 +310,12 @@ impl<E: VecEnv> Trainer<E> {
             let cut_inputs = inputs_of(&self.input, &self.skills, &step.final_obs_policy, &cut);
             self.obs.copy_from_slice(&step.obs_policy);
             self.rollout.switched[t * n..(t + 1) * n].copy_from_slice(&switched);
-            self.ppo.process_step(&policy, t, &cut, cut_inputs, &mut self.rollout);
+            self.algorithm
+                .process_step(&policy, t, &cut, cut_inputs, &mut self.rollout);
             self.skills.advance(|i| done[i], &mut self.rng);
         }
         let last_inputs = self.inputs_of(&self.obs, &all_envs);
-        self.ppo.finish_rollout(&policy, last_inputs, &mut self.rollout);
+        self.algorithm.finish_rollout(&policy, last_inputs, &mut self.rollout);
         Ok((falls, timeouts))
     }
 
@@ -370,13 +370,14 @@ impl<E: VecEnv> Trainer<E> {
     /// Algorithm 1, line 15.
     fn update_policy(&mut self) -> PpoStats {
         let model = self.model.clone();
-        let (model, stats) = self.ppo.update(model, &self.rollout, &self.device, &mut self.rng);
+        let (model, stats) = self.algorithm.update(model, &self.rollout, &self.device, &mut self.rng);
         self.model = model;
         stats
     }
 
     /// Everything needed to continue exactly from here.
     pub fn checkpoint(&self) -> Checkpoint {
+        let algorithm = self.algorithm.state();
         Checkpoint {
             iteration: self.iteration,
             env_steps: self.env_steps,
@@ -384,9 +385,9 @@ impl<E: VecEnv> Trainer<E> {
             config: self.config.to_toml(),
             model: module_bytes(&self.model),
             discriminators: module_bytes(&self.discriminators),
-            ppo_optimizer: optimizer_bytes(&self.ppo.optimizer),
+            ppo_optimizer: algorithm.optimizer,
             discriminator_optimizer: optimizer_bytes(&self.disc_trainer.optimizer),
-            learning_rate: self.ppo.learning_rate,
+            learning_rate: algorithm.learning_rate,
             obs_norm: self.input.obs_norm.clone(),
             motion_norm: self.motion_norm.clone(),
             rng: self.rng.clone(),
@@ -438,14 +439,17 @@ impl<E: VecEnv> Trainer<E> {
             origin,
         )?;
         let epsilon = self.config.ppo.adam_epsilon;
-        self.ppo.optimizer = load_optimizer(checkpoint.ppo_optimizer, epsilon, "PPO optimizer", origin)?;
+        let algorithm = AlgorithmState {
+            optimizer: checkpoint.ppo_optimizer,
+            learning_rate: checkpoint.learning_rate,
+        };
+        self.algorithm.restore(algorithm, origin)?;
         self.disc_trainer.optimizer = load_optimizer(
             checkpoint.discriminator_optimizer,
             epsilon,
             "discriminator optimizer",
             origin,
         )?;
-        self.ppo.learning_rate = checkpoint.learning_rate;
         self.env.restore(&checkpoint.env)?;
         self.input.obs_norm = checkpoint.obs_norm;
         self.motion_norm = checkpoint.motion_norm;

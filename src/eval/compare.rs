@@ -55,7 +55,7 @@ pub fn variant_of(dir: &Path) -> String {
 }
 
 /// The runs grouped by variant, in the order each variant first appears.
-fn by_variant<'a, T>(items: &'a [T], dir: impl Fn(&T) -> &Path) -> Vec<(String, Vec<&'a T>)> {
+fn by_variant<T>(items: &[T], dir: impl Fn(&T) -> &Path) -> Vec<(String, Vec<&T>)> {
     let mut groups: Vec<(String, Vec<&T>)> = Vec::new();
     for item in items {
         let variant = variant_of(dir(item));
