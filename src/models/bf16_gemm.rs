@@ -71,6 +71,21 @@ pub fn available() -> bool {
     }
 }
 
+/// For tests: whether the kernel runs here, saying so when it does not (a skipped test);
+/// `MODSKILL_REQUIRE_BF16=1` makes a CPU without AVX-512-BF16 fail instead.
+#[cfg(test)]
+pub(crate) fn available_or_skip() -> bool {
+    let here = available();
+    assert!(
+        here || std::env::var_os("MODSKILL_REQUIRE_BF16").is_none(),
+        "MODSKILL_REQUIRE_BF16 is set but this CPU has no AVX-512-BF16"
+    );
+    if !here {
+        eprintln!("skipped: this CPU has no AVX-512-BF16");
+    }
+    here
+}
+
 /// x rounded to the nearest bf16 (ties to even), as `vcvtneps2bf16` rounds the kernel's
 /// operands: NaN stays NaN (quieted). (The instruction also flushes subnormals to zero, which
 /// `vdpbf16ps` does with its inputs anyway.)
@@ -416,8 +431,7 @@ mod tests {
 
     #[test]
     fn products_match_the_rounded_operands_in_every_layout_and_odd_shape() {
-        if !available() {
-            eprintln!("skipped: this CPU has no AVX-512-BF16");
+        if !available_or_skip() {
             return;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -467,8 +481,7 @@ mod tests {
 
     #[test]
     fn products_are_within_bf16_precision_of_f32() {
-        if !available() {
-            eprintln!("skipped: this CPU has no AVX-512-BF16");
+        if !available_or_skip() {
             return;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(3);

@@ -256,20 +256,6 @@ mod tests {
         worst / scale
     }
 
-    /// Whether the bf16 tests can run; `MODSKILL_REQUIRE_BF16=1` makes a CPU without
-    /// AVX-512-BF16 fail them instead of skipping.
-    fn bf16_here() -> bool {
-        let here = Precision::Bf16.runs_here();
-        assert!(
-            here || std::env::var_os("MODSKILL_REQUIRE_BF16").is_none(),
-            "MODSKILL_REQUIRE_BF16 is set but this CPU has no AVX-512-BF16"
-        );
-        if !here {
-            eprintln!("skipped: this CPU has no AVX-512-BF16");
-        }
-        here
-    }
-
     /// How an operand enters the product.
     #[derive(Clone, Copy, PartialEq)]
     enum Lhs {
@@ -330,7 +316,7 @@ mod tests {
 
     #[test]
     fn bf16_products_and_gradients_agree_with_f32_within_bf16_precision() {
-        if !bf16_here() {
+        if !bf16_gemm::available_or_skip() {
             return;
         }
         // A shared weight over a batch of rows (a linear layer), one weight per group (experts,
@@ -376,7 +362,7 @@ mod tests {
 
     #[test]
     fn an_omoe_policy_in_bf16_acts_like_its_f32_twin() {
-        if !bf16_here() {
+        if !bf16_gemm::available_or_skip() {
             return;
         }
         let device = Device::flex();
