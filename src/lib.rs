@@ -10,4 +10,5 @@ pub mod envs;
 pub mod eval;
 pub mod export;
 pub mod models;
+pub mod render;
 pub mod validate;

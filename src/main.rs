@@ -116,6 +116,23 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Renders a trained run's skills with MuJoCo (headless, through EGL), from the evaluation
+    /// rollout: <out>/skill<K>.gif for each skill (and skill<K>.mp4 when ffmpeg is on the PATH),
+    /// and, unless --skill is given, gallery.gif (every skill side by side, labelled with its
+    /// speed and audit flags) and gallery-strip.png.
+    Render {
+        #[arg(long)]
+        run: PathBuf,
+        /// One skill only (default: every skill, and the gallery).
+        #[arg(long)]
+        skill: Option<usize>,
+        /// Rollout length in seconds (default: the config's eval.seconds).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Output folder (default: <run>/render).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Writes a trained policy for deployment: DIR2/policy.onnx ([o^p, one_hot(k)] → action
     /// mean, normalizer inside) and DIR2/policy.json (observation layout, action scale, default
     /// pose, PD gains, motor limits, rates, skill count).
@@ -173,8 +190,8 @@ struct AblationArgs {
     /// Base config (default: configs/quick.toml).
     #[arg(long, default_value = "configs/quick.toml")]
     config: PathBuf,
-    /// Seeds per variant.
-    #[arg(long, default_value_t = 1)]
+    /// Seeds per variant: every table cell is their mean ± std with a 95 % interval.
+    #[arg(long, default_value_t = 3)]
     seeds: usize,
     /// Only this variant (with --seed: only that cell), e.g. for one job of a Slurm array.
     #[arg(long)]
@@ -192,6 +209,10 @@ struct AblationArgs {
     /// cells already trained in --results are skipped and only the tables are rebuilt).
     #[arg(long, conflicts_with = "report")]
     retrain: bool,
+    /// Print the grid's cells, one "variant seed-index" per line, and stop: what a cluster
+    /// array indexes (scripts/slurm/).
+    #[arg(long, conflicts_with_all = ["report", "retrain"])]
+    cells: bool,
 }
 
 #[derive(clap::Args)]
@@ -273,6 +294,12 @@ fn dispatch(cli: Cli) -> Result<()> {
             seconds,
             out,
         } => play(&run, skill, seconds, out),
+        Command::Render {
+            run,
+            skill,
+            seconds,
+            out,
+        } => render(&run, skill, seconds, out),
         Command::Export { run, out } => {
             let [onnx, spec] = modskill::export::export(&run, &out)?;
             println!("written {} and {}", onnx.display(), spec.display());
@@ -377,6 +404,7 @@ fn ablation(args: AblationArgs) -> Result<()> {
         report: report_only,
         results,
         retrain,
+        cells,
     } = args;
     if seeds == 0 {
         bail!("--seeds must be at least 1");
@@ -400,6 +428,12 @@ fn ablation(args: AblationArgs) -> Result<()> {
         only: only.map(|variant| (variant, seed)),
         retrain,
     };
+    if cells {
+        for (variant, seed) in plan.cells() {
+            println!("{variant} {seed}");
+        }
+        return Ok(());
+    }
     if !report_only {
         let stop = stop_on_signal()?;
         train_cells(&plan, &stop)?;
@@ -481,13 +515,45 @@ fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>) -> Result<()> {
     Ok(())
 }
 
-fn play(run: &Path, skill: usize, seconds: Option<f64>, out: Option<PathBuf>) -> Result<()> {
-    let policy = TrainedPolicy::load(run)?;
+/// The run's evaluation settings, with the rollout `seconds` long where given.
+fn eval_for(policy: &TrainedPolicy, seconds: Option<f64>) -> EvalConfig {
     let mut eval = policy.config.eval.clone();
     if let Some(s) = seconds {
         eval.seconds = s;
         eval.transient_s = eval.transient_s.min(s / 2.0);
     }
+    eval
+}
+
+fn render(run: &Path, skill: Option<usize>, seconds: Option<f64>, out: Option<PathBuf>) -> Result<()> {
+    let policy = TrainedPolicy::load(run)?;
+    let eval = eval_for(&policy, seconds);
+    let skills = EvaluatedSkills::new(&policy, &policy.config.env, &eval)?;
+    let out = out.unwrap_or_else(|| run.join("render"));
+    let which: Vec<usize> = match skill {
+        Some(k) => vec![k],
+        None => (0..policy.config.skills.count).collect(),
+    };
+    if let Some(&bad) = which.iter().find(|&&k| k >= policy.config.skills.count) {
+        bail!("--skill {bad} does not exist: the run has {} skills", policy.config.skills.count);
+    }
+    let mut written = modskill::render::render_skills(&skills, &which, &out)?;
+    if skill.is_none() {
+        let gallery = modskill::render::write_gallery(&skills, eval.transient_s, &out, "gallery")?;
+        written.extend([gallery.animation, gallery.strip]);
+    }
+    for path in &written {
+        println!("{}", path.display());
+    }
+    if !written.iter().any(|p| p.extension().is_some_and(|e| e == "mp4")) {
+        println!("(no MP4: ffmpeg is not on the PATH)");
+    }
+    Ok(())
+}
+
+fn play(run: &Path, skill: usize, seconds: Option<f64>, out: Option<PathBuf>) -> Result<()> {
+    let policy = TrainedPolicy::load(run)?;
+    let eval = eval_for(&policy, seconds);
     let trajectory = rollout_skills(&policy, &[skill], &eval)?.remove(0);
     let out = out.unwrap_or_else(|| run.join(format!("skill{skill}.csv")));
     write_trajectory_csv(&trajectory, &out)?;

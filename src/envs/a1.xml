@@ -8,12 +8,25 @@
   - Pyramidal friction cone, condim 3 everywhere (an elliptic cone costs ~4x per step here).
   - Robot geoms have contype 0 / conaffinity 1 and the floor contype 1 / conaffinity 0, so the robot
     collides with the floor only: no leg-leg or leg-trunk self-collision.
+  - Visual only (no effect on the physics): a floor of 0.5 m checker squares, so that motion is
+    visible in `modskill render`, a sky, and an offscreen buffer large enough for its frames.
   - Feet are the sphere geoms of the calf bodies; the env counts every other trunk/thigh/calf geom
     touching the floor as a collision, and a trunk contact ends the episode.
 -->
 <mujoco model="unitree_a1">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" cone="pyramidal" integrator="Euler"/>
+
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5"/>
+  </visual>
+
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.95 0.95 0.95" width="64" height="384"/>
+    <texture name="checker" type="2d" builtin="checker" rgb1="0.82 0.8 0.74" rgb2="0.62 0.6 0.56" width="64" height="64"/>
+    <material name="floor" texture="checker" texrepeat="1 1" texuniform="true"/>
+  </asset>
 
   <default>
     <joint armature="0.01" damping="0" frictionloss="0"/>
@@ -37,7 +50,7 @@
 
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" contype="1" conaffinity="0" condim="3" friction="1.0 0.005 0.0001" rgba="0.8 0.8 0.8 1"/>
+    <geom name="floor" type="plane" size="0 0 0.05" contype="1" conaffinity="0" condim="3" friction="1.0 0.005 0.0001" material="floor"/>
     <body name="trunk" pos="0 0 0.42">
       <freejoint name="root"/>
       <inertial pos="0 0.0041 -0.0005" mass="4.713" fullinertia="0.0158533 0.0377999 0.0456542 -3.66e-05 -6.11e-05 -2.75e-05"/>

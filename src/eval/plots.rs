@@ -12,7 +12,8 @@ use super::coverage::DIMENSIONS;
 /// figures render the same on any machine.
 const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
-fn register_font() {
+/// Makes "sans-serif" the shipped DejaVu Sans for every plotters text (figures, frame labels).
+pub fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);

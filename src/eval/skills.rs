@@ -16,6 +16,8 @@ use mujoco_rs::mujoco_c::mjtCone;
 pub struct EvaluatedSkills {
     /// Which physics the skills ran in, for headers ("the training model", a file, …).
     pub physics: String,
+    /// The env the skills ran in.
+    pub env: A1Config,
     pub trajectories: Vec<SkillTrajectory>,
     pub audits: Vec<SkillAudit>,
     pub limits: AuditLimits,
@@ -31,6 +33,7 @@ impl EvaluatedSkills {
         let audits = trajectories.iter().map(|t| audit_skill(t, &limits)).collect();
         Ok(Self {
             physics: physics_description(env, &a1),
+            env: env.clone(),
             trajectories,
             audits,
             limits,

@@ -1,0 +1,262 @@
+//! Seeing the skills. MuJoCo's own renderer (headless, through EGL) draws each skill's
+//! evaluation rollout (settled pose, mean action, randomization off) from a camera that follows
+//! the trunk; the frames become per-skill GIFs and MP4s, a gallery with every skill of a run
+//! side by side, and a still frame strip.
+
+mod encode;
+mod frame;
+#[cfg(feature = "render")]
+mod scene;
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+pub use encode::{ffmpeg_available, write_gif, write_mp4, write_png};
+pub use frame::{tile, Frame};
+
+use crate::envs::{A1EnvError, A1Model};
+use crate::eval::{EvalError, EvaluatedSkills, SkillAudit, SkillTrajectory};
+
+/// The Debian/Ubuntu packages that give EGL with an OpenGL driver (Mesa's software one where
+/// there is no GPU).
+pub const EGL_PACKAGES: &str = "libegl1 libegl-mesa0 libgl1-mesa-dri";
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("this modskill was built without the `render` feature: rebuild it with `--features render`")]
+    NotBuilt,
+    #[error(
+        "MuJoCo's renderer cannot open an OpenGL context through EGL ({0}); install EGL and an OpenGL \
+         driver (Debian/Ubuntu: `apt-get install {EGL_PACKAGES}`)"
+    )]
+    NoOpenGl(String),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Encode(String),
+    #[error("{0}")]
+    Usage(String),
+    #[error(transparent)]
+    Eval(#[from] EvalError),
+}
+
+impl RenderError {
+    fn io(path: &Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// Frame sizes and rates.
+const VIDEO_SIZE: (usize, usize) = (480, 360);
+const TILE_SIZE: (usize, usize) = (160, 120);
+const GIF_FPS: f64 = 25.0;
+/// The gallery is committed to results/ for every variant: fewer frames keep it small.
+const GALLERY_FPS: f64 = 10.0;
+const GALLERY_COLUMNS: usize = 4;
+/// Each gallery loop: this many seconds after the start transient, or before the fall.
+const GALLERY_LOOP_S: f64 = 3.0;
+/// The strip's frames: at these fractions of each rollout.
+const STRIP_TIMES: [f64; 3] = [0.0, 0.5, 1.0];
+const STRIP_SKILLS_PER_ROW: usize = 4;
+
+/// What one skill did, as its picture's label says it and colours it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SkillKind {
+    /// Travels: net world speed above eval.moving_speed, no fall.
+    Moves,
+    /// Stays where it is (it may still step, sway or turn on the spot).
+    Pose,
+    Falls,
+}
+
+impl SkillKind {
+    pub fn of(trajectory: &SkillTrajectory, audit: &SkillAudit) -> Self {
+        if trajectory.fell_at.is_some() {
+            Self::Falls
+        } else if audit.moves {
+            Self::Moves
+        } else {
+            Self::Pose
+        }
+    }
+
+    fn color(self) -> [u8; 3] {
+        match self {
+            Self::Moves => [25, 120, 55],
+            Self::Pose => [60, 80, 120],
+            Self::Falls => [175, 35, 35],
+        }
+    }
+}
+
+/// The label of a skill's picture: its number, net world speed and kind, and its audit flags.
+pub fn skill_label(trajectory: &SkillTrajectory, audit: &SkillAudit) -> (Vec<String>, [u8; 3]) {
+    let kind = SkillKind::of(trajectory, audit);
+    let mut second = match (kind, trajectory.fell_at) {
+        (SkillKind::Falls, Some(t)) => format!("falls at {t:.1} s"),
+        (SkillKind::Moves, _) => "moves".to_string(),
+        _ => "pose".to_string(),
+    };
+    for flag in &audit.flags {
+        second.push_str(", ");
+        second.push_str(flag.name());
+    }
+    let first = format!("skill {}  {:.2} m/s", trajectory.skill, audit.world_speed);
+    (vec![first, second], kind.color())
+}
+
+/// Every `stride`-th state of `steps` of a rollout, as MuJoCo draws it.
+fn clip(
+    renderer: &mut Renderer,
+    trajectory: &SkillTrajectory,
+    steps: Range<usize>,
+    stride: usize,
+) -> Result<Vec<Frame>, RenderError> {
+    trajectory.qpos[steps]
+        .iter()
+        .step_by(stride)
+        .map(|q| renderer.frame(q))
+        .collect()
+}
+
+/// The policy steps a gallery loop shows: the `GALLERY_LOOP_S` before a fall, or those after
+/// the start transient of `transient_s`.
+fn loop_steps(trajectory: &SkillTrajectory, transient_s: f64) -> Range<usize> {
+    let steps = |s: f64| (s / trajectory.dt).round() as usize;
+    let n = trajectory.qpos.len();
+    let start = match trajectory.fell_at {
+        Some(_) => n.saturating_sub(steps(GALLERY_LOOP_S)),
+        None => steps(transient_s).min(n.saturating_sub(steps(GALLERY_LOOP_S))),
+    };
+    start..(start + steps(GALLERY_LOOP_S)).min(n)
+}
+
+/// Policy steps per frame at `fps`.
+fn stride(trajectory: &SkillTrajectory, fps: f64) -> usize {
+    ((1.0 / (fps * trajectory.dt)).round() as usize).max(1)
+}
+
+#[cfg(feature = "render")]
+use scene::SceneRenderer as Renderer;
+
+/// Without the `render` feature there is nothing to draw with.
+#[cfg(not(feature = "render"))]
+struct Renderer;
+
+#[cfg(not(feature = "render"))]
+impl Renderer {
+    fn new(_: &A1Model, _: usize, _: usize) -> Result<Self, RenderError> {
+        Err(RenderError::NotBuilt)
+    }
+
+    fn frame(&mut self, _: &[f64]) -> Result<Frame, RenderError> {
+        Err(RenderError::NotBuilt)
+    }
+}
+
+fn model(skills: &EvaluatedSkills) -> Result<A1Model, RenderError> {
+    A1Model::for_config(&skills.env).map_err(|e| RenderError::Eval(EvalError::A1(A1EnvError::from(e))))
+}
+
+fn create_dir(dir: &Path) -> Result<(), RenderError> {
+    std::fs::create_dir_all(dir).map_err(|e| RenderError::io(dir, e))
+}
+
+/// Writes skill<K>.gif for each skill of `which` into `dir`, and skill<K>.mp4 (every policy
+/// step) when ffmpeg is on the PATH. Returns the files written.
+pub fn render_skills(skills: &EvaluatedSkills, which: &[usize], dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
+    create_dir(dir)?;
+    let (w, h) = VIDEO_SIZE;
+    let mut renderer = Renderer::new(&model(skills)?, w, h)?;
+    let mp4 = ffmpeg_available();
+    let mut written = Vec::new();
+    for &k in which {
+        let (trajectory, audit) = skills
+            .trajectories
+            .iter()
+            .zip(&skills.audits)
+            .find(|(t, _)| t.skill == k)
+            .ok_or_else(|| RenderError::Usage(format!("skill {k} was not rolled out")))?;
+        if trajectory.qpos.is_empty() {
+            return Err(RenderError::Usage(format!("skill {k} fell before its first step: nothing to draw")));
+        }
+        let (lines, color) = skill_label(trajectory, audit);
+        // The MP4 shows every policy step, the GIF every `every`-th: draw only what is written.
+        let every = stride(trajectory, GIF_FPS);
+        let drawn = if mp4 { 1 } else { every };
+        let mut frames = clip(&mut renderer, trajectory, 0..trajectory.qpos.len(), drawn)?;
+        frames.iter_mut().for_each(|f| f.label(&lines, color));
+        let gif_frames: Vec<Frame> = frames.iter().step_by(every / drawn).cloned().collect();
+        let gif = dir.join(format!("skill{k}.gif"));
+        write_gif(&gif, &gif_frames, 1.0 / (every as f64 * trajectory.dt))?;
+        written.push(gif);
+        if mp4 {
+            let path = dir.join(format!("skill{k}.mp4"));
+            write_mp4(&path, &frames, 1.0 / trajectory.dt)?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}
+
+/// The files of a run's gallery.
+#[derive(Debug, Clone)]
+pub struct Gallery {
+    /// Every skill's rollout looping side by side, each labelled.
+    pub animation: PathBuf,
+    /// Every skill at the start, middle and end of its loop.
+    pub strip: PathBuf,
+}
+
+/// Writes `<dir>/<name>.gif` (every skill in a grid of labelled loops of `GALLERY_LOOP_S`: after
+/// the start transient of `transient_s`, or up to its fall, which then holds) and
+/// `<dir>/<name>-strip.png`.
+pub fn write_gallery(
+    skills: &EvaluatedSkills,
+    transient_s: f64,
+    dir: &Path,
+    name: &str,
+) -> Result<Gallery, RenderError> {
+    create_dir(dir)?;
+    let (w, h) = TILE_SIZE;
+    let mut renderer = Renderer::new(&model(skills)?, w, h)?;
+    let mut clips = Vec::new();
+    for trajectory in &skills.trajectories {
+        let steps = loop_steps(trajectory, transient_s);
+        let frames = clip(&mut renderer, trajectory, steps, stride(trajectory, GALLERY_FPS))?;
+        clips.push(if frames.is_empty() { vec![Frame::filled(w, h, [0, 0, 0])] } else { frames });
+    }
+    let labels: Vec<_> = skills.trajectories.iter().zip(&skills.audits).map(|(t, a)| skill_label(t, a)).collect();
+    let length = clips.iter().map(Vec::len).max().unwrap_or(1);
+    let labelled = |skill: usize, i: usize| {
+        let clip = &clips[skill];
+        let mut frame = clip[i.min(clip.len() - 1)].clone();
+        frame.label(&labels[skill].0, labels[skill].1);
+        frame
+    };
+    let gallery = Gallery {
+        animation: dir.join(format!("{name}.gif")),
+        strip: dir.join(format!("{name}-strip.png")),
+    };
+    let animation: Vec<Frame> = (0..length)
+        .map(|i| {
+            let tiles: Vec<Frame> = (0..clips.len()).map(|k| labelled(k, i)).collect();
+            tile(&tiles.iter().collect::<Vec<_>>(), GALLERY_COLUMNS, 4)
+        })
+        .collect();
+    write_gif(&gallery.animation, &animation, GALLERY_FPS)?;
+    let strips: Vec<Frame> = (0..clips.len())
+        .map(|k| {
+            let at = |fraction: f64| (fraction * (length - 1) as f64).round() as usize;
+            let clip = &clips[k];
+            let mut frames = vec![labelled(k, at(STRIP_TIMES[0]))];
+            frames.extend(STRIP_TIMES[1..].iter().map(|&f| clip[at(f).min(clip.len() - 1)].clone()));
+            tile(&frames.iter().collect::<Vec<_>>(), STRIP_TIMES.len(), 1)
+        })
+        .collect();
+    write_png(&gallery.strip, &tile(&strips.iter().collect::<Vec<_>>(), STRIP_SKILLS_PER_ROW, 6))?;
+    Ok(gallery)
+}
