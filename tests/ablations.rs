@@ -37,9 +37,9 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
     for (row, variant) in rows.iter().zip(variants) {
         assert_eq!(&row[0], *variant);
         // The paper's metric is the mean of its three groups of dimensions (v, ω, g).
-        let v: Vec<f64> = (4..8).map(|i| row[i].parse().unwrap()).collect();
+        let v: Vec<f64> = (5..9).map(|i| row[i].parse().unwrap()).collect();
         assert!((v[0] - (v[1] + v[2] + v[3]) / 3.0).abs() < 2e-4, "{row:?}");
-        for v in row.iter().skip(4) {
+        for v in row.iter().skip(5) {
             let v: f64 = v.parse().unwrap();
             assert!((0.0..=1.0).contains(&v), "coverage fraction {v}");
         }
@@ -55,6 +55,14 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
     assert_png(&dir.join("reward_curves.png"));
     assert!(dir.join("reward_curves.svg").exists());
     assert_png(&dir.join("coverage.png"));
+    assert_png(&dir.join("coverage_curves.png"));
+    assert!(
+        table.contains("untrained") && table.contains("Student's t"),
+        "an untrained column and intervals: {table}"
+    );
+    let claims = std::fs::read_to_string(dir.parent().unwrap().join("claims.md")).unwrap();
+    assert!(claims.contains("| claim | paper |"), "{claims}");
+    check_galleries(dir, variants, &table);
     for v in variants {
         let run = dir.join("runs").join(format!("{v}-seed1"));
         assert_eq!(
@@ -75,15 +83,37 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
         assert!(skills.contains("Physics audit"), "{skills}");
         let audit = csv_rows(&run.join("audit.csv"));
         assert_eq!(audit.len(), 4, "one audit row per skill");
+        let curve = csv_rows(&run.join("coverage_over_training.csv"));
+        let iterations_measured: Vec<&str> = curve.iter().map(|r| r.get(0).unwrap()).collect();
+        assert_eq!(iterations_measured, ["0", "1", "2"], "eval_every = 1: the untrained policy and every iteration");
+    }
+}
+
+/// Each variant's gallery (an animated GIF and a still strip), linked from coverage.md, where this
+/// machine can render; MODSKILL_REQUIRE_RENDER=1 (CI) makes rendering required.
+fn check_galleries(dir: &Path, variants: &[&str], table: &str) {
+    if table.contains("skill galleries not drawn") {
+        assert!(
+            std::env::var_os("MODSKILL_REQUIRE_RENDER").is_none(),
+            "MODSKILL_REQUIRE_RENDER is set but the report drew no gallery: {table}"
+        );
+        eprintln!("skipping the gallery checks: this machine cannot render");
+        return;
+    }
+    for v in variants {
+        let gif = std::fs::read(dir.join(format!("gallery/{v}.gif"))).unwrap();
+        assert!(gif.starts_with(b"GIF89a") && gif.len() > 10_000, "{v}.gif");
+        assert_png(&dir.join(format!("gallery/{v}-strip.png")));
+        assert!(table.contains(&format!("(gallery/{v}.gif)")), "the table links {v}'s gallery");
     }
 }
 
 #[test]
 fn the_discriminator_ablation_runs_from_the_command_line() {
     let results = temp_results("ablation-discriminator");
-    let run = |extra: &[&str]| {
+    let run_ablation = |which: &str, extra: &[&str]| {
         let status = Command::new(env!("CARGO_BIN_EXE_modskill"))
-            .args(["ablation", "discriminator", "--config"])
+            .args(["ablation", which, "--seeds", "1", "--config"])
             .arg(smoke())
             .arg("--results")
             .arg(&results)
@@ -93,6 +123,7 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
         assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
         String::from_utf8_lossy(&status.stdout).to_string()
     };
+    let run = |extra: &[&str]| run_ablation("discriminator", extra);
     run(&[]);
     let dir = results.join("discriminator");
     check_outputs(&dir, &["sd1", "sd2", "sd3", "md"], 2);
@@ -112,6 +143,16 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
         "a finished run is not retrained"
     );
     run(&["--report"]);
+
+    // The policy ablation's MLP cell has MD's resolved config: it shares MD's run folder.
+    let policy = run_ablation("policy", &[]);
+    assert!(policy.contains("which it shares"), "{policy}");
+    assert!(!results.join("policy/runs/mlp-seed1").exists(), "MLP was trained again");
+    let rows = csv_rows(&results.join("policy/coverage.csv"));
+    assert_eq!(&rows[0][0], "mlp");
+    assert_eq!(&rows[0][2], "../discriminator/runs/md-seed1");
+    let claims = std::fs::read_to_string(results.join("claims.md")).unwrap();
+    assert!(claims.contains("OMOE − ") && claims.contains("MD − "), "both ablations' claims: {claims}");
     sim_to_sim_on_a_damped_model(&dir.join("runs/md-seed1"), &results);
     let bad = Command::new(env!("CARGO_BIN_EXE_modskill"))
         .args(["ablation", "discriminator", "--only", "sd9", "--config"])

@@ -73,9 +73,10 @@ impl PolicySnapshot {
 /// Config fields a run may change when it is resumed: how long it trains, how often it saves,
 /// where and in which precision its numbers are computed, how it is evaluated. Any other change
 /// is refused by name.
-const RESUMABLE_CHANGES: [&str; 6] = [
+const RESUMABLE_CHANGES: [&str; 7] = [
     "train.iterations:",
     "train.checkpoint_every:",
+    "train.eval_every:",
     "train.device:",
     "train.precision:",
     "env.num_threads:",

@@ -20,6 +20,10 @@ pub struct TrainConfig {
     /// Write the resumable checkpoint every this many iterations (and at the end). 1 means an
     /// interruption of any kind loses at most the iteration in progress.
     pub checkpoint_every: usize,
+    /// Keep a snapshot of the policy (and its normalizer) every this many iterations, and of the
+    /// untrained one, in the run's snapshots/: the ablation report evaluates each for coverage
+    /// over training. 0: none.
+    pub eval_every: usize,
     /// The on-policy algorithm: `ppo` (rsl_rl's PPO, configured in `[ppo]`).
     pub algorithm: AlgorithmKind,
     /// The burn backend.
@@ -36,6 +40,7 @@ impl Default for TrainConfig {
             iterations: 10_000,
             steps_per_env: 24,
             checkpoint_every: 1,
+            eval_every: 0,
             algorithm: AlgorithmKind::Ppo,
             device: DeviceKind::Flex,
             precision: Precision::F32,

@@ -26,7 +26,7 @@ pub use log::{LogError, MetricsLog};
 pub use normalizer::RunningNorm;
 pub use policy_input::PolicyInput;
 pub use ppo::{Ppo, PpoStats};
-pub use run_dir::RunDir;
+pub use run_dir::{RunDir, TrainingLock};
 pub use skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 pub use storage::{gae, GaeInputs, Rollout};
 pub use trainer::{log_columns, log_fields, train_resumably, IterationStats, TrainError, Trainer};

@@ -1,5 +1,7 @@
 //! The files of a run folder: where training writes and evaluation reads.
 
+use std::fs::File;
+use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 
 /// The files of a run folder.
@@ -28,5 +30,51 @@ impl RunDir {
     }
     pub fn policy(&self) -> PathBuf {
         self.root.join("policy.bin")
+    }
+    /// The policy snapshots kept during training (`train.eval_every`), for coverage over training.
+    pub fn snapshots(&self) -> PathBuf {
+        self.root.join("snapshots")
+    }
+    pub fn snapshot(&self, iteration: usize) -> PathBuf {
+        self.snapshots().join(format!("policy-{iteration:06}.bin"))
+    }
+    /// The snapshots there are, by iteration.
+    pub fn list_snapshots(&self) -> Vec<(usize, PathBuf)> {
+        let Ok(entries) = std::fs::read_dir(self.snapshots()) else {
+            return Vec::new();
+        };
+        let mut found: Vec<(usize, PathBuf)> = entries
+            .filter_map(|e| {
+                let path = e.ok()?.path();
+                let name = path.file_name()?.to_str()?;
+                let iteration = name.strip_prefix("policy-")?.strip_suffix(".bin")?.parse().ok()?;
+                Some((iteration, path))
+            })
+            .collect();
+        found.sort();
+        found
+    }
+}
+
+/// Held while a process trains in a run folder: a second process (another job of a cluster
+/// array sharing the cell, a second terminal) is refused instead of interleaving checkpoints.
+/// The kernel drops the lock when the process ends, however it ends.
+pub struct TrainingLock {
+    _file: File,
+}
+
+impl TrainingLock {
+    pub fn acquire(dir: &RunDir) -> Result<Self, String> {
+        let path = dir.root.join(".training.lock");
+        let file = File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        // SAFETY: flock on a file descriptor this function owns.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            return Err(format!(
+                "another process is training in {} (it holds {}): wait for it to finish, or stop it",
+                dir.root.display(),
+                path.display()
+            ));
+        }
+        Ok(Self { _file: file })
     }
 }

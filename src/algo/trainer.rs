@@ -27,7 +27,7 @@ use super::log::{LogError, MetricsLog};
 use super::normalizer::RunningNorm;
 use super::policy_input::PolicyInput;
 use super::ppo::PpoStats;
-use super::run_dir::RunDir;
+use super::run_dir::{RunDir, TrainingLock};
 use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
 use super::storage::Rollout;
 use crate::config::{Config, ConfigError};
@@ -580,6 +580,20 @@ fn offer_previous(error: CheckpointError, dir: &RunDir) -> TrainError {
     }
 }
 
+/// Writes the policy as it is now to the run's snapshots/, where `train.eval_every` asks for them.
+fn keep_snapshot<E: VecEnv>(trainer: &Trainer<E>, dir: &RunDir) -> Result<(), TrainError> {
+    if trainer.config.train.eval_every == 0 {
+        return Ok(());
+    }
+    let path = dir.snapshot(trainer.iteration);
+    std::fs::create_dir_all(dir.snapshots()).map_err(|source| TrainError::Io {
+        path: dir.snapshots(),
+        source,
+    })?;
+    trainer.policy_snapshot().save(&path)?;
+    Ok(())
+}
+
 /// Trains to `config.train.iterations` in `dir`, resuming from its checkpoint when there is
 /// one. `stop` (set by SIGINT/SIGTERM) ends the run after the current iteration, with a
 /// checkpoint. `on_iteration` sees every iteration's stats (progress display).
@@ -594,6 +608,7 @@ pub fn train_resumably<E: VecEnv>(
         move |source| TrainError::Io { path, source }
     };
     std::fs::create_dir_all(&dir.root).map_err(io(&dir.root))?;
+    let _lock = TrainingLock::acquire(dir).map_err(TrainError::Mismatch)?;
     let columns = log_columns(trainer.env.reward_terms(), trainer.discriminators.len());
     let mut log = if dir.checkpoint().exists() {
         let checkpoint = Checkpoint::load(&dir.checkpoint()).map_err(|e| offer_previous(e, dir))?;
@@ -603,9 +618,11 @@ pub fn train_resumably<E: VecEnv>(
         log
     } else {
         std::fs::write(dir.config(), trainer.config.to_toml()).map_err(io(&dir.config()))?;
+        keep_snapshot(trainer, dir)?;
         MetricsLog::create(&dir.log(), &columns)?
     };
     let (total, every) = (trainer.config.train.iterations, trainer.config.train.checkpoint_every);
+    let snapshot_every = trainer.config.train.eval_every;
     while trainer.iteration < total {
         let last_good = trainer.iteration;
         let stats = trainer.train_iteration()?;
@@ -624,6 +641,9 @@ pub fn train_resumably<E: VecEnv>(
             .collect();
         log.append(&row)?;
         on_iteration(&stats);
+        if snapshot_every > 0 && (trainer.iteration.is_multiple_of(snapshot_every) || trainer.iteration == total) {
+            keep_snapshot(trainer, dir)?;
+        }
         let stopping = stop.load(Ordering::SeqCst);
         if trainer.iteration.is_multiple_of(every) || trainer.iteration == total || stopping {
             if dir.checkpoint().exists() {

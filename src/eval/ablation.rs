@@ -8,9 +8,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::config::EvalConfig;
+use super::claims::{claims_markdown, claims_path};
 use super::coverage::Bounds;
+use super::coverage_curves::{coverage_over_training, CoveragePoint};
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
-use super::report::{bounds_description, mean_std, read_log_columns, CoverageRow};
+use super::report::{bounds_description, read_log_columns, CoverageRow};
+use super::stats::SeedStats;
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use crate::a1_training::{train_a1, A1TrainError};
@@ -19,6 +22,7 @@ use crate::bench::{machine_description, today};
 use crate::config::Config;
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use crate::models::{params_markdown, PolicyArch, PRESETS};
+use crate::render::{self, RenderError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Ablation {
@@ -33,6 +37,14 @@ impl Ablation {
         match self {
             Ablation::Discriminator => "discriminator",
             Ablation::Policy => "policy",
+        }
+    }
+
+    /// The ablation beside this one.
+    pub fn other(&self) -> Ablation {
+        match self {
+            Ablation::Discriminator => Ablation::Policy,
+            Ablation::Policy => Ablation::Discriminator,
         }
     }
 
@@ -120,6 +132,40 @@ impl AblationPlan {
             .join(format!("{variant}-seed{}", self.base.seed + seed_index as u64))
     }
 
+    /// Where the cell trains: its own run folder, or the other ablation's run of the same
+    /// resolved config (the policy ablation's MLP is the discriminator ablation's MD) when that
+    /// one exists, so no cell is trained twice.
+    pub fn cell_dir(&self, variant: &str, seed_index: usize, config: &Config) -> PathBuf {
+        let own = self.run_dir(variant, seed_index);
+        if own.exists() {
+            return own;
+        }
+        let wanted = config.to_toml();
+        let same_config = |dir: &PathBuf| {
+            let path = RunDir::new(dir).config();
+            std::fs::read_to_string(&path)
+                .ok()
+                .and_then(|text| Config::from_toml(&text, &path).ok())
+                .is_some_and(|c| c.to_toml() == wanted)
+        };
+        let other = AblationPlan {
+            ablation: self.ablation.other(),
+            base: self.base.clone(),
+            config_label: self.config_label.clone(),
+            seeds: self.seeds,
+            results: self.results.clone(),
+            only: None,
+            retrain: false,
+        };
+        other
+            .ablation
+            .variants()
+            .iter()
+            .map(|v| other.run_dir(v, seed_index))
+            .find(same_config)
+            .unwrap_or(own)
+    }
+
     pub fn cells(&self) -> Vec<(&'static str, usize)> {
         let mut cells = Vec::new();
         for &variant in self.ablation.variants() {
@@ -149,7 +195,19 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1Train
             .ablation
             .configure(&plan.base, variant, seed)
             .map_err(|e| A1TrainError::Other(e.to_string()))?;
-        let dir = plan.run_dir(variant, seed);
+        // --retrain trains the cell in its own folder, never deleting the other ablation's run.
+        let dir = if plan.retrain {
+            plan.run_dir(variant, seed)
+        } else {
+            plan.cell_dir(variant, seed, &config)
+        };
+        if dir != plan.run_dir(variant, seed) {
+            println!(
+                "{variant} seed {}: the same config as {}, which it shares",
+                config.seed,
+                dir.display()
+            );
+        }
         if plan.retrain && dir.exists() {
             std::fs::remove_dir_all(&dir)
                 .map_err(|e| A1TrainError::Other(format!("cannot delete {}: {e}", dir.display())))?;
@@ -179,6 +237,7 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1Train
 struct EvaluatedRun {
     variant: &'static str,
     seed: u64,
+    dir: PathBuf,
     skills: EvaluatedSkills,
     log: Vec<LogRow>,
     iterations: usize,
@@ -222,16 +281,58 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
         path: out.clone(),
         source,
     })?;
-    let report = AblationReport::new(plan, &runs);
+    let mut report = AblationReport::new(plan, &runs);
+    report.curves = runs
+        .iter()
+        .map(|r| coverage_over_training(&r.dir, &plan.base.eval, &report.bounds))
+        .collect::<Result<_, _>>()?;
     write_file(&out.join("coverage.csv"), &report.coverage_csv())?;
-    let md = report.coverage_markdown();
+    let note = "- rebuilt by `modskill ablation discriminator --report` and `modskill ablation policy --report` from \
+                discriminator/coverage.csv, policy/coverage.csv and their runs' log.csv\n";
+    write_file(&claims_path(&plan.results), &claims_markdown(&plan.results, note)?)?;
+    let mut md = report.coverage_markdown();
+    md.push_str(&write_galleries(&runs, &plan.base.eval, &out.join("gallery"))?);
     write_file(&out.join("coverage.md"), &md)?;
     plot_panels(&out.join("reward_curves"), &report.reward_panels(), (900, 900)).map_err(EvalError::Usage)?;
     plot_coverage(&out.join("coverage"), &report.normalized_samples()).map_err(EvalError::Usage)?;
+    if report.curves.iter().any(|c| !c.is_empty()) {
+        plot_panels(&out.join("coverage_curves"), &report.coverage_panels(), (900, 900)).map_err(EvalError::Usage)?;
+    }
     if plan.ablation == Ablation::Policy {
         write_file(&out.join("params.md"), &report.parameter_counts())?;
     }
     Ok(md)
+}
+
+/// One gallery per variant, of its first finished seed, in `dir`; returns the markdown that links
+/// them. A build or machine that cannot render gets a note in their place, and the report goes on.
+fn write_galleries(runs: &[EvaluatedRun], eval: &EvalConfig, dir: &Path) -> Result<String, EvalError> {
+    let mut links = Vec::new();
+    let mut seen = Vec::new();
+    for run in runs {
+        if seen.contains(&run.variant) {
+            continue;
+        }
+        seen.push(run.variant);
+        let name = run.variant.to_lowercase();
+        match render::write_gallery(&run.skills, eval.transient_s, dir, &name) {
+            Ok(_) => links.push(format!(
+                "[{variant}, seed {seed}](gallery/{name}.gif) ([still](gallery/{name}-strip.png))",
+                variant = run.variant,
+                seed = run.seed
+            )),
+            Err(e @ (RenderError::NotBuilt | RenderError::NoOpenGl(_))) => {
+                eprintln!("warning: no skill gallery: {e}");
+                return Ok(format!("\n- skill galleries not drawn: {e}\n"));
+            }
+            Err(e) => return Err(EvalError::Usage(format!("skill gallery of {}: {e}", run.variant))),
+        }
+    }
+    Ok(format!(
+        "\n- skill galleries (MuJoCo renders of the evaluation rollouts; label: skill, net world speed, \
+         moves / pose / falls, audit flags): {}\n",
+        links.join(", ")
+    ))
 }
 
 /// Every finished run of the plan, its skills rolled out and evaluated (each run's own files
@@ -245,9 +346,9 @@ fn evaluate_finished_runs(plan: &AblationPlan) -> Result<Vec<EvaluatedRun>, Eval
         .iter()
         .flat_map(|&v| (0..plan.seeds).map(move |seed| (v, seed)));
     for (variant, seed) in cells {
-        let dir = plan.run_dir(variant, seed);
-        let iterations = plan.ablation.configure(&plan.base, variant, seed)?.train.iterations;
-        if !finished(&dir, iterations) {
+        let config = plan.ablation.configure(&plan.base, variant, seed)?;
+        let dir = plan.cell_dir(variant, seed, &config);
+        if !finished(&dir, config.train.iterations) {
             continue; // not trained, or still training: no half-trained run in the table
         }
         let policy = TrainedPolicy::load(&dir)?;
@@ -256,6 +357,7 @@ fn evaluate_finished_runs(plan: &AblationPlan) -> Result<Vec<EvaluatedRun>, Eval
         runs.push(EvaluatedRun {
             variant,
             seed: policy.config.seed,
+            dir: dir.clone(),
             skills,
             log: read_log(&RunDir::new(&dir).log())?,
             iterations: policy.iteration,
@@ -280,6 +382,8 @@ struct AblationReport<'a> {
     bounds: Bounds,
     /// Each run's coverage row, in the order of `runs`.
     coverage: Vec<CoverageRow>,
+    /// Each run's snapshots, measured under `bounds` (empty where it kept none).
+    curves: Vec<Vec<CoveragePoint>>,
 }
 
 impl<'a> AblationReport<'a> {
@@ -301,7 +405,54 @@ impl<'a> AblationReport<'a> {
             variants,
             bounds,
             coverage,
+            curves: Vec::new(),
         }
+    }
+
+    /// The untrained policies' rows: the first snapshot (iteration 0) of each run of the table's
+    /// first variant, the same evaluation as the trained ones under the same bounds.
+    fn untrained(&self) -> Vec<CoverageRow> {
+        let first = self.variants[0];
+        self.runs
+            .iter()
+            .zip(&self.curves)
+            .filter(|(r, _)| r.variant == first)
+            .filter_map(|(_, curve)| curve.first().filter(|p| p.iteration == 0).map(|p| p.row))
+            .collect()
+    }
+
+    /// Coverage over training: the paper's metric on top, upright coverage below, each variant's
+    /// seed mean and band against env steps.
+    fn coverage_panels(&self) -> [Panel; 2] {
+        let curves = |pick: fn(&CoverageRow) -> f64| -> Vec<Curve> {
+            self.variants
+                .iter()
+                .map(|v| {
+                    let seeds: Vec<Vec<(f64, f64)>> = self
+                        .runs
+                        .iter()
+                        .zip(&self.curves)
+                        .filter(|(r, c)| r.variant == *v && !c.is_empty())
+                        .map(|(_, c)| c.iter().map(|p| (p.env_steps / 1e6, 100.0 * pick(&p.row))).collect())
+                        .collect();
+                    Curve::over_seeds(v, &seeds)
+                })
+                .collect()
+        };
+        [
+            Panel {
+                title: "Coverage over training (paper's metric, this table's bounds)".into(),
+                x_label: "env steps (millions)".into(),
+                y_label: "coverage (%)".into(),
+                curves: curves(|r| r.marginal),
+            },
+            Panel {
+                title: format!("Coverage of the upright skills after {} s", self.eval.transient_s),
+                x_label: "env steps (millions)".into(),
+                y_label: "upright coverage (%)".into(),
+                curves: curves(|r| r.upright_marginal),
+            },
+        ]
     }
 
     /// The runs of `variant`, each with its coverage row.
@@ -315,8 +466,12 @@ impl<'a> AblationReport<'a> {
     /// coverage.csv: one row per run.
     fn coverage_csv(&self) -> String {
         let columns: Vec<&str> = self.coverage[0].fields(self.eval).map(|f| f.column).to_vec();
-        let mut csv = format!("variant,seed,iterations,env_steps,{}\n", columns.join(","));
+        let mut csv = format!("variant,seed,run,iterations,env_steps,{}\n", columns.join(","));
         for (r, row) in self.runs.iter().zip(&self.coverage) {
+            let run = match r.dir.strip_prefix(self.plan.dir()) {
+                Ok(inside) => inside.to_path_buf(),
+                Err(_) => Path::new("..").join(r.dir.strip_prefix(&self.plan.results).unwrap_or(&r.dir)),
+            };
             let steps = r.log.last().map_or(0.0, |l| l.env_steps);
             let values: Vec<String> = row
                 .fields(self.eval)
@@ -325,9 +480,10 @@ impl<'a> AblationReport<'a> {
                 .collect();
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{}",
+                "{},{},{},{},{},{}",
                 r.variant,
                 r.seed,
+                run.display(),
                 r.iterations,
                 steps,
                 values.join(",")
@@ -342,36 +498,28 @@ impl<'a> AblationReport<'a> {
         let mut md = String::new();
         let _ = writeln!(md, "# {} ablation: state-space coverage\n", self.plan.ablation.name());
         md.push_str(&self.provenance());
+        let untrained = self.untrained();
+        let mut headers: Vec<String> = self.variants.iter().map(|v| v.to_uppercase()).collect();
+        if !untrained.is_empty() {
+            headers.push(format!("untrained ({}'s initial networks)", self.variants[0].to_uppercase()));
+        }
         let _ = writeln!(
             md,
-            "| % (mean ± std over n seeds) | {} |",
-            self.variants
-                .iter()
-                .map(|v| v.to_uppercase())
-                .collect::<Vec<_>>()
-                .join(" | ")
+            "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |",
+            headers.join(" | ")
         );
-        let _ = writeln!(
-            md,
-            "|---|{}|",
-            self.variants.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
-        );
+        let _ = writeln!(md, "|---|{}|", headers.iter().map(|_| "---:").collect::<Vec<_>>().join("|"));
         let names = CoverageRow::default().fields(self.eval).map(|f| f.name);
         for (m, name) in names.iter().enumerate() {
-            let cells: Vec<String> = self
+            let value = |row: &CoverageRow| 100.0 * row.fields(self.eval)[m].value;
+            let mut cells: Vec<String> = self
                 .variants
                 .iter()
-                .map(|v| {
-                    let values: Vec<f64> = self
-                        .of(v)
-                        .map(|(_, row)| 100.0 * row.fields(self.eval)[m].value)
-                        .collect();
-                    match mean_std(&values) {
-                        (mean, _) if values.len() == 1 => format!("{mean:.1} (n = 1)"),
-                        (mean, std) => format!("{mean:.1} ± {std:.1} (n = {})", values.len()),
-                    }
-                })
+                .map(|v| SeedStats::of(&self.of(v).map(|(_, row)| value(row)).collect::<Vec<_>>()).cell(1))
                 .collect();
+            if !untrained.is_empty() {
+                cells.push(SeedStats::of(&untrained.iter().map(value).collect::<Vec<_>>()).cell(1));
+            }
             let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
         }
         let paper: Vec<Option<f64>> = self
@@ -380,7 +528,10 @@ impl<'a> AblationReport<'a> {
             .map(|v| self.plan.ablation.paper_coverage(v))
             .collect();
         if paper.iter().all(Option::is_some) {
-            let cells: Vec<String> = paper.iter().flatten().map(|p| format!("{p:.1}")).collect();
+            let mut cells: Vec<String> = paper.iter().flatten().map(|p| format!("{p:.1}")).collect();
+            if !untrained.is_empty() {
+                cells.push("–".into());
+            }
             let _ = writeln!(
                 md,
                 "| paper, Table II (4096 envs × 10 000 iterations, Isaac Sim) | {} |",

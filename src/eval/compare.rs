@@ -9,7 +9,8 @@ use super::audit::{SkillAudit, MIN_SWING_S};
 use super::config::EvalConfig;
 use super::coverage::Bounds;
 use super::plots::{plot_panels, Curve, Panel};
-use super::report::{bounds_description, mean_std, read_log_columns, CoverageRow};
+use super::report::{bounds_description, read_log_columns, CoverageRow};
+use super::stats::SeedStats;
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::EvaluatedSkills;
 use crate::algo::RunDir;
@@ -75,7 +76,7 @@ fn over_seeds_markdown(runs: &[ComparedRun], bounds: &Bounds, eval: &EvalConfig)
     }
     let mut md = String::from("\n### Over seeds (runs grouped by folder name without `-seed<N>`)\n\n");
     let names: Vec<&str> = groups.iter().map(|(v, _)| v.as_str()).collect();
-    let _ = writeln!(md, "| % (mean ± std over n seeds) | {} |", names.join(" | "));
+    let _ = writeln!(md, "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |", names.join(" | "));
     let _ = writeln!(
         md,
         "|---|{}|",
@@ -90,8 +91,7 @@ fn over_seeds_markdown(runs: &[ComparedRun], bounds: &Bounds, eval: &EvalConfig)
                     .iter()
                     .map(|r| 100.0 * r.skills.coverage(bounds, eval).fields(eval)[m].value)
                     .collect();
-                let (mean, std) = mean_std(&values);
-                format!("{mean:.1} ± {std:.1} (n = {})", values.len())
+                SeedStats::of(&values).cell(1)
             })
             .collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));

@@ -81,6 +81,22 @@ impl CoverageRow {
     }
 }
 
+impl CoverageRow {
+    /// The row whose `fields` have the values `v`, in their order (a CSV row read back).
+    pub fn from_values(v: [f64; 10]) -> Self {
+        Self {
+            marginal: v[0],
+            by_group: [v[1], v[2], v[3]],
+            joint: v[4],
+            fell: v[5],
+            upright_marginal: v[6],
+            upright_joint: v[7],
+            flagged: v[8],
+            moving: v[9],
+        }
+    }
+}
+
 /// Every motion sample of every skill.
 pub fn all_samples(trajectories: &[SkillTrajectory]) -> Vec<[f64; 9]> {
     trajectories.iter().flat_map(|t| t.motion.iter().copied()).collect()
@@ -204,7 +220,6 @@ pub fn read_log_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<Option<f6
         .collect()
 }
 
-/// One skill's trajectory: time, base position, v, ω, g, joint angles, foot contacts.
 /// The rollout's MuJoCo qpos with time, one row per policy step: what MuJoCo's viewer replays
 /// (README, "Replaying a skill in MuJoCo's viewer").
 pub fn write_qpos_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError> {
@@ -224,6 +239,7 @@ pub fn write_qpos_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError>
     write_file(path, &out)
 }
 
+/// One skill's trajectory: time, base position, v, ω, g, joint angles, foot contacts.
 pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError> {
     let io = |source| EvalError::Io {
         path: path.to_path_buf(),
@@ -253,18 +269,6 @@ pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), Eval
         std::fs::create_dir_all(dir).map_err(io)?;
     }
     std::fs::write(path, out).map_err(io)
-}
-
-/// Mean and sample standard deviation (0 for one value).
-pub fn mean_std(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = if values.len() > 1 {
-        values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
-    (mean, var.sqrt())
 }
 
 #[cfg(test)]

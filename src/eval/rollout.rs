@@ -56,6 +56,12 @@ impl TrainedPolicy {
                 path.display()
             )));
         }
+        Self::from_snapshot(&path)
+    }
+
+    /// The policy saved in the snapshot file `path` (a run's policy.bin, or one of its snapshots/).
+    pub fn from_snapshot(path: &Path) -> Result<Self, EvalError> {
+        let path = path.to_path_buf();
         let snapshot = PolicySnapshot::load(&path)?;
         let config = Config::from_toml(&snapshot.config, &path)?;
         // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.

@@ -1,0 +1,322 @@
+//! The paper's claims, each measured on this repository's ablation runs, with its effect, the
+//! effect's 95 % interval over seeds, and a verdict. Read from the ablations' coverage.csv (one
+//! row per run) and each run's log.csv, so it is rebuilt whenever either ablation reports.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::report::read_log_columns;
+use super::rollout::EvalError;
+use super::stats::{difference, SeedStats};
+use crate::algo::RunDir;
+
+/// One run of an ablation's table: its figures by coverage.csv column, and two of its log.
+#[derive(Debug, Clone)]
+struct Run {
+    variant: String,
+    figures: BTreeMap<String, f64>,
+    /// Mean episode_skill_reward over the last tenth of training.
+    final_skill_reward: Option<f64>,
+    /// Mean episode_return over all of training: the area under the return curve per iteration.
+    mean_return: Option<f64>,
+}
+
+/// The fraction of the training iterations at the end over which the final skill reward is averaged.
+const FINAL_FRACTION: f64 = 0.1;
+
+fn read_table(ablation_dir: &Path) -> Result<Vec<Run>, EvalError> {
+    let path = ablation_dir.join("coverage.csv");
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let bad = |message: String| EvalError::Policy { path: path.clone(), message };
+    let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let mut runs = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| bad(e.to_string()))?;
+        let get = |name: &str| headers.iter().position(|h| h == name).and_then(|i| record.get(i));
+        let (Some(variant), Some(run)) = (get("variant"), get("run")) else {
+            return Err(bad("rows need `variant` and `run` (rebuild it with --report)".into()));
+        };
+        let figures = headers
+            .iter()
+            .zip(record.iter())
+            .filter_map(|(h, v)| v.parse::<f64>().ok().map(|v| (h.to_string(), v)))
+            .collect();
+        let log = RunDir::new(&ablation_dir.join(run)).log();
+        let (final_skill_reward, mean_return) = log_figures(&log)?;
+        runs.push(Run {
+            variant: variant.to_string(),
+            figures,
+            final_skill_reward,
+            mean_return,
+        });
+    }
+    Ok(runs)
+}
+
+fn log_figures(log: &Path) -> Result<(Option<f64>, Option<f64>), EvalError> {
+    if !log.exists() {
+        return Ok((None, None));
+    }
+    let rows = read_log_columns(log, &["episode_skill_reward", "episode_return"])?;
+    let mean = |values: Vec<f64>| (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64);
+    let tail = ((rows.len() as f64 * FINAL_FRACTION).ceil() as usize).max(1);
+    let skill = mean(rows[rows.len().saturating_sub(tail)..].iter().filter_map(|r| r[0]).collect());
+    let ret = mean(rows.iter().filter_map(|r| r[1]).collect());
+    Ok((skill, ret))
+}
+
+/// What a claim says of its effect.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Direction {
+    /// The claim holds when the effect is above zero.
+    Positive,
+    /// … below zero.
+    Negative,
+}
+
+struct Claim {
+    claim: String,
+    paper: String,
+    /// Effect (measured value of a − b), in the units of `unit`.
+    effect: Option<(f64, Option<(f64, f64)>)>,
+    unit: &'static str,
+    direction: Direction,
+}
+
+impl Claim {
+    fn verdict(&self) -> String {
+        let Some((_, interval)) = self.effect else {
+            return "not measured: no run has this figure".into();
+        };
+        let Some((lo, hi)) = interval else {
+            return "inconclusive: one seed, no interval".into();
+        };
+        let (holds, opposite) = match self.direction {
+            Direction::Positive => (lo > 0.0, hi < 0.0),
+            Direction::Negative => (hi < 0.0, lo > 0.0),
+        };
+        if holds {
+            "reproduced".into()
+        } else if opposite {
+            "not reproduced: the opposite holds".into()
+        } else {
+            "inconclusive at this budget".into()
+        }
+    }
+
+    fn row(&self) -> String {
+        let effect = match self.effect {
+            None => "–".to_string(),
+            Some((d, None)) => format!("{d:+.2} {}", self.unit),
+            Some((d, Some((lo, hi)))) => format!("{d:+.2} {} [{lo:+.2}, {hi:+.2}]", self.unit),
+        };
+        format!("| {} | {} | {effect} | {} |", self.claim, self.paper, self.verdict())
+    }
+}
+
+fn values<'a>(runs: &'a [Run], variant: &'a str, pick: impl Fn(&Run) -> Option<f64> + 'a) -> Vec<f64> {
+    runs.iter().filter(|r| r.variant == variant).filter_map(pick).collect()
+}
+
+/// Of `candidates`, the one whose seed mean of `pick` is highest (`highest`) or lowest, with its values.
+fn extreme<'a>(
+    runs: &[Run],
+    candidates: &[&'a str],
+    pick: &dyn Fn(&Run) -> Option<f64>,
+    highest: bool,
+) -> Option<(&'a str, Vec<f64>)> {
+    candidates
+        .iter()
+        .map(|&v| (v, values(runs, v, pick)))
+        .filter(|(_, x)| !x.is_empty())
+        .max_by(|a, b| {
+            let (ma, mb) = (SeedStats::of(&a.1).mean, SeedStats::of(&b.1).mean);
+            if highest { ma.total_cmp(&mb) } else { mb.total_cmp(&ma) }
+        })
+}
+
+/// A claim as a comparison: `variant` against the other variant with the highest (or lowest)
+/// seed mean of `measure`.
+struct Comparison<'a> {
+    claim: &'a str,
+    paper: &'a str,
+    variant: &'a str,
+    others: &'a [&'a str],
+    measure: &'a dyn Fn(&Run) -> Option<f64>,
+    against_highest: bool,
+    unit: &'static str,
+    direction: Direction,
+}
+
+/// "`variant`'s `measure` is above every other's".
+fn above<'a>(
+    claim: &'a str,
+    paper: &'a str,
+    variant: &'a str,
+    others: &'a [&'a str],
+    measure: &'a dyn Fn(&Run) -> Option<f64>,
+    unit: &'static str,
+) -> Comparison<'a> {
+    Comparison {
+        claim,
+        paper,
+        variant,
+        others,
+        measure,
+        against_highest: true,
+        unit,
+        direction: Direction::Positive,
+    }
+}
+
+impl Comparison<'_> {
+    fn on(&self, runs: &[Run]) -> Claim {
+        let mine = values(runs, self.variant, self.measure);
+        let (claim, effect) = match extreme(runs, self.others, self.measure, self.against_highest) {
+            Some((other, theirs)) if !mine.is_empty() => (
+                format!(
+                    "{} ({} − {}, n = {} and {})",
+                    self.claim,
+                    self.variant.to_uppercase(),
+                    other.to_uppercase(),
+                    mine.len(),
+                    theirs.len()
+                ),
+                Some(difference(&mine, &theirs)),
+            ),
+            _ => (self.claim.to_string(), None),
+        };
+        Claim {
+            claim,
+            paper: self.paper.to_string(),
+            effect,
+            unit: self.unit,
+            direction: self.direction,
+        }
+    }
+}
+
+fn figure(name: &'static str) -> impl Fn(&Run) -> Option<f64> {
+    move |r: &Run| r.figures.get(name).map(|v| 100.0 * v)
+}
+
+/// results/claims.md: every claim the two ablations test, from whatever runs they have.
+pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, EvalError> {
+    let discriminator = read_table(&results.join("discriminator"))?;
+    let policy = read_table(&results.join("policy"))?;
+    let (sds, not_sd3, not_omoe) = (["sd1", "sd2", "sd3"], ["sd1", "sd2", "md"], ["moe", "mlp"]);
+    let (coverage, upright, joint, moving) = (
+        figure("coverage"),
+        figure("upright_coverage"),
+        figure("joint_coverage"),
+        figure("moving_fraction"),
+    );
+    let skill_reward = |r: &Run| r.final_skill_reward;
+    let mean_return = |r: &Run| r.mean_return;
+    let discriminator_claims = [
+        above("MD's coverage (paper's metric) is above the best single discriminator's", "58.7 vs 49.6 % (Table II)", "md", &sds, &coverage, "pp"),
+        above("MD's coverage of the upright skills is above the best single discriminator's", "–", "md", &sds, &upright, "pp"),
+        above("MD's joint coverage is above the best single discriminator's", "–", "md", &sds, &joint, "pp"),
+        above("SD3 reward-hacks: its skill reward is the highest", "Fig. 2", "sd3", &not_sd3, &skill_reward, ""),
+        Comparison {
+            against_highest: false,
+            direction: Direction::Negative,
+            ..above("… and its coverage the lowest", "22.2 % (Table II)", "sd3", &not_sd3, &coverage, "pp")
+        },
+        Comparison {
+            direction: Direction::Negative,
+            ..above("… with static skills: fewer of them move than in any other variant", "Section V-A", "sd3", &not_sd3, &moving, "pp")
+        },
+    ];
+    let policy_claims = [
+        above(
+            "OMoE's reward rises faster than MoE's and MLP's: its mean episode return over training (the area under \
+             the return curve per iteration) is the highest",
+            "Fig. 5",
+            "omoe",
+            &not_omoe,
+            &mean_return,
+            "",
+        ),
+        above("OMoE's coverage (paper's metric) is above MoE's and MLP's", "–", "omoe", &not_omoe, &coverage, "pp"),
+        above("OMoE's upright coverage is above MoE's and MLP's", "–", "omoe", &not_omoe, &upright, "pp"),
+    ];
+    let claims: Vec<Claim> = discriminator_claims
+        .iter()
+        .map(|c| c.on(&discriminator))
+        .chain(policy_claims.iter().map(|c| c.on(&policy)))
+        .collect();
+    let mut md = String::from("# The paper's claims, measured\n\n");
+    md.push_str(command_note);
+    md.push_str(
+        "- effect: the seed mean of the first variant named minus that of the second (pp: percentage points; the \
+         second is the best, or for \"lowest\" the worst, other variant by its seed mean); in brackets Welch's 95 % \
+         interval of that difference over seeds (unequal variances, Student's t)\n\
+         - verdict: reproduced when the interval lies on the claim's side of zero, not reproduced when it lies on the \
+         other side, inconclusive when it contains zero or there is one seed\n\
+         - skill reward: the mean episode sum of ω^S r^S over the last tenth of training; coverage as in \
+         discriminator/coverage.md and policy/coverage.md\n\n",
+    );
+    md.push_str("| claim | paper | measured effect [95 % interval] | verdict |\n|---|---|---:|---|\n");
+    for claim in &claims {
+        let _ = writeln!(md, "{}", claim.row());
+    }
+    Ok(md)
+}
+
+/// Where the claims table goes.
+pub fn claims_path(results: &Path) -> PathBuf {
+    results.join("claims.md")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(variant: &str, coverage: f64) -> Run {
+        Run {
+            variant: variant.into(),
+            figures: [("coverage".to_string(), coverage)].into_iter().collect(),
+            final_skill_reward: None,
+            mean_return: None,
+        }
+    }
+
+    #[test]
+    fn a_clear_difference_is_reproduced_and_an_overlap_is_inconclusive() {
+        let runs: Vec<Run> = [("md", 0.60), ("md", 0.62), ("md", 0.61), ("sd1", 0.40), ("sd1", 0.42), ("sd1", 0.41)]
+            .iter()
+            .chain(&[("sd2", 0.30), ("sd2", 0.50), ("sd2", 0.40)])
+            .map(|&(v, c)| run(v, c))
+            .collect();
+        let coverage = figure("coverage");
+        let test = |variant: &'static str, others: &'static [&'static str], direction| Comparison {
+            claim: "a claim",
+            paper: "–",
+            variant,
+            others,
+            measure: &coverage,
+            against_highest: true,
+            unit: "pp",
+            direction,
+        };
+        let positive = test("md", &["sd1", "sd2"], Direction::Positive).on(&runs);
+        assert!(positive.claim.contains("MD − SD1"), "{}", positive.claim);
+        let (d, ci) = positive.effect.unwrap();
+        assert!((d - 20.0).abs() < 1e-9 && ci.unwrap().0 > 0.0);
+        assert_eq!(positive.verdict(), "reproduced");
+        let negative = test("md", &["sd1", "sd2"], Direction::Negative).on(&runs);
+        assert_eq!(negative.verdict(), "not reproduced: the opposite holds");
+        let close = test("sd2", &["sd1"], Direction::Positive).on(&runs);
+        assert_eq!(close.verdict(), "inconclusive at this budget");
+        let one: Vec<Run> = vec![run("md", 0.6), run("sd1", 0.4)];
+        let single = test("md", &["sd1"], Direction::Positive).on(&one);
+        assert_eq!(single.verdict(), "inconclusive: one seed, no interval");
+        let none = test("omoe", &["sd1"], Direction::Positive).on(&one);
+        assert_eq!(none.verdict(), "not measured: no run has this figure");
+    }
+}
