@@ -83,7 +83,8 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
         assert!(skills.contains("Physics audit"), "{skills}");
         let audit = csv_rows(&run.join("audit.csv"));
         assert_eq!(audit.len(), 4, "one audit row per skill");
-        let curve = csv_rows(&run.join("coverage_over_training.csv"));
+        let ablation = dir.file_name().unwrap().to_str().unwrap();
+        let curve = csv_rows(&run.join(format!("coverage_over_training-{ablation}.csv")));
         let iterations_measured: Vec<&str> = curve.iter().map(|r| r.get(0).unwrap()).collect();
         assert_eq!(iterations_measured, ["0", "1", "2"], "eval_every = 1: the untrained policy and every iteration");
     }

@@ -20,15 +20,16 @@ seeds=${3:-3}
 results=${4:-results}
 bin=${MODSKILL_BIN:-$root/target/release/modskill}
 [ -x "$bin" ] || { echo "submit.sh: no binary at $bin: run \`cargo build --release\` first" >&2; exit 1; }
-abs() { case "$1" in /*) echo "$1" ;; *) echo "$root/$1" ;; esac; }
+abs() { case "$1" in /*) echo "$1" ;; *) echo "$PWD/$1" ;; esac; }
 config=$(abs "$config")
 results=$(abs "$results")
 cells=$("$bin" ablation "$ablation" --config "$config" --seeds "$seeds" --results "$results" --cells | wc -l)
+[ "$cells" -gt 0 ] || { echo "submit.sh: the grid has no cells" >&2; exit 1; }
 export MODSKILL_BIN="$bin" ABLATION="$ablation" CONFIG="$config" SEEDS="$seeds" RESULTS="$results"
 logs="$results/slurm-logs"
 mkdir -p "$logs"
 array=$(sbatch --parsable --export=ALL --chdir="$root" --array="0-$((cells - 1))" \
     --output="$logs/$ablation-%A_%a.out" "$here/ablation.sbatch")
-report=$(sbatch --parsable --export=ALL --chdir="$root" --dependency="afterok:${array%%;*}" \
+report=$(sbatch --parsable --export=ALL --chdir="$root" --dependency="afterok:${array%%;*}" --kill-on-invalid-dep=yes \
     --output="$logs/$ablation-report-%j.out" "$here/report.sbatch")
 echo "$array $report"

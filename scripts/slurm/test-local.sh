@@ -19,7 +19,7 @@ results=$(mktemp -d /tmp/modskill-slurm-results.XXXXXX)
 trap '"$here/local-cluster.sh" stop' EXIT
 export SLURM_CONF="$STATE/slurm.conf"
 
-read -r array report < <("$here/submit.sh" discriminator configs/smoke.toml 2 "$results")
+read -r array report < <("$here/submit.sh" discriminator "$root/configs/smoke.toml" 2 "$results")
 echo "test-local: array job $array, report job $report (results in $results)"
 for _ in $(seq 900); do
     [ -z "$(squeue -h -j "$array,$report" 2>/dev/null)" ] && break

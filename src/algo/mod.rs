@@ -17,7 +17,7 @@ mod storage;
 mod trainer;
 
 pub use algorithm::{AlgorithmKind, AlgorithmState, OnPolicyAlgorithm};
-pub use checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
+pub use checkpoint::{check_resumable, Checkpoint, CheckpointError, PolicySnapshot};
 pub use config::{DeviceKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
 pub use device::DeviceError;
 pub use episodes::EpisodeTracker;

@@ -69,11 +69,16 @@ impl TrainingLock {
         let file = File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         // SAFETY: flock on a file descriptor this function owns.
         if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-            return Err(format!(
-                "another process is training in {} (it holds {}): wait for it to finish, or stop it",
-                dir.root.display(),
-                path.display()
-            ));
+            let error = std::io::Error::last_os_error();
+            return Err(if error.kind() == std::io::ErrorKind::WouldBlock {
+                format!(
+                    "another process is training in {} (it holds {}): wait for it to finish, or stop it",
+                    dir.root.display(),
+                    path.display()
+                )
+            } else {
+                format!("cannot lock {} for training: {error}", path.display())
+            });
         }
         Ok(Self { _file: file })
     }

@@ -17,7 +17,7 @@ use super::stats::SeedStats;
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use crate::a1_training::{train_a1, A1TrainError};
-use crate::algo::{PolicySnapshot, RunDir};
+use crate::algo::{check_resumable, PolicySnapshot, RunDir, TrainingLock};
 use crate::bench::{machine_description, today};
 use crate::config::Config;
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
@@ -140,13 +140,14 @@ impl AblationPlan {
         if own.exists() {
             return own;
         }
-        let wanted = config.to_toml();
+        // The same config up to what a run may change when resumed (its budget, snapshot spacing,
+        // device, evaluation), as the trainer itself would accept it.
         let same_config = |dir: &PathBuf| {
             let path = RunDir::new(dir).config();
             std::fs::read_to_string(&path)
                 .ok()
                 .and_then(|text| Config::from_toml(&text, &path).ok())
-                .is_some_and(|c| c.to_toml() == wanted)
+                .is_some_and(|saved| check_resumable(&saved, config, false, &path).is_ok())
         };
         let other = AblationPlan {
             ablation: self.ablation.other(),
@@ -209,8 +210,11 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1Train
             );
         }
         if plan.retrain && dir.exists() {
+            // Not from under a process still training there.
+            let lock = TrainingLock::acquire(&RunDir::new(&dir)).map_err(A1TrainError::Other)?;
             std::fs::remove_dir_all(&dir)
                 .map_err(|e| A1TrainError::Other(format!("cannot delete {}: {e}", dir.display())))?;
+            drop(lock);
         }
         if finished(&dir, config.train.iterations) {
             println!(
@@ -284,7 +288,7 @@ pub fn report(plan: &AblationPlan) -> Result<String, EvalError> {
     let mut report = AblationReport::new(plan, &runs);
     report.curves = runs
         .iter()
-        .map(|r| coverage_over_training(&r.dir, &plan.base.eval, &report.bounds))
+        .map(|r| coverage_over_training(&r.dir, plan.ablation.name(), &plan.base.eval, &report.bounds))
         .collect::<Result<_, _>>()?;
     write_file(&out.join("coverage.csv"), &report.coverage_csv())?;
     let note = "- rebuilt by `modskill ablation discriminator --report` and `modskill ablation policy --report` from \

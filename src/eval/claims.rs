@@ -37,15 +37,21 @@ fn read_table(ablation_dir: &Path) -> Result<Vec<Run>, EvalError> {
     for record in reader.records() {
         let record = record.map_err(|e| bad(e.to_string()))?;
         let get = |name: &str| headers.iter().position(|h| h == name).and_then(|i| record.get(i));
-        let (Some(variant), Some(run)) = (get("variant"), get("run")) else {
-            return Err(bad("rows need `variant` and `run` (rebuild it with --report)".into()));
+        let Some(variant) = get("variant") else {
+            return Err(bad("rows need a `variant` column (rebuild it with --report)".into()));
+        };
+        // Tables written before the `run` column: the run folder by its name.
+        let run = match (get("run"), get("seed")) {
+            (Some(run), _) => PathBuf::from(run),
+            (None, Some(seed)) => Path::new("runs").join(format!("{variant}-seed{seed}")),
+            (None, None) => return Err(bad("rows need a `run` or a `seed` column".into())),
         };
         let figures = headers
             .iter()
             .zip(record.iter())
             .filter_map(|(h, v)| v.parse::<f64>().ok().map(|v| (h.to_string(), v)))
             .collect();
-        let log = RunDir::new(&ablation_dir.join(run)).log();
+        let log = RunDir::new(&ablation_dir.join(&run)).log();
         let (final_skill_reward, mean_return) = log_figures(&log)?;
         runs.push(Run {
             variant: variant.to_string(),
@@ -228,6 +234,7 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
             ..above("… and its coverage the lowest", "22.2 % (Table II)", "sd3", &not_sd3, &coverage, "pp")
         },
         Comparison {
+            against_highest: false,
             direction: Direction::Negative,
             ..above("… with static skills: fewer of them move than in any other variant", "Section V-A", "sd3", &not_sd3, &moving, "pp")
         },

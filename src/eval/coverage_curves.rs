@@ -19,19 +19,26 @@ pub struct CoveragePoint {
     pub row: CoverageRow,
 }
 
-/// Where a run's coverage over training is kept: the snapshots themselves stay out of results/
-/// (about 1 MB each), their evaluation goes in.
-pub fn cache_path(dir: &Path) -> PathBuf {
-    dir.join("coverage_over_training.csv")
+/// Where a run's coverage over training, measured under the bounds of the table `table`, is kept:
+/// the snapshots themselves stay out of results/ (about 1 MB each), their evaluation goes in. A
+/// run shared by two tables has one file per table.
+pub fn cache_path(dir: &Path, table: &str) -> PathBuf {
+    dir.join(format!("coverage_over_training-{table}.csv"))
 }
 
-/// Every snapshot of the run in `dir`, rolled out and measured under `bounds` (samples outside
-/// them count in the edge bins), written to its cache. A run whose snapshots are gone (a clone
-/// of results/) is read from the cache instead, as measured then. Empty for a run without either.
-pub fn coverage_over_training(dir: &Path, eval: &EvalConfig, bounds: &Bounds) -> Result<Vec<CoveragePoint>, EvalError> {
+/// Every snapshot of the run in `dir`, rolled out and measured under `bounds`, the bounds of the
+/// table `table` (samples outside them count in the edge bins), written to its cache. A run whose
+/// snapshots are gone (a clone of results/) is read from the cache instead, as measured when the
+/// table was last built from them. Empty for a run without either.
+pub fn coverage_over_training(
+    dir: &Path,
+    table: &str,
+    eval: &EvalConfig,
+    bounds: &Bounds,
+) -> Result<Vec<CoveragePoint>, EvalError> {
     let snapshots = RunDir::new(dir).list_snapshots();
     if snapshots.is_empty() {
-        return read_cache(&cache_path(dir));
+        return read_cache(&cache_path(dir, table));
     }
     let mut points = Vec::new();
     for (iteration, path) in snapshots {
@@ -44,7 +51,7 @@ pub fn coverage_over_training(dir: &Path, eval: &EvalConfig, bounds: &Bounds) ->
             row: skills.coverage(bounds, eval),
         });
     }
-    write_cache(&cache_path(dir), &points, eval)?;
+    write_cache(&cache_path(dir, table), &points, eval)?;
     Ok(points)
 }
 

@@ -30,6 +30,9 @@ impl Frame {
     /// Copies `tile` in with its top-left corner at (x, y); what falls outside is cut off.
     pub fn blit(&mut self, tile: &Frame, x: usize, y: usize) {
         let columns = tile.width.min(self.width.saturating_sub(x));
+        if columns == 0 {
+            return;
+        }
         for row in 0..tile.height.min(self.height.saturating_sub(y)) {
             let to = 3 * ((y + row) * self.width + x);
             let from = 3 * row * tile.width;
@@ -60,8 +63,9 @@ impl Frame {
 }
 
 /// The frames side by side, `columns` to a row, on a white ground with `gap` pixels between
-/// them; all frames must be of one size.
+/// them; all frames must be of one size, and there must be at least one.
 pub fn tile(frames: &[&Frame], columns: usize, gap: usize) -> Frame {
+    assert!(!frames.is_empty(), "tile needs a frame");
     let (w, h) = (frames[0].width, frames[0].height);
     debug_assert!(frames.iter().all(|f| (f.width, f.height) == (w, h)));
     let columns = columns.clamp(1, frames.len());

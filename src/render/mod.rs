@@ -181,7 +181,8 @@ pub fn render_skills(skills: &EvaluatedSkills, which: &[usize], dir: &Path) -> R
             .find(|(t, _)| t.skill == k)
             .ok_or_else(|| RenderError::Usage(format!("skill {k} was not rolled out")))?;
         if trajectory.qpos.is_empty() {
-            return Err(RenderError::Usage(format!("skill {k} fell before its first step: nothing to draw")));
+            eprintln!("skill {k} fell before its first step: nothing to draw");
+            continue;
         }
         let (lines, color) = skill_label(trajectory, audit);
         // The MP4 shows every policy step, the GIF every `every`-th: draw only what is written.
@@ -224,9 +225,10 @@ pub fn write_gallery(
     let (w, h) = TILE_SIZE;
     let mut renderer = Renderer::new(&model(skills)?, w, h)?;
     let mut clips = Vec::new();
+    let every = skills.trajectories.first().map_or(1, |t| stride(t, GALLERY_FPS));
     for trajectory in &skills.trajectories {
         let steps = loop_steps(trajectory, transient_s);
-        let frames = clip(&mut renderer, trajectory, steps, stride(trajectory, GALLERY_FPS))?;
+        let frames = clip(&mut renderer, trajectory, steps, every)?;
         clips.push(if frames.is_empty() { vec![Frame::filled(w, h, [0, 0, 0])] } else { frames });
     }
     let labels: Vec<_> = skills.trajectories.iter().zip(&skills.audits).map(|(t, a)| skill_label(t, a)).collect();
@@ -247,13 +249,14 @@ pub fn write_gallery(
             tile(&tiles.iter().collect::<Vec<_>>(), GALLERY_COLUMNS, 4)
         })
         .collect();
-    write_gif(&gallery.animation, &animation, GALLERY_FPS)?;
+    let dt = skills.trajectories.first().map_or(1.0 / GALLERY_FPS, |t| t.dt);
+    write_gif(&gallery.animation, &animation, 1.0 / (every as f64 * dt))?;
     let strips: Vec<Frame> = (0..clips.len())
         .map(|k| {
-            let at = |fraction: f64| (fraction * (length - 1) as f64).round() as usize;
             let clip = &clips[k];
+            let at = |fraction: f64| (fraction * (clip.len() - 1) as f64).round() as usize;
             let mut frames = vec![labelled(k, at(STRIP_TIMES[0]))];
-            frames.extend(STRIP_TIMES[1..].iter().map(|&f| clip[at(f).min(clip.len() - 1)].clone()));
+            frames.extend(STRIP_TIMES[1..].iter().map(|&f| clip[at(f)].clone()));
             tile(&frames.iter().collect::<Vec<_>>(), STRIP_TIMES.len(), 1)
         })
         .collect();
