@@ -101,6 +101,9 @@ impl Claim {
         let Some((lo, hi)) = interval else {
             return "inconclusive: one seed, no interval".into();
         };
+        if lo == 0.0 && hi == 0.0 {
+            return "not reproduced: equal in every seed".into();
+        }
         let (holds, opposite) = match self.direction {
             Direction::Positive => (lo > 0.0, hi < 0.0),
             Direction::Negative => (hi < 0.0, lo > 0.0),
@@ -264,7 +267,8 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
          second is the best, or for \"lowest\" the worst, other variant by its seed mean); in brackets Welch's 95 % \
          interval of that difference over seeds (unequal variances, Student's t)\n\
          - verdict: reproduced when the interval lies on the claim's side of zero, not reproduced when it lies on the \
-         other side, inconclusive when it contains zero or there is one seed\n\
+         other side (or both variants are equal in every seed), inconclusive when it contains zero or there is one \
+         seed\n\
          - skill reward: the mean episode sum of ω^S r^S over the last tenth of training; coverage as in \
          discriminator/coverage.md and policy/coverage.md\n\n",
     );
@@ -323,6 +327,9 @@ mod tests {
         let one: Vec<Run> = vec![run("md", 0.6), run("sd1", 0.4)];
         let single = test("md", &["sd1"], Direction::Positive).on(&one);
         assert_eq!(single.verdict(), "inconclusive: one seed, no interval");
+        let still: Vec<Run> = ["md", "md", "sd3", "sd3"].iter().map(|&v| run(v, 0.0)).collect();
+        let equal = test("sd3", &["md"], Direction::Negative).on(&still);
+        assert_eq!(equal.verdict(), "not reproduced: equal in every seed");
         let none = test("omoe", &["sd1"], Direction::Positive).on(&one);
         assert_eq!(none.verdict(), "not measured: no run has this figure");
     }
