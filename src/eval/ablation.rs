@@ -445,13 +445,13 @@ impl<'a> AblationReport<'a> {
         };
         [
             Panel {
-                title: "Coverage over training (paper's metric, this table's bounds)".into(),
+                title: "Coverage over training (paper's metric; seed mean, min–max band)".into(),
                 x_label: "env steps (millions)".into(),
                 y_label: "coverage (%)".into(),
                 curves: curves(|r| r.marginal),
             },
             Panel {
-                title: format!("Coverage of the upright skills after {} s", self.eval.transient_s),
+                title: format!("Upright skills' coverage after {} s (seed mean, min–max band)", self.eval.transient_s),
                 x_label: "env steps (millions)".into(),
                 y_label: "upright coverage (%)".into(),
                 curves: curves(|r| r.upright_marginal),
