@@ -357,7 +357,10 @@ fn evaluate_finished_runs(plan: &AblationPlan) -> Result<Vec<EvaluatedRun>, Eval
         }
         let policy = TrainedPolicy::load(&dir)?;
         let skills = EvaluatedSkills::new(&policy, &policy.config.env, eval)?;
-        skills.write(&dir, &format!("{variant}, seed {}", policy.config.seed), eval)?;
+        // A run shared with the other ablation keeps the files that ablation wrote.
+        if dir == plan.run_dir(variant, seed) {
+            skills.write(&dir, &format!("{variant}, seed {}", policy.config.seed), eval)?;
+        }
         runs.push(EvaluatedRun {
             variant,
             seed: policy.config.seed,
