@@ -535,7 +535,10 @@ fn render(run: &Path, skill: Option<usize>, seconds: Option<f64>, out: Option<Pa
         None => (0..policy.config.skills.count).collect(),
     };
     if let Some(&bad) = which.iter().find(|&&k| k >= policy.config.skills.count) {
-        bail!("--skill {bad} does not exist: the run has {} skills", policy.config.skills.count);
+        bail!(
+            "--skill {bad} does not exist: the run has {} skills",
+            policy.config.skills.count
+        );
     }
     let mut written = modskill::render::render_skills(&skills, &which, &out)?;
     if skill.is_none() {

@@ -86,7 +86,11 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
         let ablation = dir.file_name().unwrap().to_str().unwrap();
         let curve = csv_rows(&run.join(format!("coverage_over_training-{ablation}.csv")));
         let iterations_measured: Vec<&str> = curve.iter().map(|r| r.get(0).unwrap()).collect();
-        assert_eq!(iterations_measured, ["0", "1", "2"], "eval_every = 1: the untrained policy and every iteration");
+        assert_eq!(
+            iterations_measured,
+            ["0", "1", "2"],
+            "eval_every = 1: the untrained policy and every iteration"
+        );
     }
 }
 
@@ -105,7 +109,10 @@ fn check_galleries(dir: &Path, variants: &[&str], table: &str) {
         let gif = std::fs::read(dir.join(format!("gallery/{v}.gif"))).unwrap();
         assert!(gif.starts_with(b"GIF89a") && gif.len() > 10_000, "{v}.gif");
         assert_png(&dir.join(format!("gallery/{v}-strip.png")));
-        assert!(table.contains(&format!("(gallery/{v}.gif)")), "the table links {v}'s gallery");
+        assert!(
+            table.contains(&format!("(gallery/{v}.gif)")),
+            "the table links {v}'s gallery"
+        );
     }
 }
 
@@ -153,7 +160,10 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
     assert_eq!(&rows[0][0], "mlp");
     assert_eq!(&rows[0][2], "../discriminator/runs/md-seed1");
     let claims = std::fs::read_to_string(results.join("claims.md")).unwrap();
-    assert!(claims.contains("OMOE − ") && claims.contains("MD − "), "both ablations' claims: {claims}");
+    assert!(
+        claims.contains("OMOE − ") && claims.contains("MD − "),
+        "both ablations' claims: {claims}"
+    );
     sim_to_sim_on_a_damped_model(&dir.join("runs/md-seed1"), &results);
     let bad = Command::new(env!("CARGO_BIN_EXE_modskill"))
         .args(["ablation", "discriminator", "--only", "sd9", "--config"])

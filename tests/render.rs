@@ -78,13 +78,26 @@ fn render_draws_the_robot_moving_in_every_skill_and_a_gallery() {
             .map(|(x, y)| luminance(&first[3 * (y * w + x)..]))
             .collect();
         let dark = centre.iter().filter(|&&l| l < 110.0).count() as f64 / centre.len() as f64;
-        assert!(dark > 0.02, "skill {k}: no robot in the middle of the frame ({:.3} dark)", dark);
-        let below_label: Vec<f64> = (h - 20..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| luminance(&first[3 * (y * w + x)..])).collect();
-        assert!(below_label.iter().sum::<f64>() / below_label.len() as f64 > 120.0, "skill {k}: the floor is not lit");
+        assert!(
+            dark > 0.02,
+            "skill {k}: no robot in the middle of the frame ({:.3} dark)",
+            dark
+        );
+        let below_label: Vec<f64> = (h - 20..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| luminance(&first[3 * (y * w + x)..]))
+            .collect();
+        assert!(
+            below_label.iter().sum::<f64>() / below_label.len() as f64 > 120.0,
+            "skill {k}: the floor is not lit"
+        );
         if frames.len() > 1 {
             let last = frames.last().unwrap();
             let changed = first.iter().zip(last).filter(|(a, b)| a != b).count();
-            assert!(changed > 100, "skill {k}: the first and last frames are the same picture");
+            assert!(
+                changed > 100,
+                "skill {k}: the first and last frames are the same picture"
+            );
         }
     }
     let (w, h, frames) = decode(&dir.join("gallery.gif"));
@@ -99,10 +112,16 @@ fn render_draws_the_robot_moving_in_every_skill_and_a_gallery() {
 fn without_egl_render_says_which_packages_to_install() {
     let run = trained_run("no-egl");
     // glvnd finds no EGL vendor library, as on a machine without Mesa's EGL.
-    let out = render(&run, &[("__EGL_VENDOR_LIBRARY_FILENAMES", "/nonexistent/egl_vendor.json")]);
+    let out = render(
+        &run,
+        &[("__EGL_VENDOR_LIBRARY_FILENAMES", "/nonexistent/egl_vendor.json")],
+    );
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "rendered without an EGL vendor");
-    assert!(stderr.contains("libegl-mesa0") && stderr.contains("apt-get install"), "{stderr}");
+    assert!(
+        stderr.contains("libegl-mesa0") && stderr.contains("apt-get install"),
+        "{stderr}"
+    );
     assert!(!stderr.contains("panicked"), "{stderr}");
     let _ = std::fs::remove_dir_all(&run);
 }

@@ -7,15 +7,15 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::config::EvalConfig;
 use super::claims::{claims_markdown, claims_path};
+use super::config::EvalConfig;
 use super::coverage::Bounds;
 use super::coverage_curves::{coverage_over_training, CoveragePoint};
 use super::plots::{plot_coverage, plot_panels, Curve, Panel};
 use super::report::{bounds_description, read_log_columns, CoverageRow};
-use super::stats::SeedStats;
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
+use super::stats::SeedStats;
 use crate::a1_training::{train_a1, A1TrainError};
 use crate::algo::{check_resumable, PolicySnapshot, RunDir, TrainingLock};
 use crate::bench::{machine_description, today};
@@ -454,7 +454,10 @@ impl<'a> AblationReport<'a> {
                 curves: curves(|r| r.marginal),
             },
             Panel {
-                title: format!("Upright skills' coverage after {} s (seed mean, min–max band)", self.eval.transient_s),
+                title: format!(
+                    "Upright skills' coverage after {} s (seed mean, min–max band)",
+                    self.eval.transient_s
+                ),
                 x_label: "env steps (millions)".into(),
                 y_label: "upright coverage (%)".into(),
                 curves: curves(|r| r.upright_marginal),
@@ -508,14 +511,21 @@ impl<'a> AblationReport<'a> {
         let untrained = self.untrained();
         let mut headers: Vec<String> = self.variants.iter().map(|v| v.to_uppercase()).collect();
         if !untrained.is_empty() {
-            headers.push(format!("untrained ({}'s initial networks)", self.variants[0].to_uppercase()));
+            headers.push(format!(
+                "untrained ({}'s initial networks)",
+                self.variants[0].to_uppercase()
+            ));
         }
         let _ = writeln!(
             md,
             "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |",
             headers.join(" | ")
         );
-        let _ = writeln!(md, "|---|{}|", headers.iter().map(|_| "---:").collect::<Vec<_>>().join("|"));
+        let _ = writeln!(
+            md,
+            "|---|{}|",
+            headers.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
+        );
         let names = CoverageRow::default().fields(self.eval).map(|f| f.name);
         for (m, name) in names.iter().enumerate() {
             let value = |row: &CoverageRow| 100.0 * row.fields(self.eval)[m].value;

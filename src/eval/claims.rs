@@ -30,7 +30,10 @@ fn read_table(ablation_dir: &Path) -> Result<Vec<Run>, EvalError> {
     if !path.exists() {
         return Ok(Vec::new());
     }
-    let bad = |message: String| EvalError::Policy { path: path.clone(), message };
+    let bad = |message: String| EvalError::Policy {
+        path: path.clone(),
+        message,
+    };
     let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
     let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
     let mut runs = Vec::new();
@@ -70,7 +73,12 @@ fn log_figures(log: &Path) -> Result<(Option<f64>, Option<f64>), EvalError> {
     let rows = read_log_columns(log, &["episode_skill_reward", "episode_return"])?;
     let mean = |values: Vec<f64>| (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64);
     let tail = ((rows.len() as f64 * FINAL_FRACTION).ceil() as usize).max(1);
-    let skill = mean(rows[rows.len().saturating_sub(tail)..].iter().filter_map(|r| r[0]).collect());
+    let skill = mean(
+        rows[rows.len().saturating_sub(tail)..]
+            .iter()
+            .filter_map(|r| r[0])
+            .collect(),
+    );
     let ret = mean(rows.iter().filter_map(|r| r[1]).collect());
     Ok((skill, ret))
 }
@@ -144,7 +152,11 @@ fn extreme<'a>(
         .filter(|(_, x)| !x.is_empty())
         .max_by(|a, b| {
             let (ma, mb) = (SeedStats::of(&a.1).mean, SeedStats::of(&b.1).mean);
-            if highest { ma.total_cmp(&mb) } else { mb.total_cmp(&ma) }
+            if highest {
+                ma.total_cmp(&mb)
+            } else {
+                mb.total_cmp(&ma)
+            }
         })
 }
 
@@ -227,19 +239,61 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
     let skill_reward = |r: &Run| r.final_skill_reward;
     let mean_return = |r: &Run| r.mean_return;
     let discriminator_claims = [
-        above("MD's coverage (paper's metric) is above the best single discriminator's", "58.7 vs 49.6 % (Table II)", "md", &sds, &coverage, "pp"),
-        above("MD's coverage of the upright skills is above the best single discriminator's", "–", "md", &sds, &upright, "pp"),
-        above("MD's joint coverage is above the best single discriminator's", "–", "md", &sds, &joint, "pp"),
-        above("SD3 reward-hacks: its skill reward is the highest", "Fig. 2", "sd3", &not_sd3, &skill_reward, ""),
+        above(
+            "MD's coverage (paper's metric) is above the best single discriminator's",
+            "58.7 vs 49.6 % (Table II)",
+            "md",
+            &sds,
+            &coverage,
+            "pp",
+        ),
+        above(
+            "MD's coverage of the upright skills is above the best single discriminator's",
+            "–",
+            "md",
+            &sds,
+            &upright,
+            "pp",
+        ),
+        above(
+            "MD's joint coverage is above the best single discriminator's",
+            "–",
+            "md",
+            &sds,
+            &joint,
+            "pp",
+        ),
+        above(
+            "SD3 reward-hacks: its skill reward is the highest",
+            "Fig. 2",
+            "sd3",
+            &not_sd3,
+            &skill_reward,
+            "",
+        ),
         Comparison {
             against_highest: false,
             direction: Direction::Negative,
-            ..above("… and its coverage the lowest", "22.2 % (Table II)", "sd3", &not_sd3, &coverage, "pp")
+            ..above(
+                "… and its coverage the lowest",
+                "22.2 % (Table II)",
+                "sd3",
+                &not_sd3,
+                &coverage,
+                "pp",
+            )
         },
         Comparison {
             against_highest: false,
             direction: Direction::Negative,
-            ..above("… with static skills: fewer of them move than in any other variant", "Section V-A", "sd3", &not_sd3, &moving, "pp")
+            ..above(
+                "… with static skills: fewer of them move than in any other variant",
+                "Section V-A",
+                "sd3",
+                &not_sd3,
+                &moving,
+                "pp",
+            )
         },
     ];
     let policy_claims = [
@@ -252,8 +306,22 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
             &mean_return,
             "",
         ),
-        above("OMoE's coverage (paper's metric) is above MoE's and MLP's", "–", "omoe", &not_omoe, &coverage, "pp"),
-        above("OMoE's upright coverage is above MoE's and MLP's", "–", "omoe", &not_omoe, &upright, "pp"),
+        above(
+            "OMoE's coverage (paper's metric) is above MoE's and MLP's",
+            "–",
+            "omoe",
+            &not_omoe,
+            &coverage,
+            "pp",
+        ),
+        above(
+            "OMoE's upright coverage is above MoE's and MLP's",
+            "–",
+            "omoe",
+            &not_omoe,
+            &upright,
+            "pp",
+        ),
     ];
     let claims: Vec<Claim> = discriminator_claims
         .iter()
@@ -299,11 +367,18 @@ mod tests {
 
     #[test]
     fn a_clear_difference_is_reproduced_and_an_overlap_is_inconclusive() {
-        let runs: Vec<Run> = [("md", 0.60), ("md", 0.62), ("md", 0.61), ("sd1", 0.40), ("sd1", 0.42), ("sd1", 0.41)]
-            .iter()
-            .chain(&[("sd2", 0.30), ("sd2", 0.50), ("sd2", 0.40)])
-            .map(|&(v, c)| run(v, c))
-            .collect();
+        let runs: Vec<Run> = [
+            ("md", 0.60),
+            ("md", 0.62),
+            ("md", 0.61),
+            ("sd1", 0.40),
+            ("sd1", 0.42),
+            ("sd1", 0.41),
+        ]
+        .iter()
+        .chain(&[("sd2", 0.30), ("sd2", 0.50), ("sd2", 0.40)])
+        .map(|&(v, c)| run(v, c))
+        .collect();
         let coverage = figure("coverage");
         let test = |variant: &'static str, others: &'static [&'static str], direction| Comparison {
             claim: "a claim",

@@ -10,9 +10,9 @@ use super::config::EvalConfig;
 use super::coverage::Bounds;
 use super::plots::{plot_panels, Curve, Panel};
 use super::report::{bounds_description, read_log_columns, CoverageRow};
-use super::stats::SeedStats;
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::EvaluatedSkills;
+use super::stats::SeedStats;
 use crate::algo::RunDir;
 use crate::envs::REWARD_TERMS;
 
@@ -76,7 +76,11 @@ fn over_seeds_markdown(runs: &[ComparedRun], bounds: &Bounds, eval: &EvalConfig)
     }
     let mut md = String::from("\n### Over seeds (runs grouped by folder name without `-seed<N>`)\n\n");
     let names: Vec<&str> = groups.iter().map(|(v, _)| v.as_str()).collect();
-    let _ = writeln!(md, "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |", names.join(" | "));
+    let _ = writeln!(
+        md,
+        "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |",
+        names.join(" | ")
+    );
     let _ = writeln!(
         md,
         "|---|{}|",

@@ -102,8 +102,16 @@ mod tests {
         let values: Vec<f64> = row.fields(&eval).iter().map(|f| f.value).collect();
         assert_eq!(values, (0..10).map(|i| 0.05 * i as f64 + 0.01).collect::<Vec<_>>());
         let points = vec![
-            CoveragePoint { iteration: 0, env_steps: 0.0, row: CoverageRow::default() },
-            CoveragePoint { iteration: 50, env_steps: 307_200.0, row },
+            CoveragePoint {
+                iteration: 0,
+                env_steps: 0.0,
+                row: CoverageRow::default(),
+            },
+            CoveragePoint {
+                iteration: 50,
+                env_steps: 307_200.0,
+                row,
+            },
         ];
         let path = std::env::temp_dir().join(format!("modskill-curve-{}.csv", std::process::id()));
         write_cache(&path, &points, &eval).unwrap();

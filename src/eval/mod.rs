@@ -14,8 +14,8 @@ mod skills;
 mod stats;
 
 pub use ablation::{finished, report, train_cells, Ablation, AblationPlan};
-pub use claims::{claims_markdown, claims_path};
 pub use audit::{audit_csv, audit_markdown, audit_skill, AuditFlag, AuditLimits, SkillAudit};
+pub use claims::{claims_markdown, claims_path};
 pub use compare::{compare_runs, plot_reward_curves, reward_balance, variant_of, RewardBalance};
 pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};

@@ -35,7 +35,12 @@ impl SeedStats {
         let n = values.len();
         let mean = values.iter().sum::<f64>() / n as f64;
         if n < 2 {
-            return Self { n, mean, std: 0.0, ci95: None };
+            return Self {
+                n,
+                mean,
+                std: 0.0,
+                ci95: None,
+            };
         }
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
         let std = var.sqrt();

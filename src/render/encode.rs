@@ -145,7 +145,12 @@ mod tests {
         assert_eq!(decoded.len(), 3);
         for (got, frame) in decoded.iter().zip(&frames) {
             let want = &frame.rgb[..3];
-            let err = got.iter().zip(want).map(|(&a, &b)| (a as i32 - b as i32).abs()).max().unwrap();
+            let err = got
+                .iter()
+                .zip(want)
+                .map(|(&a, &b)| (a as i32 - b as i32).abs())
+                .max()
+                .unwrap();
             assert!(err <= 12, "decoded {got:?}, drawn {want:?}");
         }
     }

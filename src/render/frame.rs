@@ -104,7 +104,10 @@ mod tests {
         let mut frame = Frame::filled(160, 120, [0, 0, 0]);
         frame.label(&["3  0.42 m/s".into()], [0, 128, 0]);
         let right_of_text: Vec<[u8; 3]> = (100..160).map(|x| frame.pixel(x, 6)).collect();
-        assert!(right_of_text.iter().all(|&p| p == [0, 128, 0]), "the bar spans the width");
+        assert!(
+            right_of_text.iter().all(|&p| p == [0, 128, 0]),
+            "the bar spans the width"
+        );
         let text_row: Vec<[u8; 3]> = (0..60).map(|x| frame.pixel(x, 8)).collect();
         assert!(text_row.iter().any(|p| p[0] > 128), "white text on the bar");
         assert_eq!(frame.pixel(80, 100), [0, 0, 0], "the picture below is untouched");

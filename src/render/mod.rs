@@ -229,9 +229,18 @@ pub fn write_gallery(
     for trajectory in &skills.trajectories {
         let steps = loop_steps(trajectory, transient_s);
         let frames = clip(&mut renderer, trajectory, steps, every)?;
-        clips.push(if frames.is_empty() { vec![Frame::filled(w, h, [0, 0, 0])] } else { frames });
+        clips.push(if frames.is_empty() {
+            vec![Frame::filled(w, h, [0, 0, 0])]
+        } else {
+            frames
+        });
     }
-    let labels: Vec<_> = skills.trajectories.iter().zip(&skills.audits).map(|(t, a)| skill_label(t, a)).collect();
+    let labels: Vec<_> = skills
+        .trajectories
+        .iter()
+        .zip(&skills.audits)
+        .map(|(t, a)| skill_label(t, a))
+        .collect();
     let length = clips.iter().map(Vec::len).max().unwrap_or(1);
     let labelled = |skill: usize, i: usize| {
         let clip = &clips[skill];
@@ -260,6 +269,9 @@ pub fn write_gallery(
             tile(&frames.iter().collect::<Vec<_>>(), STRIP_TIMES.len(), 1)
         })
         .collect();
-    write_png(&gallery.strip, &tile(&strips.iter().collect::<Vec<_>>(), STRIP_SKILLS_PER_ROW, 6))?;
+    write_png(
+        &gallery.strip,
+        &tile(&strips.iter().collect::<Vec<_>>(), STRIP_SKILLS_PER_ROW, 6),
+    )?;
     Ok(gallery)
 }
