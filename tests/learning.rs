@@ -73,23 +73,10 @@ fn ppo_solves_the_point_mass_goal_task() {
 
 #[test]
 fn ppo_solves_the_point_mass_goal_task_with_bf16_products() {
-    if !bf16_runs_here() {
+    if !modskill::models::bf16_gemm::available_or_skip() {
         return;
     }
     ppo_solves_the_point_mass_goal_task_in(Precision::Bf16);
-}
-
-/// Whether the bf16 learning tests can run; a skip is said, and fails under MODSKILL_REQUIRE_BF16.
-fn bf16_runs_here() -> bool {
-    let here = Precision::Bf16.runs_here();
-    assert!(
-        here || std::env::var_os("MODSKILL_REQUIRE_BF16").is_none(),
-        "MODSKILL_REQUIRE_BF16 is set but this CPU has no AVX-512-BF16"
-    );
-    if !here {
-        eprintln!("skipped: this CPU has no AVX-512-BF16");
-    }
-    here
 }
 
 fn ppo_solves_the_point_mass_goal_task_in(precision: Precision) {
@@ -114,7 +101,7 @@ fn four_skills_become_distinguishable_and_end_apart() {
 
 #[test]
 fn four_skills_become_distinguishable_and_end_apart_with_bf16_products() {
-    if !bf16_runs_here() {
+    if !modskill::models::bf16_gemm::available_or_skip() {
         return;
     }
     four_skills_become_distinguishable_and_end_apart_in(Precision::Bf16);

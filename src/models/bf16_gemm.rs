@@ -73,8 +73,7 @@ pub fn available() -> bool {
 
 /// For tests: whether the kernel runs here, saying so when it does not (a skipped test);
 /// `MODSKILL_REQUIRE_BF16=1` makes a CPU without AVX-512-BF16 fail instead.
-#[cfg(test)]
-pub(crate) fn available_or_skip() -> bool {
+pub fn available_or_skip() -> bool {
     let here = available();
     assert!(
         here || std::env::var_os("MODSKILL_REQUIRE_BF16").is_none(),
