@@ -161,7 +161,7 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
     assert_eq!(&rows[0][2], "../discriminator/runs/md-seed1");
     let claims = std::fs::read_to_string(results.join("claims.md")).unwrap();
     assert!(
-        claims.contains("OMOE − ") && claims.contains("MD − "),
+        claims.contains("OMoE − ") && claims.contains("MD − "),
         "both ablations' claims: {claims}"
     );
     sim_to_sim_on_a_damped_model(&dir.join("runs/md-seed1"), &results);

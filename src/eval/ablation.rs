@@ -11,7 +11,7 @@ use super::claims::{claims_markdown, claims_path};
 use super::config::EvalConfig;
 use super::coverage::Bounds;
 use super::coverage_curves::{coverage_over_training, CoveragePoint};
-use super::plots::{plot_coverage, plot_panels, Curve, Panel};
+use super::plots::{plot_coverage, plot_panels, variant_label, Curve, Panel};
 use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
@@ -509,11 +509,11 @@ impl<'a> AblationReport<'a> {
         let _ = writeln!(md, "# {} ablation: state-space coverage\n", self.plan.ablation.name());
         md.push_str(&self.provenance());
         let untrained = self.untrained();
-        let mut headers: Vec<String> = self.variants.iter().map(|v| v.to_uppercase()).collect();
+        let mut headers: Vec<String> = self.variants.iter().map(|v| variant_label(v)).collect();
         if !untrained.is_empty() {
             headers.push(format!(
                 "untrained ({}'s initial networks)",
-                self.variants[0].to_uppercase()
+                variant_label(&self.variants[0])
             ));
         }
         let _ = writeln!(

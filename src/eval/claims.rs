@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::plots::variant_label;
 use super::report::read_log_columns;
 use super::rollout::EvalError;
 use super::stats::{difference, SeedStats};
@@ -202,8 +203,8 @@ impl Comparison<'_> {
                 format!(
                     "{} ({} − {}, n = {} and {})",
                     self.claim,
-                    self.variant.to_uppercase(),
-                    other.to_uppercase(),
+                    variant_label(self.variant),
+                    variant_label(other),
                     mine.len(),
                     theirs.len()
                 ),

@@ -19,7 +19,7 @@ pub use claims::{claims_markdown, claims_path};
 pub use compare::{compare_runs, plot_reward_curves, reward_balance, variant_of, RewardBalance};
 pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
-pub use plots::{plot_coverage, plot_panels, register_font, variant_color, Curve, Panel};
+pub use plots::{plot_coverage, plot_panels, register_font, variant_color, variant_label, Curve, Panel};
 pub use report::{
     all_samples, bounds_description, coverage_row, read_log_columns, skill_summary, table_bounds, upright_samples,
     write_qpos_csv, write_trajectory_csv, CoverageField, CoverageRow,

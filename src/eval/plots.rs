@@ -42,6 +42,15 @@ pub fn variant_color(name: &str, index: usize) -> RGBColor {
     }
 }
 
+/// A variant's name as the paper writes it: SD1, MD, MLP, MoE, OMoE; any other name in capitals.
+pub fn variant_label(name: &str) -> String {
+    match name {
+        "moe" => "MoE".to_string(),
+        "omoe" => "OMoE".to_string(),
+        _ => name.to_uppercase(),
+    }
+}
+
 /// One variant's curve: the mean over seeds and a band (min … max over seeds).
 #[derive(Debug, Clone)]
 pub struct Curve {
@@ -136,7 +145,7 @@ fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel
                     color.stroke_width(2),
                 ))
                 .map_err(|e| e.to_string())?
-                .label(curve.variant.to_uppercase())
+                .label(variant_label(&curve.variant))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
         chart
@@ -184,7 +193,7 @@ pub fn plot_coverage(stem: &Path, variants: &[(String, Vec<[f64; 9]>)]) -> Resul
     {
         let mut chart = ChartBuilder::on(area)
             .caption(
-                format!("{}: normalized samples of every skill", name.to_uppercase()),
+                format!("{}: normalized samples of every skill", variant_label(name)),
                 ("sans-serif", 18),
             )
             .margin(8)
