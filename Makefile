@@ -8,8 +8,9 @@ CARGO ?= cargo
 setup:
 	@scripts/setup-mujoco.sh
 
-# The main job: the paper's discriminator ablation at the quick config (about 35 minutes of training on
-# 2 cores; cells already trained in results/ are skipped: --retrain), written to results/discriminator/.
+# The main job: the paper's discriminator ablation at the quick config, 3 seeds (12 runs, about 95 minutes
+# of training on 2 cores; cells already trained in results/ are skipped: --retrain), written to
+# results/discriminator/.
 run: setup
 	$(CARGO) run --release -- ablation discriminator
 

@@ -322,7 +322,7 @@ fn write_galleries(runs: &[EvaluatedRun], eval: &EvalConfig, dir: &Path) -> Resu
         match render::write_gallery(&run.skills, eval.transient_s, dir, &name) {
             Ok(_) => links.push(format!(
                 "[{variant}, seed {seed}](gallery/{name}.gif) ([still](gallery/{name}-strip.png))",
-                variant = run.variant,
+                variant = variant_label(run.variant),
                 seed = run.seed
             )),
             Err(e @ (RenderError::NotBuilt | RenderError::NoOpenGl(_))) => {

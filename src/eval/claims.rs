@@ -127,10 +127,14 @@ impl Claim {
     }
 
     fn row(&self) -> String {
+        let amount = |d: f64| match self.unit {
+            "" => format!("{d:+.2}"),
+            unit => format!("{d:+.2} {unit}"),
+        };
         let effect = match self.effect {
             None => "–".to_string(),
-            Some((d, None)) => format!("{d:+.2} {}", self.unit),
-            Some((d, Some((lo, hi)))) => format!("{d:+.2} {} [{lo:+.2}, {hi:+.2}]", self.unit),
+            Some((d, None)) => amount(d),
+            Some((d, Some((lo, hi)))) => format!("{} [{lo:+.2}, {hi:+.2}]", amount(d)),
         };
         format!("| {} | {} | {effect} | {} |", self.claim, self.paper, self.verdict())
     }

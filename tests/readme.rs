@@ -1,0 +1,62 @@
+//! The README quotes the committed results as they are: each table it copies from results/ is
+//! that file's table, line for line, so a rerun that changes results/ cannot leave the README
+//! telling the old numbers.
+
+use std::path::Path;
+
+/// Tables the README copies, by the results file they come from.
+const QUOTED: [&str; 3] = [
+    "results/discriminator/coverage.md",
+    "results/policy/coverage.md",
+    "results/claims.md",
+];
+
+fn read(path: &str) -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Every markdown table of a document: runs of consecutive lines that start with `|`.
+fn tables(markdown: &str) -> Vec<Vec<&str>> {
+    let mut tables = Vec::new();
+    let mut current = Vec::new();
+    for line in markdown.lines() {
+        if line.starts_with('|') {
+            current.push(line);
+        } else if !current.is_empty() {
+            tables.push(std::mem::take(&mut current));
+        }
+    }
+    if !current.is_empty() {
+        tables.push(current);
+    }
+    tables
+}
+
+#[test]
+fn readme_quotes_the_committed_tables_unchanged() {
+    let readme = read("README.md");
+    let readme_tables = tables(&readme);
+    for source in QUOTED {
+        let text = read(source);
+        let table = tables(&text)
+            .into_iter()
+            .next()
+            .unwrap_or_else(|| panic!("{source} has no table"));
+        assert!(
+            readme_tables.contains(&table),
+            "README.md does not quote {source}'s table as it is now: copy it again after `--report` \
+             (its first row: {})",
+            table[0]
+        );
+    }
+}
+
+#[test]
+fn tables_are_found_line_for_line() {
+    let doc = "text\n| a | b |\n|---|---|\n| 1 | 2 |\nmore\n| c |\n";
+    assert_eq!(
+        tables(doc),
+        vec![vec!["| a | b |", "|---|---|", "| 1 | 2 |"], vec!["| c |"]]
+    );
+}
