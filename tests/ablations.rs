@@ -2,7 +2,7 @@
 //! holding the right rows; rerunning skips finished runs; one cell can be run alone.
 
 use modskill::config::Config;
-use modskill::eval::{report, train_cells, Ablation, AblationPlan};
+use modskill::eval::{report, train_cells, variant_label, Ablation, AblationPlan};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
@@ -47,11 +47,12 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
     let table = std::fs::read_to_string(dir.join("coverage.md")).unwrap();
     let header = table.lines().find(|l| l.starts_with("| %")).expect("a table header");
     for v in variants {
-        assert!(header.contains(&v.to_uppercase()), "column {v} in {header}");
+        assert!(header.contains(&variant_label(v)), "column {v} in {header}");
     }
     assert!(table.contains("command:") && table.contains("machine:") && table.contains("normalized"));
     assert!(table.contains("skills that fell") && table.contains("upright"));
     assert!(table.contains("skills flagged by the physics audit") && table.contains("skills that move"));
+    assert!(table.contains("that travel (stay up, net world speed"));
     assert_png(&dir.join("reward_curves.png"));
     assert!(dir.join("reward_curves.svg").exists());
     assert_png(&dir.join("coverage.png"));
@@ -195,6 +196,25 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
     for arch in ["mlp", "moe", "omoe"] {
         assert!(params.contains(&format!("| {arch} |")), "{params}");
     }
+
+    // Another budget over the same folders is another cell: refused, not resumed into them.
+    let mut longer = base.clone();
+    longer.train.iterations += 1;
+    let refused = train_cells(
+        &AblationPlan {
+            base: longer,
+            results: results.clone(),
+            config_label: "a longer smoke".into(),
+            ..plan.clone()
+        },
+        &AtomicBool::new(false),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        refused.contains("another config") && refused.contains("train.iterations") && refused.contains("--results"),
+        "{refused}"
+    );
 
     let one = AblationPlan {
         only: Some(("moe".into(), Some(1))),

@@ -17,7 +17,7 @@ use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use super::stats::SeedStats;
 use crate::a1_training::{train_a1, A1TrainError};
-use crate::algo::{check_resumable, PolicySnapshot, RunDir, TrainingLock};
+use crate::algo::{PolicySnapshot, RunDir, TrainingLock};
 use crate::bench::{machine_description, today};
 use crate::config::Config;
 use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
@@ -93,6 +93,7 @@ impl Ablation {
 }
 
 /// One ablation grid: which runs, where.
+#[derive(Debug, Clone)]
 pub struct AblationPlan {
     pub ablation: Ablation,
     pub base: Config,
@@ -140,15 +141,8 @@ impl AblationPlan {
         if own.exists() {
             return own;
         }
-        // The same config up to what a run may change when resumed (its budget, snapshot spacing,
-        // device, evaluation), as the trainer itself would accept it.
-        let same_config = |dir: &PathBuf| {
-            let path = RunDir::new(dir).config();
-            std::fs::read_to_string(&path)
-                .ok()
-                .and_then(|text| Config::from_toml(&text, &path).ok())
-                .is_some_and(|saved| check_resumable(&saved, config, false, &path).is_ok())
-        };
+        let same_config =
+            |dir: &PathBuf| saved_config(dir).is_some_and(|saved| training_differences(&saved, config).is_empty());
         let other = AblationPlan {
             ablation: self.ablation.other(),
             base: self.base.clone(),
@@ -184,6 +178,27 @@ impl AblationPlan {
     }
 }
 
+/// Config fields that change neither what a run learns nor its numbers.
+const NOT_TRAINING: [&str; 3] = ["train.checkpoint_every:", "train.eval_every:", "eval."];
+
+/// Where a run trained with `saved` differs from the cell `wanted`: every changed field but those
+/// of `NOT_TRAINING`. Empty when it is that cell. Its budget, precision and device count too: a
+/// longer, bf16 or GPU run is another cell, and resuming it to this cell's budget would change it.
+fn training_differences(saved: &Config, wanted: &Config) -> Vec<String> {
+    saved
+        .changed_fields(wanted)
+        .into_iter()
+        .filter(|field| !NOT_TRAINING.iter().any(|free| field.starts_with(free)))
+        .collect()
+}
+
+/// The config a run folder was trained with, if it has a readable one.
+fn saved_config(dir: &Path) -> Option<Config> {
+    let path = RunDir::new(dir).config();
+    let text = std::fs::read_to_string(&path).ok()?;
+    Config::from_toml(&text, &path).ok()
+}
+
 /// Whether the run in `dir` has trained all `iterations`.
 pub fn finished(dir: &Path, iterations: usize) -> bool {
     PolicySnapshot::load(&RunDir::new(dir).policy()).is_ok_and(|p| p.iteration >= iterations)
@@ -215,6 +230,17 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1Train
             std::fs::remove_dir_all(&dir)
                 .map_err(|e| A1TrainError::Other(format!("cannot delete {}: {e}", dir.display())))?;
             drop(lock);
+        }
+        if let Some(saved) = saved_config(&dir) {
+            let differences = training_differences(&saved, &config);
+            if !differences.is_empty() {
+                return Err(A1TrainError::Other(format!(
+                    "{} holds a run of another config than this cell's ({}): train this config into another \
+                     folder (--results DIR), or replace that run (--retrain)",
+                    dir.display(),
+                    differences.join("; ")
+                )));
+            }
         }
         if finished(&dir, config.train.iterations) {
             println!(
@@ -320,11 +346,22 @@ fn write_galleries(runs: &[EvaluatedRun], eval: &EvalConfig, dir: &Path) -> Resu
         seen.push(run.variant);
         let name = run.variant.to_lowercase();
         match render::write_gallery(&run.skills, eval.transient_s, dir, &name) {
-            Ok(_) => links.push(format!(
-                "[{variant}, seed {seed}](gallery/{name}.gif) ([still](gallery/{name}-strip.png))",
-                variant = variant_label(run.variant),
-                seed = run.seed
-            )),
+            Ok(gallery) => {
+                let total = run.skills.trajectories.len();
+                let which = if gallery.skills.len() < total {
+                    format!(
+                        ", skills {:?} of {total}, spread over their mean world speeds",
+                        gallery.skills
+                    )
+                } else {
+                    String::new()
+                };
+                links.push(format!(
+                    "[{variant}, seed {seed}](gallery/{name}.gif) ([still](gallery/{name}-strip.png){which})",
+                    variant = variant_label(run.variant),
+                    seed = run.seed
+                ))
+            }
             Err(e @ (RenderError::NotBuilt | RenderError::NoOpenGl(_))) => {
                 eprintln!("warning: no skill gallery: {e}");
                 return Ok(format!("\n- skill galleries not drawn: {e}\n"));
@@ -333,8 +370,8 @@ fn write_galleries(runs: &[EvaluatedRun], eval: &EvalConfig, dir: &Path) -> Resu
         }
     }
     Ok(format!(
-        "\n- skill galleries (MuJoCo renders of the evaluation rollouts; label: skill, net world speed, \
-         moves / pose / falls, audit flags): {}\n",
+        "\n- skill galleries (MuJoCo renders of the evaluation rollouts; label: skill, mean world speed, \
+         travels / moves but ends near its start / pose / falls, audit flags): {}\n",
         links.join(", ")
     ))
 }
@@ -670,5 +707,28 @@ impl<'a> AblationReport<'a> {
             &base.discriminator.hidden,
         ));
         params
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cell_is_its_training_config_not_its_snapshots_or_evaluation() {
+        let base = Config::default();
+        let mut same = base.clone();
+        same.train.eval_every = 50;
+        same.train.checkpoint_every = 7;
+        same.eval.bins += 1;
+        assert!(training_differences(&base, &same).is_empty());
+        let mut longer = base.clone();
+        longer.train.iterations *= 10;
+        let differences = training_differences(&base, &longer);
+        assert_eq!(differences.len(), 1, "{differences:?}");
+        assert!(differences[0].starts_with("train.iterations:"), "{differences:?}");
+        let mut other_skills = base.clone();
+        other_skills.skills.count += 1;
+        assert!(!training_differences(&base, &other_skills).is_empty());
     }
 }

@@ -2,8 +2,8 @@
 //! own state at the physics rate (every 5 ms step), not from finite differences of the
 //! 50 Hz trajectory: joint speeds against the motor's velocity limit, time at the torque limit,
 //! mechanical power and cost of transport, stepping frequency, airborne time, and where the
-//! robot went in the world (a skill that spins in place has a body-frame velocity, not a
-//! displacement).
+//! robot went in the world: how fast its trunk moves along its track (a skill that circles
+//! moves) and how far it got (a skill that circles does not travel).
 
 use std::fmt::Write as _;
 
@@ -25,7 +25,8 @@ pub struct AuditLimits {
     pub mass: f64,
     /// Seconds per physics step.
     pub physics_dt: f64,
-    /// A skill moves when it stays up and its net world speed exceeds this (m/s).
+    /// A skill moves when it stays up and its mean world speed exceeds this (m/s); it travels
+    /// when its net world speed does.
     pub moving_speed: f64,
     /// A skill is flagged when its joints are at the torque limit more than this fraction of
     /// the physics steps.
@@ -74,11 +75,38 @@ pub struct SkillAudit {
     /// Horizontal distance between where the rollout started and where it ended (m).
     pub displacement: f64,
     /// displacement / seconds (m/s).
-    pub world_speed: f64,
+    pub net_speed: f64,
+    /// The length of the trunk's horizontal track / seconds (m/s), the track sampled every
+    /// `TRACK_SAMPLE_S` so that sway and vibration on the spot do not count as motion.
+    pub mean_speed: f64,
     /// Mean body-frame forward and lateral velocity (m/s) and yaw rate (rad/s).
     pub body_velocity: [f64; 3],
+    /// Stays up and its mean world speed exceeds `moving_speed`: it walks, runs or circles.
     pub moves: bool,
+    /// Stays up and its net world speed exceeds `moving_speed`: it gets somewhere.
+    pub travels: bool,
     pub flags: Vec<AuditFlag>,
+}
+
+/// The spacing of the track points whose chords make a skill's path length (s).
+pub const TRACK_SAMPLE_S: f64 = 0.5;
+
+/// The horizontal path length of `start` then `track` (one point per `dt`), through a point every
+/// `TRACK_SAMPLE_S` and the last one.
+fn path_length(start: [f64; 3], track: &[[f64; 3]], dt: f64) -> f64 {
+    let stride = ((TRACK_SAMPLE_S / dt).round() as usize).max(1);
+    let mut points: Vec<[f64; 3]> = std::iter::once(start)
+        .chain(track.iter().skip(stride - 1).step_by(stride).copied())
+        .collect();
+    if let Some(&last) = track.last() {
+        if points.last() != Some(&last) {
+            points.push(last);
+        }
+    }
+    points
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum()
 }
 
 /// The q-th quantile (0..1) of `values`, by the nearest rank.
@@ -134,10 +162,14 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
     let end = t.base_position.last().copied().unwrap_or(t.start_position);
     let displacement = (end[0] - t.start_position[0]).hypot(end[1] - t.start_position[1]);
     let rollout_s = t.motion.len() as f64 * t.dt;
-    let world_speed = if rollout_s > 0.0 { displacement / rollout_s } else { 0.0 };
+    let per_rollout_second = |metres: f64| if rollout_s > 0.0 { metres / rollout_s } else { 0.0 };
+    let net_speed = per_rollout_second(displacement);
+    let mean_speed = per_rollout_second(path_length(t.start_position, &t.base_position, t.dt));
     let mean_motion = |d: usize| t.motion.iter().map(|m| m[d]).sum::<f64>() / n;
-    let moves = t.fell_at.is_none() && world_speed > limits.moving_speed;
-    let cost_of_transport = moves.then(|| mean_power / (limits.mass * GRAVITY * world_speed));
+    let stays_up = t.fell_at.is_none();
+    let moves = stays_up && mean_speed > limits.moving_speed;
+    let travels = stays_up && net_speed > limits.moving_speed;
+    let cost_of_transport = moves.then(|| mean_power / (limits.mass * GRAVITY * mean_speed));
 
     let mut flags = Vec::new();
     if joint_speed_p95 > limits.velocity_limit {
@@ -159,9 +191,11 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         airborne_fraction,
         mean_height,
         displacement,
-        world_speed,
+        net_speed,
+        mean_speed,
         body_velocity: [mean_motion(0), mean_motion(1), mean_motion(5)],
         moves,
+        travels,
         flags,
     }
 }
@@ -183,31 +217,34 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
         "Physics audit, from MuJoCo's state at every {} ms physics step. Flags: **over-speed** when the 95th \
          percentile of |q̇| exceeds the motors' velocity limit ({} rad/s), **torque-bound** when the joints are at \
          the motor's torque limit in more than {:.0} % of (joint, step) pairs. A skill moves when it stays up \
-         and its net world speed (start-to-end displacement / time) exceeds {} m/s; cost of transport = mean Σ|τ q̇| / (m g v), \
-         m = {:.2} kg. A step is a touchdown after at least {} ms in the air; contact changes count every \
+         and its mean world speed (the length of its trunk's horizontal track, sampled every {} s, / time) exceeds {} \
+         m/s, and travels when its net world speed (start-to-end displacement / time) does; cost of transport = mean \
+         Σ|τ q̇| / (m g v), v the mean world speed, m = {:.2} kg. A step is a touchdown after at least {} ms in the air; contact changes count every \
          make or break of contact (chatter included).\n",
         limits.physics_dt * 1e3,
         limits.velocity_limit,
         100.0 * limits.saturated_fraction,
+        TRACK_SAMPLE_S,
         limits.moving_speed,
         limits.mass,
         MIN_SWING_S * 1e3
     );
     let _ = writeln!(
         md,
-        "| skill | displacement (m) | net world speed (m/s) | body v_x / v_y (m/s), ω_z (rad/s) | joint speed p95 / peak (rad/s) \
+        "| skill | displacement (m) | net / mean world speed (m/s) | body v_x / v_y (m/s), ω_z (rad/s) | joint speed p95 / peak (rad/s) \
          | at torque limit (%) | power (W) | CoT | steps/s per foot | contact changes/s per foot | all feet airborne (%) \
          | height (m) | flags |"
     );
-    let _ = writeln!(md, "|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|");
+    let _ = writeln!(md, "|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|");
     for a in audits {
         let [vx, vy, wz] = a.body_velocity;
         let _ = writeln!(
             md,
-            "| {} | {:.2} | {:.2} | {vx:.2} / {vy:.2}, {wz:.2} | {:.1} / {:.1} | {:.1} | {:.0} | {} | {:.1} | {:.1} | {:.1} | {:.3} | {} |",
+            "| {} | {:.2} | {:.2} / {:.2} | {vx:.2} / {vy:.2}, {wz:.2} | {:.1} / {:.1} | {:.1} | {:.0} | {} | {:.1} | {:.1} | {:.1} | {:.3} | {} |",
             a.skill,
             a.displacement,
-            a.world_speed,
+            a.net_speed,
+            a.mean_speed,
             a.joint_speed_p95,
             a.joint_speed_peak,
             100.0 * a.saturated_fraction,
@@ -221,10 +258,11 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
         );
     }
     let flagged = audits.iter().filter(|a| !a.flags.is_empty()).count();
-    let moving = audits.iter().filter(|a| a.moves).count();
+    let count = |pick: fn(&SkillAudit) -> bool| audits.iter().filter(|a| pick(a)).count();
+    let (moving, travelling) = (count(|a| a.moves), count(|a| a.travels));
     let _ = writeln!(
         md,
-        "\n{flagged} of {} skills flagged; {moving} move, {} stay in place.",
+        "\n{flagged} of {} skills flagged; {moving} move ({travelling} of them travel), {} hold a pose or fall.",
         audits.len(),
         audits.len() - moving
     );
@@ -234,7 +272,7 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
 /// The audit as CSV, one row per skill, every figure in SI units.
 pub fn audit_csv(audits: &[SkillAudit]) -> String {
     let mut csv = String::from(
-        "skill,seconds,displacement_m,world_speed_m_s,body_v_x,body_v_y,body_w_z,joint_speed_p95,joint_speed_peak,\
+        "skill,seconds,displacement_m,net_speed_m_s,mean_speed_m_s,body_v_x,body_v_y,body_w_z,joint_speed_p95,joint_speed_peak,\
          saturated_fraction,mean_power_w,cost_of_transport",
     );
     for leg in LEGS {
@@ -243,15 +281,16 @@ pub fn audit_csv(audits: &[SkillAudit]) -> String {
     for leg in LEGS {
         let _ = write!(csv, ",contact_changes_per_s_{leg}");
     }
-    csv.push_str(",airborne_fraction,mean_height_m,moves,over_speed,torque_bound\n");
+    csv.push_str(",airborne_fraction,mean_height_m,moves,travels,over_speed,torque_bound\n");
     for a in audits {
         let _ = write!(
             csv,
-            "{},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.4},{:.2},{}",
+            "{},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.4},{:.2},{}",
             a.skill,
             a.seconds,
             a.displacement,
-            a.world_speed,
+            a.net_speed,
+            a.mean_speed,
             a.body_velocity[0],
             a.body_velocity[1],
             a.body_velocity[2],
@@ -266,10 +305,11 @@ pub fn audit_csv(audits: &[SkillAudit]) -> String {
         }
         let _ = writeln!(
             csv,
-            ",{:.4},{:.4},{},{},{}",
+            ",{:.4},{:.4},{},{},{},{}",
             a.airborne_fraction,
             a.mean_height,
             a.moves as u8,
+            a.travels as u8,
             a.flags.contains(&AuditFlag::OverSpeed) as u8,
             a.flags.contains(&AuditFlag::TorqueBound) as u8
         );
@@ -329,14 +369,15 @@ mod tests {
         // Σ_j |τ q̇| = 12 · 2 · 10 = 240 W; CoT = 240 / (12 · 9.81 · 2) = 1.019…
         assert!((a.mean_power - 240.0).abs() < 1e-9);
         assert!((a.cost_of_transport.unwrap() - 240.0 / (12.0 * 9.81 * 2.0)).abs() < 1e-9);
-        assert!((a.displacement - 2.0).abs() < 1e-12 && (a.world_speed - 2.0).abs() < 1e-12);
+        assert!((a.displacement - 2.0).abs() < 1e-12 && (a.net_speed - 2.0).abs() < 1e-12);
+        assert!((a.mean_speed - 2.0).abs() < 1e-12, "a straight track: {}", a.mean_speed);
         // The FR foot lands 4 times in 1 s, each after a 125 ms swing (i = 25, 75, 125, 175),
         // and lifts off 3 times in between: 7 contact changes.
         assert!((a.step_frequency[0] - 4.0).abs() < 1e-9, "{:?}", a.step_frequency);
         assert!((a.contact_changes[0] - 7.0).abs() < 1e-9, "{:?}", a.contact_changes);
         assert_eq!((a.step_frequency[1], a.contact_changes[1]), (0.0, 0.0));
         assert_eq!(a.airborne_fraction, 0.0);
-        assert!(a.moves && a.flags.is_empty());
+        assert!(a.moves && a.travels && a.flags.is_empty());
         assert_eq!(a.body_velocity, [1.0, 0.0, 0.5]);
     }
 
@@ -365,13 +406,15 @@ mod tests {
     fn a_skill_that_falls_does_not_move() {
         let mut t = trajectory(10.0, 2.0, false, 4);
         t.fell_at = Some(1.0);
-        assert!(!audit_skill(&t, &limits()).moves);
+        let a = audit_skill(&t, &limits());
+        assert!(!a.moves && !a.travels);
     }
 
     #[test]
-    fn a_skill_that_spins_in_place_does_not_move() {
+    fn a_skill_that_circles_moves_but_does_not_travel() {
         let mut t = trajectory(5.0, 1.0, false, 2);
-        // A circle of radius 0.1 m: body-frame speed, no displacement.
+        // Once around a circle of radius 0.1 m in 1 s: no displacement. Sampled every 0.5 s the
+        // track is two diameters, 0.4 m.
         t.base_position = (1..=50)
             .map(|i| {
                 let phi = i as f64 / 50.0 * std::f64::consts::TAU;
@@ -380,8 +423,24 @@ mod tests {
             .collect();
         let a = audit_skill(&t, &limits());
         assert!(a.displacement < 1e-9, "{}", a.displacement);
-        assert!(!a.moves && a.cost_of_transport.is_none());
+        assert!((a.mean_speed - 0.4).abs() < 1e-9, "{}", a.mean_speed);
+        assert!(a.moves && !a.travels);
+        let power = 12.0 * 1.0 * 5.0;
+        assert!((a.cost_of_transport.unwrap() - power / (12.0 * 9.81 * 0.4)).abs() < 1e-9);
         assert_eq!(a.body_velocity[0], 1.0);
+    }
+
+    #[test]
+    fn swaying_on_the_spot_is_not_motion() {
+        let mut t = trajectory(5.0, 1.0, false, 2);
+        // A 1 cm sway at 10 Hz, seen at every policy step: about 0.4 m of jitter per second, but the
+        // trunk is back where it was at every half-second sample.
+        t.base_position = (1..=50)
+            .map(|i| [0.01 * (i as f64 / 5.0 * std::f64::consts::TAU).sin(), 0.0, 0.3])
+            .collect();
+        let a = audit_skill(&t, &limits());
+        assert!(a.mean_speed < 1e-9, "{}", a.mean_speed);
+        assert!(!a.moves && !a.travels);
     }
 
     #[test]

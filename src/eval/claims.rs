@@ -93,34 +93,68 @@ enum Direction {
     Negative,
 }
 
+/// A difference of seed means a − b, with Welch's 95 % interval (none for a single seed).
+type Effect = (f64, Option<(f64, f64)>);
+
+/// Where a difference's interval lies, for a claim of `Direction`.
+#[derive(PartialEq)]
+enum Side {
+    Holds,
+    Opposite,
+    /// Zero with zero spread: both variants equal in every seed.
+    Equal,
+    Open,
+}
+
+impl Direction {
+    fn side(self, (lo, hi): (f64, f64)) -> Side {
+        let (holds, opposite) = match self {
+            Direction::Positive => (lo > 0.0, hi < 0.0),
+            Direction::Negative => (hi < 0.0, lo > 0.0),
+        };
+        if lo == 0.0 && hi == 0.0 {
+            Side::Equal
+        } else if holds {
+            Side::Holds
+        } else if opposite {
+            Side::Opposite
+        } else {
+            Side::Open
+        }
+    }
+}
+
 struct Claim {
     claim: String,
     paper: String,
-    /// Effect (measured value of a − b), in the units of `unit`.
-    effect: Option<(f64, Option<(f64, f64)>)>,
+    /// The effect shown: against the other variant with the highest (or lowest) seed mean, in
+    /// the units of `unit`.
+    effect: Option<Effect>,
+    /// Against every other variant with runs, by label: a claim over "every other" needs each.
+    against_each: Vec<(String, Effect)>,
     unit: &'static str,
     direction: Direction,
 }
 
 impl Claim {
     fn verdict(&self) -> String {
-        let Some((_, interval)) = self.effect else {
+        if self.effect.is_none() {
             return "not measured: no run has this figure".into();
-        };
-        let Some((lo, hi)) = interval else {
-            return "inconclusive: one seed, no interval".into();
-        };
-        if lo == 0.0 && hi == 0.0 {
-            return "not reproduced: equal in every seed".into();
         }
-        let (holds, opposite) = match self.direction {
-            Direction::Positive => (lo > 0.0, hi < 0.0),
-            Direction::Negative => (hi < 0.0, lo > 0.0),
-        };
-        if holds {
+        let mut sides = Vec::new();
+        for (other, (_, interval)) in &self.against_each {
+            let Some(interval) = *interval else {
+                return "inconclusive: one seed, no interval".into();
+            };
+            sides.push((other, self.direction.side(interval)));
+        }
+        let first = |wanted: Side| sides.iter().find(|(_, side)| *side == wanted).map(|(other, _)| other);
+        if let Some(other) = first(Side::Opposite) {
+            format!("not reproduced: the opposite holds against {other}")
+        } else if let Some(other) = first(Side::Equal) {
+            format!("not reproduced: equal to {other} in every seed")
+        } else if sides.iter().all(|(_, side)| *side == Side::Holds) {
             "reproduced".into()
-        } else if opposite {
-            "not reproduced: the opposite holds".into()
         } else {
             "inconclusive at this budget".into()
         }
@@ -202,6 +236,16 @@ fn above<'a>(
 impl Comparison<'_> {
     fn on(&self, runs: &[Run]) -> Claim {
         let mine = values(runs, self.variant, self.measure);
+        let against_each = if mine.is_empty() {
+            Vec::new()
+        } else {
+            self.others
+                .iter()
+                .map(|&other| (other, values(runs, other, self.measure)))
+                .filter(|(_, theirs)| !theirs.is_empty())
+                .map(|(other, theirs)| (variant_label(other), difference(&mine, &theirs)))
+                .collect()
+        };
         let (claim, effect) = match extreme(runs, self.others, self.measure, self.against_highest) {
             Some((other, theirs)) if !mine.is_empty() => (
                 format!(
@@ -220,6 +264,7 @@ impl Comparison<'_> {
             claim,
             paper: self.paper.to_string(),
             effect,
+            against_each,
             unit: self.unit,
             direction: self.direction,
         }
@@ -339,9 +384,10 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
         "- effect: the seed mean of the first variant named minus that of the second (pp: percentage points; the \
          second is the best, or for \"lowest\" the worst, other variant by its seed mean); in brackets Welch's 95 % \
          interval of that difference over seeds (unequal variances, Student's t)\n\
-         - verdict: reproduced when the interval lies on the claim's side of zero, not reproduced when it lies on the \
-         other side (or both variants are equal in every seed), inconclusive when it contains zero or there is one \
-         seed\n\
+         - verdict, from the same interval against each other variant, not only the one shown: reproduced when every \
+         interval lies on the claim's side of zero, not reproduced when one lies on the other side (or the two \
+         variants are equal in every seed), inconclusive otherwise or with one seed. Each row is its own 95 % test, \
+         uncorrected for the others: among this many rows, one resolved by chance is to be expected\n\
          - skill reward: the mean episode sum of ω^S r^S over the last tenth of training; coverage as in \
          discriminator/coverage.md and policy/coverage.md\n\n",
     );
@@ -381,7 +427,7 @@ mod tests {
             ("sd1", 0.41),
         ]
         .iter()
-        .chain(&[("sd2", 0.30), ("sd2", 0.50), ("sd2", 0.40)])
+        .chain(&[("sd2", 0.35), ("sd2", 0.45), ("sd2", 0.40)])
         .map(|&(v, c)| run(v, c))
         .collect();
         let coverage = figure("coverage");
@@ -401,7 +447,7 @@ mod tests {
         assert!((d - 20.0).abs() < 1e-9 && ci.unwrap().0 > 0.0);
         assert_eq!(positive.verdict(), "reproduced");
         let negative = test("md", &["sd1", "sd2"], Direction::Negative).on(&runs);
-        assert_eq!(negative.verdict(), "not reproduced: the opposite holds");
+        assert_eq!(negative.verdict(), "not reproduced: the opposite holds against SD1");
         let close = test("sd2", &["sd1"], Direction::Positive).on(&runs);
         assert_eq!(close.verdict(), "inconclusive at this budget");
         let one: Vec<Run> = vec![run("md", 0.6), run("sd1", 0.4)];
@@ -409,7 +455,25 @@ mod tests {
         assert_eq!(single.verdict(), "inconclusive: one seed, no interval");
         let still: Vec<Run> = ["md", "md", "sd3", "sd3"].iter().map(|&v| run(v, 0.0)).collect();
         let equal = test("sd3", &["md"], Direction::Negative).on(&still);
-        assert_eq!(equal.verdict(), "not reproduced: equal in every seed");
+        assert_eq!(equal.verdict(), "not reproduced: equal to MD in every seed");
+        // Above the best by mean (SD1) but not resolved against a noisy one (SD2): not reproduced
+        // until every comparison is.
+        let noisy: Vec<Run> = [
+            ("md", 0.60),
+            ("md", 0.62),
+            ("md", 0.61),
+            ("sd1", 0.40),
+            ("sd1", 0.42),
+            ("sd1", 0.41),
+        ]
+        .iter()
+        .chain(&[("sd2", 0.05), ("sd2", 0.75), ("sd2", 0.40)])
+        .map(|&(v, c)| run(v, c))
+        .collect();
+        let over_both = test("md", &["sd1", "sd2"], Direction::Positive).on(&noisy);
+        assert!(over_both.claim.contains("MD − SD1"), "{}", over_both.claim);
+        assert!(over_both.effect.unwrap().1.unwrap().0 > 0.0, "resolved against SD1");
+        assert_eq!(over_both.verdict(), "inconclusive at this budget");
         let none = test("omoe", &["sd1"], Direction::Positive).on(&one);
         assert_eq!(none.verdict(), "not measured: no run has this figure");
     }

@@ -231,7 +231,10 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
         format!("{:.1}", mean_of(r, |a| a.contact_changes.iter().sum::<f64>() / 4.0))
     });
     line("fastest net world speed (m/s)", &|r| {
-        format!("{:.2}", max_of(r, |a| a.world_speed))
+        format!("{:.2}", max_of(r, |a| a.net_speed))
+    });
+    line("fastest mean world speed (m/s)", &|r| {
+        format!("{:.2}", max_of(r, |a| a.mean_speed))
     });
     line("mean time at the torque limit (%)", &|r| {
         format!("{:.1}", 100.0 * mean_of(r, |a| a.saturated_fraction))

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use super::config::EvalConfig;
 use super::coverage::Bounds;
-use super::report::{read_log_columns, CoverageRow};
+use super::report::{read_log_columns, CoverageRow, COVERAGE_FIELDS};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use crate::algo::RunDir;
@@ -78,7 +78,7 @@ fn read_cache(path: &Path) -> Result<Vec<CoveragePoint>, EvalError> {
             let value = |i: usize| {
                 row[i].ok_or_else(|| EvalError::Usage(format!("{}: a row lacks {}", path.display(), names[i])))
             };
-            let mut values = [0.0; 10];
+            let mut values = [0.0; COVERAGE_FIELDS];
             for (i, v) in values.iter_mut().enumerate() {
                 *v = value(i + 2)?;
             }
@@ -100,7 +100,10 @@ mod tests {
         let eval = EvalConfig::default();
         let row = CoverageRow::from_values(std::array::from_fn(|i| 0.05 * i as f64 + 0.01));
         let values: Vec<f64> = row.fields(&eval).iter().map(|f| f.value).collect();
-        assert_eq!(values, (0..10).map(|i| 0.05 * i as f64 + 0.01).collect::<Vec<_>>());
+        assert_eq!(
+            values,
+            (0..COVERAGE_FIELDS).map(|i| 0.05 * i as f64 + 0.01).collect::<Vec<_>>()
+        );
         let points = vec![
             CoveragePoint {
                 iteration: 0,

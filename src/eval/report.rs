@@ -27,9 +27,14 @@ pub struct CoverageRow {
     pub upright_joint: f64,
     /// Fraction of skills the physics audit flagged (over-speed or torque-bound).
     pub flagged: f64,
-    /// Fraction of skills that stay up with a net world speed above `eval.moving_speed`.
+    /// Fraction of skills that stay up with a mean world speed above `eval.moving_speed`.
     pub moving: f64,
+    /// Fraction of skills that stay up with a net world speed above `eval.moving_speed`.
+    pub travelling: f64,
 }
+
+/// How many figures a coverage row has.
+pub const COVERAGE_FIELDS: usize = 11;
 
 /// One figure of a coverage row: its name in tables, its CSV column, its value.
 pub struct CoverageField {
@@ -40,7 +45,7 @@ pub struct CoverageField {
 
 impl CoverageRow {
     /// Every figure of the row, named.
-    pub fn fields(&self, eval: &EvalConfig) -> [CoverageField; 10] {
+    pub fn fields(&self, eval: &EvalConfig) -> [CoverageField; COVERAGE_FIELDS] {
         let field = |name: String, column, value| CoverageField { name, column, value };
         let upright = |what: &str| format!("{what}, upright skills after {} s", eval.transient_s);
         [
@@ -71,11 +76,16 @@ impl CoverageRow {
             ),
             field(
                 format!(
-                    "skills that move (stay up, net world speed > {} m/s)",
+                    "skills that move (stay up, mean world speed > {} m/s)",
                     eval.moving_speed
                 ),
                 "moving_fraction",
                 self.moving,
+            ),
+            field(
+                format!("… that travel (stay up, net world speed > {} m/s)", eval.moving_speed),
+                "travelling_fraction",
+                self.travelling,
             ),
         ]
     }
@@ -83,7 +93,7 @@ impl CoverageRow {
 
 impl CoverageRow {
     /// The row whose `fields` have the values `v`, in their order (a CSV row read back).
-    pub fn from_values(v: [f64; 10]) -> Self {
+    pub fn from_values(v: [f64; COVERAGE_FIELDS]) -> Self {
         Self {
             marginal: v[0],
             by_group: [v[1], v[2], v[3]],
@@ -93,6 +103,7 @@ impl CoverageRow {
             upright_joint: v[7],
             flagged: v[8],
             moving: v[9],
+            travelling: v[10],
         }
     }
 }
@@ -156,6 +167,7 @@ pub fn coverage_row(
         upright_joint: mean3(joint_coverage(&upright, bounds, eval.bins)),
         flagged: fraction(audits.iter().filter(|a| !a.flags.is_empty()).count()),
         moving: fraction(audits.iter().filter(|a| a.moves).count()),
+        travelling: fraction(audits.iter().filter(|a| a.travels).count()),
     }
 }
 

@@ -177,8 +177,8 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
             md,
             "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {:.3} / {:.3} | {} / {} | {:.1} / {:.1} | {:.1} / {:.1} | {} / {} |",
             t.skill,
-            a.world_speed,
-            b.world_speed,
+            a.net_speed,
+            b.net_speed,
             a.body_velocity[0],
             b.body_velocity[0],
             a.mean_height,
@@ -197,15 +197,18 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
     let fell_count = |e: &EvaluatedSkills| e.trajectories.iter().filter(|t| t.fell_at.is_some()).count();
     let flagged = |e: &EvaluatedSkills| e.audits.iter().filter(|a| !a.flags.is_empty()).count();
     let moving = |e: &EvaluatedSkills| e.audits.iter().filter(|a| a.moves).count();
+    let travelling = |e: &EvaluatedSkills| e.audits.iter().filter(|a| a.travels).count();
     let _ = writeln!(
         md,
-        "\nOf {n} skills, trained / other physics: {} / {} fell, {} / {} flagged, {} / {} move.",
+        "\nOf {n} skills, trained / other physics: {} / {} fell, {} / {} flagged, {} / {} move, {} / {} travel.",
         fell_count(trained),
         fell_count(other),
         flagged(trained),
         flagged(other),
         moving(trained),
-        moving(other)
+        moving(other),
+        travelling(trained),
+        travelling(other)
     );
     md
 }

@@ -56,6 +56,8 @@ const GIF_FPS: f64 = 25.0;
 /// The gallery is committed to results/ for every variant: fewer frames keep it small.
 const GALLERY_FPS: f64 = 10.0;
 const GALLERY_COLUMNS: usize = 4;
+/// At most this many skills in a gallery (N_k = 100 would make a 25-row GIF).
+const GALLERY_SKILLS: usize = 16;
 /// Each gallery loop: this many seconds after the start transient, or before the fall.
 const GALLERY_LOOP_S: f64 = 3.0;
 /// The strip's frames: at these fractions of each rollout.
@@ -65,8 +67,10 @@ const STRIP_SKILLS_PER_ROW: usize = 4;
 /// What one skill did, as its picture's label says it and colours it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SkillKind {
-    /// Travels: net world speed above eval.moving_speed, no fall.
-    Moves,
+    /// Gets somewhere: net world speed above eval.moving_speed, no fall.
+    Travels,
+    /// Moves (mean world speed above eval.moving_speed) but ends near its start: it circles.
+    Circles,
     /// Stays where it is (it may still step, sway or turn on the spot).
     Pose,
     Falls,
@@ -76,8 +80,10 @@ impl SkillKind {
     pub fn of(trajectory: &SkillTrajectory, audit: &SkillAudit) -> Self {
         if trajectory.fell_at.is_some() {
             Self::Falls
+        } else if audit.travels {
+            Self::Travels
         } else if audit.moves {
-            Self::Moves
+            Self::Circles
         } else {
             Self::Pose
         }
@@ -85,27 +91,47 @@ impl SkillKind {
 
     fn color(self) -> [u8; 3] {
         match self {
-            Self::Moves => [25, 120, 55],
+            Self::Travels => [25, 120, 55],
+            Self::Circles => [150, 100, 20],
             Self::Pose => [60, 80, 120],
             Self::Falls => [175, 35, 35],
         }
     }
 }
 
-/// The label of a skill's picture: its number, net world speed and kind, and its audit flags.
+/// The label of a skill's picture: its number, mean world speed and kind, and its audit flags.
 pub fn skill_label(trajectory: &SkillTrajectory, audit: &SkillAudit) -> (Vec<String>, [u8; 3]) {
     let kind = SkillKind::of(trajectory, audit);
     let mut second = match (kind, trajectory.fell_at) {
         (SkillKind::Falls, Some(t)) => format!("falls at {t:.1} s"),
-        (SkillKind::Moves, _) => "moves".to_string(),
+        (SkillKind::Travels, _) => format!("travels, {:.2} net", audit.net_speed),
+        (SkillKind::Circles, _) => "moves, ends near start".to_string(),
         _ => "pose".to_string(),
     };
     for flag in &audit.flags {
         second.push_str(", ");
         second.push_str(flag.name());
     }
-    let first = format!("skill {}  {:.2} m/s", trajectory.skill, audit.world_speed);
+    let first = format!("skill {}  {:.2} m/s", trajectory.skill, audit.mean_speed);
     (vec![first, second], kind.color())
+}
+
+/// The skills a gallery shows, by their mean world speeds: all of them up to `GALLERY_SKILLS`;
+/// beyond, that many spread evenly over the skills ordered by speed, slowest and fastest
+/// included, in skill order.
+pub fn gallery_skills(mean_speeds: &[f64]) -> Vec<usize> {
+    let n = mean_speeds.len();
+    if n <= GALLERY_SKILLS {
+        return (0..n).collect();
+    }
+    let mut by_speed: Vec<usize> = (0..n).collect();
+    by_speed.sort_by(|&a, &b| mean_speeds[a].total_cmp(&mean_speeds[b]).then(a.cmp(&b)));
+    let mut shown: Vec<usize> = (0..GALLERY_SKILLS)
+        .map(|i| by_speed[(i * (n - 1) + (GALLERY_SKILLS - 1) / 2) / (GALLERY_SKILLS - 1)])
+        .collect();
+    shown.sort_unstable();
+    shown.dedup();
+    shown
 }
 
 /// Every `stride`-th state of `steps` of a rollout, as MuJoCo draws it.
@@ -206,15 +232,17 @@ pub fn render_skills(skills: &EvaluatedSkills, which: &[usize], dir: &Path) -> R
 /// The files of a run's gallery.
 #[derive(Debug, Clone)]
 pub struct Gallery {
-    /// Every skill's rollout looping side by side, each labelled.
+    /// The shown skills' rollouts looping side by side, each labelled.
     pub animation: PathBuf,
-    /// Every skill at the start, middle and end of its loop.
+    /// The shown skills at the start, middle and end of their loops.
     pub strip: PathBuf,
+    /// Which skills it shows (`gallery_skills`).
+    pub skills: Vec<usize>,
 }
 
-/// Writes `<dir>/<name>.gif` (every skill in a grid of labelled loops of `GALLERY_LOOP_S`: after
-/// the start transient of `transient_s`, or up to its fall, which then holds) and
-/// `<dir>/<name>-strip.png`.
+/// Writes `<dir>/<name>.gif` (the `gallery_skills` in a grid of labelled loops of
+/// `GALLERY_LOOP_S`: after the start transient of `transient_s`, or up to its fall, which then
+/// holds) and `<dir>/<name>-strip.png`.
 pub fn write_gallery(
     skills: &EvaluatedSkills,
     transient_s: f64,
@@ -224,9 +252,11 @@ pub fn write_gallery(
     create_dir(dir)?;
     let (w, h) = TILE_SIZE;
     let mut renderer = Renderer::new(&model(skills)?, w, h)?;
+    let speeds: Vec<f64> = skills.audits.iter().map(|a| a.mean_speed).collect();
+    let shown = gallery_skills(&speeds);
     let mut clips = Vec::new();
     let every = skills.trajectories.first().map_or(1, |t| stride(t, GALLERY_FPS));
-    for trajectory in &skills.trajectories {
+    for trajectory in shown.iter().map(|&k| &skills.trajectories[k]) {
         let steps = loop_steps(trajectory, transient_s);
         let frames = clip(&mut renderer, trajectory, steps, every)?;
         clips.push(if frames.is_empty() {
@@ -235,11 +265,9 @@ pub fn write_gallery(
             frames
         });
     }
-    let labels: Vec<_> = skills
-        .trajectories
+    let labels: Vec<_> = shown
         .iter()
-        .zip(&skills.audits)
-        .map(|(t, a)| skill_label(t, a))
+        .map(|&k| skill_label(&skills.trajectories[k], &skills.audits[k]))
         .collect();
     let length = clips.iter().map(Vec::len).max().unwrap_or(1);
     let labelled = |skill: usize, i: usize| {
@@ -251,6 +279,7 @@ pub fn write_gallery(
     let gallery = Gallery {
         animation: dir.join(format!("{name}.gif")),
         strip: dir.join(format!("{name}-strip.png")),
+        skills: shown.clone(),
     };
     let animation: Vec<Frame> = (0..length)
         .map(|i| {
@@ -274,4 +303,22 @@ pub fn write_gallery(
         &tile(&strips.iter().collect::<Vec<_>>(), STRIP_SKILLS_PER_ROW, 6),
     )?;
     Ok(gallery)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_gallery_of_many_skills_spans_their_speeds() {
+        assert_eq!(gallery_skills(&[0.3, 0.1, 0.2]), vec![0, 1, 2]);
+        // 100 skills, skill k at speed (99 − k) / 10: the fastest is skill 0, the slowest 99.
+        let speeds: Vec<f64> = (0..100).map(|k| (99 - k) as f64 / 10.0).collect();
+        let shown = gallery_skills(&speeds);
+        assert_eq!(shown.len(), GALLERY_SKILLS);
+        assert_eq!((shown[0], shown[GALLERY_SKILLS - 1]), (0, 99));
+        assert!(shown.windows(2).all(|w| w[0] < w[1]), "{shown:?}");
+        // Evenly spread: neighbours 6 or 7 ranks apart (99 / 15 = 6.6).
+        assert!(shown.windows(2).all(|w| (6..=7).contains(&(w[1] - w[0]))), "{shown:?}");
+    }
 }
