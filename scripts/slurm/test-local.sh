@@ -15,8 +15,8 @@ fi
 export MODSKILL_BIN="$bin"
 export STATE=${STATE:-/tmp/modskill-slurm}
 results=$(mktemp -d /tmp/modskill-slurm-results.XXXXXX)
-"$here/local-cluster.sh" start
 trap '"$here/local-cluster.sh" stop' EXIT
+"$here/local-cluster.sh" start
 export SLURM_CONF="$STATE/slurm.conf"
 
 read -r array report < <("$here/submit.sh" discriminator "$root/configs/smoke.toml" 2 "$results")
@@ -36,6 +36,15 @@ for v in SD1 SD2 SD3 MD; do
     grep '^| %' "$table" | grep -q "| $v |" || fail "no $v column in $table"
 done
 grep -q '(n = 2)' "$table" || fail "the cells are not over 2 seeds"
+# Every row is its own run, trained to the smoke budget by its own array task.
+iterations=$(grep -m1 '^iterations' "$root/configs/smoke.toml" | tr -dc 0-9)
+runs=$(tail -n +2 "$results/discriminator/coverage.csv" | cut -d, -f3,4 | sort -u)
+[ "$(echo "$runs" | wc -l)" -eq 8 ] || fail "coverage.csv's rows are not 8 distinct runs: $runs"
+while IFS=, read -r run trained; do
+    [ "$trained" -eq "$iterations" ] || fail "$run trained $trained iterations, not smoke's $iterations"
+    [ -s "$results/discriminator/$run/policy.bin" ] || fail "$run has no policy.bin"
+done <<< "$runs"
+grep -q 'MD − .*(n = 2 and 2)' "$results/claims.md" || fail "claims.md does not compare MD over 2 seeds"
 logs=$(ls "$results"/slurm-logs/discriminator-*_*.out | wc -l)
 [ "$logs" -eq 8 ] || fail "$logs array task logs, not 8"
 echo "test-local: passed: 8 cells trained by the array, merged by the report job into $table"

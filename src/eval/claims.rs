@@ -271,6 +271,46 @@ impl Comparison<'_> {
     }
 }
 
+/// "`variant`'s `measure` is below `bound`": its seed mean against a fixed value, with the
+/// Student's t interval of that mean.
+struct Bound<'a> {
+    claim: &'a str,
+    paper: &'a str,
+    variant: &'a str,
+    measure: &'a dyn Fn(&Run) -> Option<f64>,
+    bound: f64,
+    unit: &'static str,
+}
+
+impl Bound<'_> {
+    fn on(&self, runs: &[Run]) -> Claim {
+        let mine = values(runs, self.variant, self.measure);
+        let bound = format!("{}{}", self.bound, if self.unit == "pp" { " %" } else { "" });
+        let (claim, effect) = if mine.is_empty() {
+            (self.claim.to_string(), None)
+        } else {
+            let stats = SeedStats::of(&mine);
+            let shift = |v: f64| v - self.bound;
+            let interval = stats.ci95.map(|h| (shift(stats.mean - h), shift(stats.mean + h)));
+            let claim = format!(
+                "{} ({} − {bound}, n = {})",
+                self.claim,
+                variant_label(self.variant),
+                mine.len()
+            );
+            (claim, Some((shift(stats.mean), interval)))
+        };
+        Claim {
+            claim,
+            paper: self.paper.to_string(),
+            effect,
+            against_each: effect.map(|e| (bound, e)).into_iter().collect(),
+            unit: self.unit,
+            direction: Direction::Negative,
+        }
+    }
+}
+
 fn figure(name: &'static str) -> impl Fn(&Run) -> Option<f64> {
     move |r: &Run| r.figures.get(name).map(|v| 100.0 * v)
 }
@@ -333,19 +373,23 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
                 "pp",
             )
         },
-        Comparison {
-            against_highest: false,
-            direction: Direction::Negative,
-            ..above(
-                "… with static skills: fewer of them move than in any other variant",
-                "Section V-A",
-                "sd3",
-                &not_sd3,
-                &moving,
-                "pp",
-            )
-        },
     ];
+    let static_sd3 = Bound {
+        claim: "… and most of its skills stay in place: under half of them move",
+        paper: "Section V-A",
+        variant: "sd3",
+        measure: &moving,
+        bound: 50.0,
+        unit: "pp",
+    };
+    let md_locomotes = above(
+        "MD's skills locomote: more of them move than under the best single discriminator",
+        "Section V-A",
+        "md",
+        &sds,
+        &moving,
+        "pp",
+    );
     let policy_claims = [
         above(
             "OMoE's reward rises faster than MoE's and MLP's: its mean episode return over training (the area under \
@@ -373,11 +417,10 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
             "pp",
         ),
     ];
-    let claims: Vec<Claim> = discriminator_claims
-        .iter()
-        .map(|c| c.on(&discriminator))
-        .chain(policy_claims.iter().map(|c| c.on(&policy)))
-        .collect();
+    let mut claims: Vec<Claim> = discriminator_claims.iter().map(|c| c.on(&discriminator)).collect();
+    claims.push(static_sd3.on(&discriminator));
+    claims.push(md_locomotes.on(&discriminator));
+    claims.extend(policy_claims.iter().map(|c| c.on(&policy)));
     let mut md = String::from("# The paper's claims, measured\n\n");
     md.push_str(command_note);
     md.push_str(
@@ -388,6 +431,8 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
          interval lies on the claim's side of zero, not reproduced when one lies on the other side (or the two \
          variants are equal in every seed), inconclusive otherwise or with one seed. Each row is its own 95 % test, \
          uncorrected for the others: among this many rows, one resolved by chance is to be expected\n\
+         - a claim against a fixed value (\"under half\"): the variant's seed mean minus that value, with the \
+         Student's t interval of the mean\n\
          - skill reward: the mean episode sum of ω^S r^S over the last tenth of training; coverage as in \
          discriminator/coverage.md and policy/coverage.md\n\n",
     );
@@ -476,5 +521,33 @@ mod tests {
         assert_eq!(over_both.verdict(), "inconclusive at this budget");
         let none = test("omoe", &["sd1"], Direction::Positive).on(&one);
         assert_eq!(none.verdict(), "not measured: no run has this figure");
+    }
+
+    #[test]
+    fn a_claim_against_a_fixed_value() {
+        let share = figure("coverage");
+        let under_half = |runs: &[Run]| {
+            Bound {
+                claim: "under half",
+                paper: "–",
+                variant: "sd3",
+                measure: &share,
+                bound: 50.0,
+                unit: "pp",
+            }
+            .on(runs)
+        };
+        let still: Vec<Run> = (0..3).map(|_| run("sd3", 0.0)).collect();
+        let c = under_half(&still);
+        assert!(c.claim.contains("SD3 − 50 %, n = 3"), "{}", c.claim);
+        assert_eq!(c.effect, Some((-50.0, Some((-50.0, -50.0)))));
+        assert_eq!(c.verdict(), "reproduced");
+        let busy: Vec<Run> = [0.6, 0.7, 0.65].iter().map(|&v| run("sd3", v)).collect();
+        assert_eq!(
+            under_half(&busy).verdict(),
+            "not reproduced: the opposite holds against 50 %"
+        );
+        assert_eq!(under_half(&still[..1]).verdict(), "inconclusive: one seed, no interval");
+        assert_eq!(under_half(&[]).verdict(), "not measured: no run has this figure");
     }
 }

@@ -165,20 +165,22 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
     );
     let _ = writeln!(
         md,
-        "| skill | net world speed (m/s) trained / other | body v_x (m/s) trained / other | height (m) trained / other \
+        "| skill | net world speed (m/s) trained / other | mean world speed (m/s) trained / other | body v_x (m/s) trained / other | height (m) trained / other \
          | fell at (s) trained / other | joint speed p95 (rad/s) trained / other | steps/s per foot trained / other \
          | flags trained / other |"
     );
-    let _ = writeln!(md, "|---:|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---:|---|---|---|---|---|---|---|---|");
     let fell = |t: &SkillTrajectory| t.fell_at.map_or("–".to_string(), |f| format!("{f:.2}"));
     let rows = trained.trajectories.iter().zip(&trained.audits);
     for ((t, a), (u, b)) in rows.zip(other.trajectories.iter().zip(&other.audits)) {
         let _ = writeln!(
             md,
-            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {:.3} / {:.3} | {} / {} | {:.1} / {:.1} | {:.1} / {:.1} | {} / {} |",
+            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {:.2} / {:.2} | {:.3} / {:.3} | {} / {} | {:.1} / {:.1} | {:.1} / {:.1} | {} / {} |",
             t.skill,
             a.net_speed,
             b.net_speed,
+            a.mean_speed,
+            b.mean_speed,
             a.body_velocity[0],
             b.body_velocity[0],
             a.mean_height,
