@@ -55,17 +55,37 @@ pub fn variant_of(dir: &Path) -> String {
     }
 }
 
-/// The runs grouped by variant, in the order each variant first appears.
+/// The runs grouped by variant: runs in one folder whose names differ only in `-seed<N>`, in the
+/// order each group first appears. A group is named by its variant, or, where one variant's runs
+/// sit in several folders (another config in each), by folder/variant.
 fn by_variant<T>(items: &[T], dir: impl Fn(&T) -> &Path) -> Vec<(String, Vec<&T>)> {
-    let mut groups: Vec<(String, Vec<&T>)> = Vec::new();
+    let mut groups: Vec<((PathBuf, String), Vec<&T>)> = Vec::new();
     for item in items {
-        let variant = variant_of(dir(item));
-        match groups.iter_mut().find(|(v, _)| *v == variant) {
+        let path = dir(item);
+        let key = (
+            path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            variant_of(path),
+        );
+        match groups.iter_mut().find(|(k, _)| *k == key) {
             Some((_, members)) => members.push(item),
-            None => groups.push((variant, vec![item])),
+            None => groups.push((key, vec![item])),
         }
     }
+    let folders_of = |variant: &str| groups.iter().filter(|((_, v), _)| v == variant).count();
     groups
+        .iter()
+        .map(|((folder, variant), members)| {
+            let name = if folders_of(variant) > 1 {
+                let folder = folder
+                    .file_name()
+                    .map_or(String::new(), |f| f.to_string_lossy().into_owned());
+                format!("{folder}/{variant}")
+            } else {
+                variant.clone()
+            };
+            (name, members.clone())
+        })
+        .collect()
 }
 
 /// Coverage as mean ± std over each variant's seeds, when some variant has more than one.
@@ -279,5 +299,12 @@ mod tests {
         let groups = by_variant(&dirs, |d| d.as_path());
         let sizes: Vec<(&str, usize)> = groups.iter().map(|(v, m)| (v.as_str(), m.len())).collect();
         assert_eq!(sizes, [("f32", 2), ("bf16", 1)]);
+        // One variant under two configs (folders) is two groups, not two seeds of one.
+        let dirs: Vec<PathBuf> = ["as-printed/sd1-seed1", "runs/sd1-seed1", "runs/md-seed1"]
+            .map(PathBuf::from)
+            .to_vec();
+        let groups = by_variant(&dirs, |d| d.as_path());
+        let sizes: Vec<(&str, usize)> = groups.iter().map(|(v, m)| (v.as_str(), m.len())).collect();
+        assert_eq!(sizes, [("as-printed/sd1", 1), ("runs/sd1", 1), ("md", 1)]);
     }
 }

@@ -20,34 +20,46 @@ pub fn register_font() {
     });
 }
 
-/// The colour of a variant, the same in every figure.
-/// The color of a variant: the ablations' variants keep theirs in every figure; any other
-/// variant (a `compare` of one's own runs) takes the `index`-th of the remaining colors.
+/// Ten colours that tell curves apart (matplotlib's tab10).
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// The ablations' variants, each with its own colour of `PALETTE` in every figure.
+const ABLATION_VARIANTS: [&str; 7] = ["sd1", "sd2", "sd3", "md", "mlp", "moe", "omoe"];
+
+/// The colour of a variant: the ablations' variants keep theirs in every figure; any other
+/// variant (a `compare` of one's own runs) takes the `index`-th of the palette.
 pub fn variant_color(name: &str, index: usize) -> RGBColor {
-    const OTHERS: [RGBColor; 4] = [
-        RGBColor(31, 119, 180),
-        RGBColor(214, 39, 40),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-    ];
-    match name {
-        "sd1" => RGBColor(31, 119, 180),
-        "sd2" => RGBColor(255, 127, 14),
-        "sd3" => RGBColor(44, 160, 44),
-        "md" => RGBColor(214, 39, 40),
-        "mlp" => RGBColor(148, 103, 189),
-        "moe" => RGBColor(140, 86, 75),
-        "omoe" => RGBColor(227, 119, 194),
-        _ => OTHERS[index % OTHERS.len()],
+    match ABLATION_VARIANTS.iter().position(|&v| v == name) {
+        Some(i) => PALETTE[i],
+        None => PALETTE[index % PALETTE.len()],
     }
 }
 
-/// A variant's name as the paper writes it: SD1, MD, MLP, MoE, OMoE; any other name in capitals.
+/// A variant's name as the paper writes it (SD1, MD, MLP, MoE, OMoE), also after a folder
+/// (`as-printed/SD1`); any other name as it is.
 pub fn variant_label(name: &str) -> String {
-    match name {
+    let (folder, variant) = name.rsplit_once('/').map_or(("", name), |(f, v)| (f, v));
+    let label = match variant {
         "moe" => "MoE".to_string(),
         "omoe" => "OMoE".to_string(),
-        _ => name.to_uppercase(),
+        v if ABLATION_VARIANTS.contains(&v) => v.to_uppercase(),
+        other => other.to_string(),
+    };
+    if folder.is_empty() {
+        label
+    } else {
+        format!("{folder}/{label}")
     }
 }
 
@@ -225,4 +237,26 @@ pub fn plot_coverage(stem: &Path, variants: &[(String, Vec<[f64; 9]>)]) -> Resul
         chart.draw_series(points).map_err(|e| err(e.to_string()))?;
     }
     root.present().map_err(|e| err(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn variants_are_named_as_the_paper_writes_them_and_coloured_apart() {
+        assert_eq!(variant_label("omoe"), "OMoE");
+        assert_eq!(variant_label("sd1"), "SD1");
+        assert_eq!(variant_label("as-printed/md"), "as-printed/MD");
+        assert_eq!(variant_label("bf16"), "bf16");
+        assert_eq!(
+            variant_color("md", 5),
+            variant_color("md", 0),
+            "an ablation variant keeps its colour"
+        );
+        let others: Vec<RGBColor> = (0..6).map(|i| variant_color(&format!("run{i}"), i)).collect();
+        for (i, a) in others.iter().enumerate() {
+            assert!(others[i + 1..].iter().all(|b| b != a), "{others:?}");
+        }
+    }
 }
