@@ -44,7 +44,7 @@ while IFS=, read -r run trained; do
     [ "$trained" -eq "$iterations" ] || fail "$run trained $trained iterations, not smoke's $iterations"
     [ -s "$results/discriminator/$run/policy.bin" ] || fail "$run has no policy.bin"
 done <<< "$runs"
-grep -q 'MD − .*(n = 2 and 2)' "$results/claims.md" || fail "claims.md does not compare MD over 2 seeds"
+grep -q 'MD − .*, n = 2 and 2)' "$results/claims.md" || fail "claims.md does not compare MD over 2 seeds"
 logs=$(ls "$results"/slurm-logs/discriminator-*_*.out | wc -l)
 [ "$logs" -eq 8 ] || fail "$logs array task logs, not 8"
 echo "test-local: passed: 8 cells trained by the array, merged by the report job into $table"
