@@ -24,7 +24,45 @@ pub struct A1VecEnv {
     envs: Vec<A1Env>,
     buffers: StepBuffers,
     layout: ObsLayout,
-    pool: rayon::ThreadPool,
+    pool: Workers,
+}
+
+/// The threads that step the envs: rayon's global pool, which the networks' products run on too,
+/// when the config asks for one thread per core, so that physics and products share those threads
+/// instead of two pools oversubscribing the cores; a pool of their own for any other count.
+enum Workers {
+    Global,
+    Own(rayon::ThreadPool),
+}
+
+impl Workers {
+    fn new(threads: usize) -> Result<Self, A1EnvError> {
+        if threads == 0 || threads == rayon::current_num_threads() {
+            return Ok(Self::Global);
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map(Self::Own)
+            .map_err(|e| A1EnvError::Threads {
+                threads,
+                message: e.to_string(),
+            })
+    }
+
+    fn install<R: Send>(&self, op: impl FnOnce() -> R + Send) -> R {
+        match self {
+            Self::Global => op(),
+            Self::Own(pool) => pool.install(op),
+        }
+    }
+
+    fn threads(&self) -> usize {
+        match self {
+            Self::Global => rayon::current_num_threads(),
+            Self::Own(pool) => pool.current_num_threads(),
+        }
+    }
 }
 
 impl A1VecEnv {
@@ -35,14 +73,7 @@ impl A1VecEnv {
             a1,
             config: config.clone(),
         };
-        let threads = config.num_threads;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| A1EnvError::Threads {
-                threads,
-                message: e.to_string(),
-            })?;
+        let pool = Workers::new(config.num_threads)?;
         let envs = pool.install(|| {
             (0..config.num_envs as u64)
                 .into_par_iter()
@@ -97,7 +128,7 @@ impl A1VecEnv {
     }
 
     pub fn threads(&self) -> usize {
-        self.pool.current_num_threads()
+        self.pool.threads()
     }
 
     fn write_current_obs(&mut self) {
