@@ -461,20 +461,23 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_clear_difference_is_reproduced_and_an_overlap_is_inconclusive() {
-        let runs: Vec<Run> = [
+    /// MD well above SD1 in three seeds, and SD2's three seeds at `sd2`.
+    fn md_sd1_and_sd2(sd2: [f64; 3]) -> Vec<Run> {
+        let fixed = [
             ("md", 0.60),
             ("md", 0.62),
             ("md", 0.61),
             ("sd1", 0.40),
             ("sd1", 0.42),
             ("sd1", 0.41),
-        ]
-        .iter()
-        .chain(&[("sd2", 0.35), ("sd2", 0.45), ("sd2", 0.40)])
-        .map(|&(v, c)| run(v, c))
-        .collect();
+        ];
+        let fixed = fixed.iter().map(|&(v, c)| run(v, c));
+        fixed.chain(sd2.iter().map(|&c| run("sd2", c))).collect()
+    }
+
+    #[test]
+    fn a_clear_difference_is_reproduced_and_an_overlap_is_inconclusive() {
+        let runs = md_sd1_and_sd2([0.35, 0.45, 0.40]);
         let coverage = figure("coverage");
         let test = |variant: &'static str, others: &'static [&'static str], direction| Comparison {
             claim: "a claim",
@@ -503,18 +506,7 @@ mod tests {
         assert_eq!(equal.verdict(), "not reproduced: equal to MD in every seed");
         // Above the best by mean (SD1) but not resolved against a noisy one (SD2): not reproduced
         // until every comparison is.
-        let noisy: Vec<Run> = [
-            ("md", 0.60),
-            ("md", 0.62),
-            ("md", 0.61),
-            ("sd1", 0.40),
-            ("sd1", 0.42),
-            ("sd1", 0.41),
-        ]
-        .iter()
-        .chain(&[("sd2", 0.05), ("sd2", 0.75), ("sd2", 0.40)])
-        .map(|&(v, c)| run(v, c))
-        .collect();
+        let noisy = md_sd1_and_sd2([0.05, 0.75, 0.40]);
         let over_both = test("md", &["sd1", "sd2"], Direction::Positive).on(&noisy);
         assert!(over_both.claim.contains("MD − SD1"), "{}", over_both.claim);
         assert!(over_both.effect.unwrap().1.unwrap().0 > 0.0, "resolved against SD1");
