@@ -354,7 +354,16 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
             "pp",
         ),
         above(
-            "SD3 reward-hacks: its skill reward is the highest",
+            "SD3 reward-hacks: its reward rises fastest, its mean episode return over training (the area under the \
+             return curve per iteration) the highest",
+            "Section V-A, Fig. 2",
+            "sd3",
+            &not_sd3,
+            &mean_return,
+            "",
+        ),
+        above(
+            "… its skill reward at the end is the highest",
             "Fig. 2",
             "sd3",
             &not_sd3,
