@@ -31,7 +31,8 @@ fn assert_png(path: &Path) {
     );
 }
 
-fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
+/// `untrained`: the policy architectures whose initial networks get a column of their own.
+fn check_outputs(dir: &Path, variants: &[&str], untrained: &[&str], iterations: usize) {
     let rows = csv_rows(&dir.join("coverage.csv"));
     assert_eq!(rows.len(), variants.len(), "one coverage row per run");
     for (row, variant) in rows.iter().zip(variants) {
@@ -57,9 +58,19 @@ fn check_outputs(dir: &Path, variants: &[&str], iterations: usize) {
     assert!(dir.join("reward_curves.svg").exists());
     assert_png(&dir.join("coverage.png"));
     assert_png(&dir.join("coverage_curves.png"));
-    assert!(
-        table.contains("untrained") && table.contains("Student's t"),
-        "an untrained column and intervals: {table}"
+    assert!(table.contains("Student's t"), "intervals: {table}");
+    let untrained_columns: Vec<&str> = header
+        .trim_end_matches(" |")
+        .split(" | ")
+        .filter(|c| c.starts_with("untrained"))
+        .collect();
+    let expected: Vec<String> = untrained
+        .iter()
+        .map(|a| format!("untrained {}", variant_label(a)))
+        .collect();
+    assert_eq!(
+        untrained_columns, expected,
+        "one untrained column per architecture: {header}"
     );
     let claims = std::fs::read_to_string(dir.parent().unwrap().join("claims.md")).unwrap();
     assert!(claims.contains("| claim | paper |"), "{claims}");
@@ -135,7 +146,7 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
     let run = |extra: &[&str]| run_ablation("discriminator", extra);
     run(&[]);
     let dir = results.join("discriminator");
-    check_outputs(&dir, &["sd1", "sd2", "sd3", "md"], 2);
+    check_outputs(&dir, &["sd1", "sd2", "sd3", "md"], &["mlp"], 2);
     let table = std::fs::read_to_string(dir.join("coverage.md")).unwrap();
     assert!(
         table.contains("42.9") && table.contains("58.7"),
@@ -191,7 +202,7 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
     train_cells(&plan, &AtomicBool::new(false)).unwrap();
     report(&plan).unwrap();
     let dir = results.join("policy");
-    check_outputs(&dir, &["mlp", "moe", "omoe"], 2);
+    check_outputs(&dir, &["mlp", "moe", "omoe"], &["mlp", "moe", "omoe"], 2);
     let params = std::fs::read_to_string(dir.join("params.md")).unwrap();
     for arch in ["mlp", "moe", "omoe"] {
         assert!(params.contains(&format!("| {arch} |")), "{params}");

@@ -453,15 +453,33 @@ impl<'a> AblationReport<'a> {
         }
     }
 
-    /// The untrained policies' rows: the first snapshot (iteration 0) of each run of the table's
-    /// first variant, the same evaluation as the trained ones under the same bounds.
-    fn untrained(&self) -> Vec<CoverageRow> {
-        let first = self.variants[0];
-        self.runs
-            .iter()
-            .zip(&self.curves)
-            .filter(|(r, _)| r.variant == first)
-            .filter_map(|(_, curve)| curve.first().filter(|p| p.iteration == 0).map(|p| p.row))
+    /// The untrained policies' columns, one per policy architecture of the table: the first
+    /// snapshot (iteration 0) of each run of the first variant with that architecture, the same
+    /// evaluation as the trained ones under the same bounds. A seed's initial networks depend on
+    /// the architecture alone, so variants that share it would repeat the same rows.
+    fn untrained(&self) -> Vec<(String, Vec<CoverageRow>)> {
+        let mut columns: Vec<(PolicyArch, Vec<CoverageRow>)> = Vec::new();
+        for &variant in &self.variants {
+            let Ok(config) = self.plan.ablation.configure(&self.plan.base, variant, 0) else {
+                continue;
+            };
+            if columns.iter().any(|(arch, _)| *arch == config.policy.arch) {
+                continue;
+            }
+            let rows: Vec<CoverageRow> = self
+                .runs
+                .iter()
+                .zip(&self.curves)
+                .filter(|(r, _)| r.variant == variant)
+                .filter_map(|(_, curve)| curve.first().filter(|p| p.iteration == 0).map(|p| p.row))
+                .collect();
+            if !rows.is_empty() {
+                columns.push((config.policy.arch, rows));
+            }
+        }
+        columns
+            .into_iter()
+            .map(|(arch, rows)| (format!("untrained {}", variant_label(arch.name())), rows))
             .collect()
     }
 
@@ -546,13 +564,12 @@ impl<'a> AblationReport<'a> {
         let _ = writeln!(md, "# {} ablation: state-space coverage\n", self.plan.ablation.name());
         md.push_str(&self.provenance());
         let untrained = self.untrained();
-        let mut headers: Vec<String> = self.variants.iter().map(|v| variant_label(v)).collect();
-        if !untrained.is_empty() {
-            headers.push(format!(
-                "untrained ({}'s initial networks)",
-                variant_label(&self.variants[0])
-            ));
-        }
+        let headers: Vec<String> = self
+            .variants
+            .iter()
+            .map(|v| variant_label(v))
+            .chain(untrained.iter().map(|(label, _)| label.clone()))
+            .collect();
         let _ = writeln!(
             md,
             "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |",
@@ -571,8 +588,8 @@ impl<'a> AblationReport<'a> {
                 .iter()
                 .map(|v| SeedStats::of(&self.of(v).map(|(_, row)| value(row)).collect::<Vec<_>>()).cell(1))
                 .collect();
-            if !untrained.is_empty() {
-                cells.push(SeedStats::of(&untrained.iter().map(value).collect::<Vec<_>>()).cell(1));
+            for (_, rows) in &untrained {
+                cells.push(SeedStats::of(&rows.iter().map(value).collect::<Vec<_>>()).cell(1));
             }
             let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
         }
@@ -583,9 +600,7 @@ impl<'a> AblationReport<'a> {
             .collect();
         if paper.iter().all(Option::is_some) {
             let mut cells: Vec<String> = paper.iter().flatten().map(|p| format!("{p:.1}")).collect();
-            if !untrained.is_empty() {
-                cells.push("–".into());
-            }
+            cells.extend(untrained.iter().map(|_| "–".to_string()));
             let _ = writeln!(
                 md,
                 "| paper, Table II (4096 envs × 10 000 iterations, Isaac Sim) | {} |",

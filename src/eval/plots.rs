@@ -67,6 +67,8 @@ pub fn variant_label(name: &str) -> String {
 #[derive(Debug, Clone)]
 pub struct Curve {
     pub variant: String,
+    /// How many seeds the mean and band are over: the legend says it.
+    pub seeds: usize,
     pub x: Vec<f64>,
     pub mean: Vec<f64>,
     pub lo: Vec<f64>,
@@ -78,6 +80,7 @@ impl Curve {
     pub fn over_seeds(variant: &str, seeds: &[Vec<(f64, f64)>]) -> Self {
         let mut curve = Curve {
             variant: variant.to_string(),
+            seeds: seeds.len(),
             x: vec![],
             mean: vec![],
             lo: vec![],
@@ -157,7 +160,7 @@ fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel
                     color.stroke_width(2),
                 ))
                 .map_err(|e| e.to_string())?
-                .label(variant_label(&curve.variant))
+                .label(format!("{} (n = {})", variant_label(&curve.variant), curve.seeds))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
         chart
