@@ -21,6 +21,8 @@ struct Run {
     final_skill_reward: Option<f64>,
     /// Mean episode_return over all of training: the area under the return curve per iteration.
     mean_return: Option<f64>,
+    /// When the return first reached half its rise, in % of training (`half_rise`).
+    half_rise: Option<f64>,
 }
 
 /// The fraction of the training iterations at the end over which the final skill reward is averaged.
@@ -56,20 +58,22 @@ fn read_table(ablation_dir: &Path) -> Result<Vec<Run>, EvalError> {
             .filter_map(|(h, v)| v.parse::<f64>().ok().map(|v| (h.to_string(), v)))
             .collect();
         let log = RunDir::new(&ablation_dir.join(&run)).log();
-        let (final_skill_reward, mean_return) = log_figures(&log)?;
+        let (final_skill_reward, mean_return, half_rise) = log_figures(&log)?;
         runs.push(Run {
             variant: variant.to_string(),
             figures,
             final_skill_reward,
             mean_return,
+            half_rise,
         });
     }
     Ok(runs)
 }
 
-fn log_figures(log: &Path) -> Result<(Option<f64>, Option<f64>), EvalError> {
+/// A run's final skill reward, mean return and half-rise point, from its log.
+fn log_figures(log: &Path) -> Result<(Option<f64>, Option<f64>, Option<f64>), EvalError> {
     if !log.exists() {
-        return Ok((None, None));
+        return Ok((None, None, None));
     }
     let rows = read_log_columns(log, &["episode_skill_reward", "episode_return"])?;
     let mean = |values: Vec<f64>| (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64);
@@ -80,8 +84,30 @@ fn log_figures(log: &Path) -> Result<(Option<f64>, Option<f64>), EvalError> {
             .filter_map(|r| r[0])
             .collect(),
     );
-    let ret = mean(rows.iter().filter_map(|r| r[1]).collect());
-    Ok((skill, ret))
+    let returns: Vec<f64> = rows.iter().filter_map(|r| r[1]).collect();
+    let ret = mean(returns.clone());
+    Ok((skill, ret, half_rise(&returns)))
+}
+
+/// How fast a return curve rises, apart from how high: the point of training, in %, where its
+/// moving mean over a twentieth of training first reaches half of its rise, from its mean over
+/// the first tenth to its mean over the last. None when it does not rise.
+fn half_rise(returns: &[f64]) -> Option<f64> {
+    let n = returns.len();
+    let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
+    let tenth = ((n as f64 * FINAL_FRACTION).ceil() as usize).max(1);
+    if n < 2 * tenth {
+        return None;
+    }
+    let (start, end) = (mean(&returns[..tenth]), mean(&returns[n - tenth..]));
+    if end <= start {
+        return None;
+    }
+    let window = n.div_ceil(20);
+    let halfway = start + 0.5 * (end - start);
+    (window..=n)
+        .find(|&i| mean(&returns[i - window..i]) >= halfway)
+        .map(|i| 100.0 * i as f64 / n as f64)
 }
 
 /// What a claim says of its effect.
@@ -328,6 +354,7 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
     );
     let skill_reward = |r: &Run| r.final_skill_reward;
     let mean_return = |r: &Run| r.mean_return;
+    let half_rise = |r: &Run| r.half_rise;
     let discriminator_claims = [
         above(
             "MD's coverage (paper's metric) is above the best single discriminator's",
@@ -409,6 +436,19 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
             &mean_return,
             "",
         ),
+        Comparison {
+            against_highest: false,
+            direction: Direction::Negative,
+            ..above(
+                "… and its return reaches half of its own rise earliest (in % of training; half the rise from its \
+                 mean over the first tenth to that over the last, on a moving mean over a twentieth)",
+                "Fig. 5",
+                "omoe",
+                &not_omoe,
+                &half_rise,
+                "pp",
+            )
+        },
         above(
             "OMoE's coverage (paper's metric) is above MoE's and MLP's",
             "–",
@@ -467,6 +507,7 @@ mod tests {
             figures: [("coverage".to_string(), coverage)].into_iter().collect(),
             final_skill_reward: None,
             mean_return: None,
+            half_rise: None,
         }
     }
 
@@ -522,6 +563,29 @@ mod tests {
         assert_eq!(over_both.verdict(), "inconclusive at this budget");
         let none = test("omoe", &["sd1"], Direction::Positive).on(&one);
         assert_eq!(none.verdict(), "not measured: no run has this figure");
+    }
+
+    #[test]
+    fn the_half_rise_point_measures_speed_not_height() {
+        let ramp: Vec<f64> = (0..100).map(|i| i as f64).collect();
+        let early_step: Vec<f64> = (0..100).map(|i| if i < 20 { 0.0 } else { 1.0 }).collect();
+        let tall_late_step: Vec<f64> = (0..100).map(|i| if i < 60 { 0.0 } else { 50.0 }).collect();
+        let at = |r: &[f64]| half_rise(r).unwrap();
+        // The ramp's moving mean (5 wide) first reaches the middle of 4.5 … 94.5 with iteration 53.
+        assert!((at(&ramp) - 53.0).abs() < 1e-9, "{}", at(&ramp));
+        // A step: once half of the window is past it.
+        assert!((at(&early_step) - 23.0).abs() < 1e-9, "{}", at(&early_step));
+        assert!(
+            at(&tall_late_step) > at(&early_step),
+            "height does not make a rise earlier"
+        );
+        assert_eq!(half_rise(&[3.0; 100]), None, "flat: no rise");
+        assert_eq!(
+            half_rise(&ramp.iter().rev().copied().collect::<Vec<_>>()),
+            None,
+            "falling"
+        );
+        assert_eq!(half_rise(&[1.0]), None, "too short");
     }
 
     #[test]
