@@ -11,9 +11,9 @@ use modskill::config::Config;
 use modskill::envs::FrictionCone;
 use modskill::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use modskill::eval::{
-    bounds_description, compare_runs, comparison_markdown, plot_reward_curves, report, rollout_skills, train_cells,
-    write_file, write_qpos_csv, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig, EvaluatedSkills,
-    OtherPhysics, TrainedPolicy,
+    bounds_description, compare_runs, comparison_markdown, plot_panels, plot_reward_curves, report, rollout_skills,
+    train_cells, write_file, write_qpos_csv, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig,
+    EvaluatedSkills, OtherPhysics, TrainedPolicy,
 };
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -500,18 +500,29 @@ fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>) -> Result<()> {
         Some(path) => Config::from_file(path)?.eval,
         None => TrainedPolicy::load(&runs[0])?.config.eval,
     };
-    let md = compare_runs(runs, &eval, &bench::command_line())?;
-    print!("{md}");
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+    let name = out
+        .file_stem()
+        .map_or("comparison".into(), |s| s.to_string_lossy().into_owned());
+    let folder = out.parent().filter(|d| !d.as_os_str().is_empty());
+    // Comparisons in different folders keep apart caches in the run folders they share.
+    let table = match folder.and_then(Path::file_name) {
+        Some(f) => format!("{}-{name}", f.to_string_lossy()),
+        None => name.clone(),
+    };
+    let comparison = compare_runs(runs, &eval, &bench::command_line(), &table)?;
+    print!("{}", comparison.markdown);
+    if let Some(dir) = folder {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    write_file(out, &md)?;
-    let stem = out.with_file_name(format!(
-        "{}-rewards",
-        out.file_stem().map_or("comparison".into(), |s| s.to_string_lossy())
-    ));
-    plot_reward_curves(runs, &stem)?;
-    println!("\nwritten to {} and {}.png", out.display(), stem.display());
+    write_file(out, &comparison.markdown)?;
+    let rewards = out.with_file_name(format!("{name}-rewards"));
+    plot_reward_curves(runs, &rewards)?;
+    println!("\nwritten to {} and {}.png", out.display(), rewards.display());
+    if let Some(panels) = comparison.coverage_panels {
+        let coverage = out.with_file_name(format!("{name}-coverage"));
+        plot_panels(&coverage, &panels, (900, 900)).map_err(|e| anyhow::anyhow!(e))?;
+        println!("coverage over training: {}.png", coverage.display());
+    }
     Ok(())
 }
 

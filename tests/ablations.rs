@@ -163,6 +163,7 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
         "a finished run is not retrained"
     );
     run(&["--report"]);
+    compare_with_coverage_over_training(&dir, &results);
 
     // The policy ablation's MLP cell has MD's resolved config: it shares MD's run folder.
     let policy = run_ablation("policy", &[]);
@@ -184,6 +185,32 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("sd9"));
+}
+
+/// `compare` over two of the ablation's runs: one table under shared bounds, reward curves, and
+/// coverage over training from their snapshots, cached per comparison in each run folder.
+fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
+    let out = results.join("budget/comparison.md");
+    let runs = ["md", "sd1"].map(|v| dir.join(format!("runs/{v}-seed1")));
+    let output = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .arg("compare")
+        .args(runs.iter().flat_map(|r| [Path::new("--run"), r.as_path()]))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let table = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        table.contains("coverage (paper's metric) (%)") && table.contains("md-seed1"),
+        "{table}"
+    );
+    assert_png(&results.join("budget/comparison-rewards.png"));
+    assert_png(&results.join("budget/comparison-coverage.png"));
+    for run in &runs {
+        let cache = csv_rows(&run.join("coverage_over_training-budget-comparison.csv"));
+        assert_eq!(cache.len(), 3, "the untrained snapshot and both iterations");
+    }
 }
 
 #[test]

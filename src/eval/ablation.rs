@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::claims::{claims_markdown, claims_path};
 use super::config::EvalConfig;
 use super::coverage::Bounds;
-use super::coverage_curves::{coverage_over_training, CoveragePoint};
+use super::coverage_curves::{coverage_over_training, coverage_panels, CoveragePoint};
 use super::plots::{plot_coverage, plot_panels, variant_label, Curve, Panel};
 use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
@@ -483,41 +483,23 @@ impl<'a> AblationReport<'a> {
             .collect()
     }
 
-    /// Coverage over training: the paper's metric on top, upright coverage below, each variant's
-    /// seed mean and band against env steps.
+    /// Coverage over training, each variant's seeds as one curve.
     fn coverage_panels(&self) -> [Panel; 2] {
-        let curves = |pick: fn(&CoverageRow) -> f64| -> Vec<Curve> {
-            self.variants
-                .iter()
-                .map(|v| {
-                    let seeds: Vec<Vec<(f64, f64)>> = self
-                        .runs
-                        .iter()
-                        .zip(&self.curves)
-                        .filter(|(r, c)| r.variant == *v && !c.is_empty())
-                        .map(|(_, c)| c.iter().map(|p| (p.env_steps / 1e6, 100.0 * pick(&p.row))).collect())
-                        .collect();
-                    Curve::over_seeds(v, &seeds)
-                })
-                .collect()
-        };
-        [
-            Panel {
-                title: "Coverage over training (paper's metric; seed mean, min–max band)".into(),
-                x_label: "env steps (millions)".into(),
-                y_label: "coverage (%)".into(),
-                curves: curves(|r| r.marginal),
-            },
-            Panel {
-                title: format!(
-                    "Upright skills' coverage after {} s (seed mean, min–max band)",
-                    self.eval.transient_s
-                ),
-                x_label: "env steps (millions)".into(),
-                y_label: "upright coverage (%)".into(),
-                curves: curves(|r| r.upright_marginal),
-            },
-        ]
+        let groups: Vec<(String, Vec<&[CoveragePoint]>)> = self
+            .variants
+            .iter()
+            .map(|v| {
+                let curves = self
+                    .runs
+                    .iter()
+                    .zip(&self.curves)
+                    .filter(|(r, _)| r.variant == *v)
+                    .map(|(_, c)| c.as_slice())
+                    .collect();
+                (v.to_string(), curves)
+            })
+            .collect();
+        coverage_panels(&groups, self.eval)
     }
 
     /// The runs of `variant`, each with its coverage row.

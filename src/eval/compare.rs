@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use super::audit::{SkillAudit, MIN_SWING_S};
 use super::config::EvalConfig;
 use super::coverage::Bounds;
+use super::coverage_curves::{coverage_over_training, coverage_panels, CoveragePoint};
 use super::plots::{plot_panels, Curve, Panel};
 use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
@@ -57,7 +58,9 @@ pub fn variant_of(dir: &Path) -> String {
 
 /// The runs grouped by variant: runs in one folder whose names differ only in `-seed<N>`, in the
 /// order each group first appears. A group is named by its variant, or, where one variant's runs
-/// sit in several folders (another config in each), by folder/variant.
+/// sit in several folders (another config in each), by folder/variant, the folder as the fewest
+/// trailing components that tell it from the others (`long/discriminator/runs/md` beside
+/// `results/discriminator/runs/md`).
 fn by_variant<T>(items: &[T], dir: impl Fn(&T) -> &Path) -> Vec<(String, Vec<&T>)> {
     let mut groups: Vec<((PathBuf, String), Vec<&T>)> = Vec::new();
     for item in items {
@@ -71,21 +74,34 @@ fn by_variant<T>(items: &[T], dir: impl Fn(&T) -> &Path) -> Vec<(String, Vec<&T>
             None => groups.push((key, vec![item])),
         }
     }
-    let folders_of = |variant: &str| groups.iter().filter(|((_, v), _)| v == variant).count();
+    let other_folders = |folder: &Path, variant: &str| -> Vec<PathBuf> {
+        groups
+            .iter()
+            .filter(|((f, v), _)| v == variant && f != folder)
+            .map(|((f, _), _)| f.clone())
+            .collect()
+    };
     groups
         .iter()
         .map(|((folder, variant), members)| {
-            let name = if folders_of(variant) > 1 {
-                let folder = folder
-                    .file_name()
-                    .map_or(String::new(), |f| f.to_string_lossy().into_owned());
-                format!("{folder}/{variant}")
-            } else {
+            let others = other_folders(folder, variant);
+            let name = if others.is_empty() {
                 variant.clone()
+            } else {
+                format!("{}/{variant}", distinguishing_suffix(folder, &others).display())
             };
             (name, members.clone())
         })
         .collect()
+}
+
+/// The fewest trailing components of `folder` that none of `others` ends with.
+fn distinguishing_suffix(folder: &Path, others: &[PathBuf]) -> PathBuf {
+    let components: Vec<_> = folder.components().collect();
+    (1..=components.len())
+        .map(|k| components[components.len() - k..].iter().collect::<PathBuf>())
+        .find(|suffix| others.iter().all(|o| !o.ends_with(suffix)))
+        .unwrap_or_else(|| folder.to_path_buf())
 }
 
 /// Coverage as mean ± std over each variant's seeds, when some variant has more than one.
@@ -176,9 +192,18 @@ pub struct ComparedRun {
     pub balance: RewardBalance,
 }
 
-/// Evaluates every run in `dirs` (finished or not: the policy of its last iteration) and
-/// returns the comparison as markdown. Coverage bounds are shared by all of them.
-pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Result<String, EvalError> {
+/// A comparison of runs, measured.
+pub struct Comparison {
+    pub markdown: String,
+    /// Coverage over training under the comparison's bounds, each variant's seeds as one curve;
+    /// none when no run kept snapshots.
+    pub coverage_panels: Option<[Panel; 2]>,
+}
+
+/// Evaluates every run in `dirs` (finished or not: the policy of its last iteration) and its
+/// snapshots, with coverage bounds shared by all of them. `table` names the comparison in each
+/// run's cache of its coverage over training.
+pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str, table: &str) -> Result<Comparison, EvalError> {
     if dirs.is_empty() {
         return Err(EvalError::Usage("compare needs at least one --run".into()));
     }
@@ -280,7 +305,23 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str) -> Resul
     for r in &runs {
         r.skills.write(&r.dir, &r.label, eval)?;
     }
-    Ok(md)
+    let curves: Vec<Vec<CoveragePoint>> = runs
+        .iter()
+        .map(|r| coverage_over_training(&r.dir, table, eval, &bounds))
+        .collect::<Result<_, _>>()?;
+    let coverage_panels = curves.iter().any(|c| !c.is_empty()).then(|| {
+        let measured: Vec<(&ComparedRun, &[CoveragePoint])> =
+            runs.iter().zip(&curves).map(|(r, c)| (r, c.as_slice())).collect();
+        let groups: Vec<(String, Vec<&[CoveragePoint]>)> = by_variant(&measured, |(r, _)| &r.dir)
+            .into_iter()
+            .map(|(name, members)| (name, members.iter().map(|(_, c)| *c).collect()))
+            .collect();
+        coverage_panels(&groups, eval)
+    });
+    Ok(Comparison {
+        markdown: md,
+        coverage_panels,
+    })
 }
 
 #[cfg(test)]
@@ -306,5 +347,19 @@ mod tests {
         let groups = by_variant(&dirs, |d| d.as_path());
         let sizes: Vec<(&str, usize)> = groups.iter().map(|(v, m)| (v.as_str(), m.len())).collect();
         assert_eq!(sizes, [("as-printed/sd1", 1), ("runs/sd1", 1), ("md", 1)]);
+        // Folders with the same name: as many components as tell them apart.
+        let dirs: Vec<PathBuf> = [
+            "results/discriminator/runs/md-seed1",
+            "results/long/discriminator/runs/md-seed1",
+            "results/long/discriminator/runs/md-seed2",
+        ]
+        .map(PathBuf::from)
+        .to_vec();
+        let groups = by_variant(&dirs, |d| d.as_path());
+        let sizes: Vec<(&str, usize)> = groups.iter().map(|(v, m)| (v.as_str(), m.len())).collect();
+        assert_eq!(
+            sizes,
+            [("results/discriminator/runs/md", 1), ("long/discriminator/runs/md", 2)]
+        );
     }
 }

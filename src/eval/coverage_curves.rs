@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use super::config::EvalConfig;
 use super::coverage::Bounds;
+use super::plots::{Curve, Panel};
 use super::report::{read_log_columns, CoverageRow, COVERAGE_FIELDS};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
@@ -53,6 +54,42 @@ pub fn coverage_over_training(
     }
     write_cache(&cache_path(dir, table), &points, eval)?;
     Ok(points)
+}
+
+/// Coverage over training as two panels: the paper's metric on top, upright coverage below, each
+/// group's seed mean and band against env steps. `groups`: a name and its runs' curves (a run
+/// without snapshots has an empty one and is left out).
+pub fn coverage_panels(groups: &[(String, Vec<&[CoveragePoint]>)], eval: &EvalConfig) -> [Panel; 2] {
+    let curves = |pick: fn(&CoverageRow) -> f64| -> Vec<Curve> {
+        groups
+            .iter()
+            .map(|(name, runs)| {
+                let seeds: Vec<Vec<(f64, f64)>> = runs
+                    .iter()
+                    .filter(|c| !c.is_empty())
+                    .map(|c| c.iter().map(|p| (p.env_steps / 1e6, 100.0 * pick(&p.row))).collect())
+                    .collect();
+                Curve::over_seeds(name, &seeds)
+            })
+            .collect()
+    };
+    [
+        Panel {
+            title: "Coverage over training (paper's metric; seed mean, min–max band)".into(),
+            x_label: "env steps (millions)".into(),
+            y_label: "coverage (%)".into(),
+            curves: curves(|r| r.marginal),
+        },
+        Panel {
+            title: format!(
+                "Upright skills' coverage after {} s (seed mean, min–max band)",
+                eval.transient_s
+            ),
+            x_label: "env steps (millions)".into(),
+            y_label: "upright coverage (%)".into(),
+            curves: curves(|r| r.upright_marginal),
+        },
+    ]
 }
 
 fn write_cache(path: &Path, points: &[CoveragePoint], eval: &EvalConfig) -> Result<(), EvalError> {
