@@ -504,11 +504,15 @@ fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>) -> Result<()> {
         .file_stem()
         .map_or("comparison".into(), |s| s.to_string_lossy().into_owned());
     let folder = out.parent().filter(|d| !d.as_os_str().is_empty());
-    // Comparisons in different folders keep apart caches in the run folders they share.
-    let table = match folder.and_then(Path::file_name) {
-        Some(f) => format!("{}-{name}", f.to_string_lossy()),
-        None => name.clone(),
-    };
+    // Named by the whole output path, so that comparisons (and the ablations' own tables) keep
+    // apart caches in the run folders they share.
+    let table = std::iter::once("compare".to_string())
+        .chain(out.with_extension("").components().filter_map(|c| match c {
+            std::path::Component::Normal(part) => Some(part.to_string_lossy().into_owned()),
+            _ => None,
+        }))
+        .collect::<Vec<_>>()
+        .join("-");
     let comparison = compare_runs(runs, &eval, &bench::command_line(), &table)?;
     print!("{}", comparison.markdown);
     if let Some(dir) = folder {

@@ -208,9 +208,36 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
     assert_png(&results.join("budget/comparison-rewards.png"));
     assert_png(&results.join("budget/comparison-coverage.png"));
     for run in &runs {
-        let cache = csv_rows(&run.join("coverage_over_training-budget-comparison.csv"));
-        assert_eq!(cache.len(), 3, "the untrained snapshot and both iterations");
+        let caches: Vec<PathBuf> = std::fs::read_dir(run)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| {
+                let name = p.file_name().unwrap().to_string_lossy();
+                name.starts_with("coverage_over_training-compare-") && name.ends_with("-budget-comparison.csv")
+            })
+            .collect();
+        assert_eq!(caches.len(), 1, "one cache of this comparison in {}", run.display());
+        assert_eq!(
+            csv_rows(&caches[0]).len(),
+            3,
+            "the untrained snapshot and both iterations"
+        );
     }
+    let twice = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .arg("compare")
+        .arg("--run")
+        .arg(&runs[0])
+        .arg("--run")
+        .arg(runs[0].join("."))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&twice.stderr);
+    assert!(
+        !twice.status.success() && stderr.contains("are the same run"),
+        "{stderr}"
+    );
 }
 
 #[test]

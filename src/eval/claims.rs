@@ -21,7 +21,8 @@ struct Run {
     final_skill_reward: Option<f64>,
     /// Mean episode_return over all of training: the area under the return curve per iteration.
     mean_return: Option<f64>,
-    /// When the return first reached half its rise, in % of training (`half_rise`).
+    /// When the return first reached half its rise, in % of training (`half_rise`; 100 when it
+    /// never rose).
     half_rise: Option<f64>,
 }
 
@@ -77,7 +78,7 @@ fn log_figures(log: &Path) -> Result<(Option<f64>, Option<f64>, Option<f64>), Ev
     }
     let rows = read_log_columns(log, &["episode_skill_reward", "episode_return"])?;
     let mean = |values: Vec<f64>| (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64);
-    let tail = ((rows.len() as f64 * FINAL_FRACTION).ceil() as usize).max(1);
+    let tail = share_of(rows.len(), FINAL_FRACTION);
     let skill = mean(
         rows[rows.len().saturating_sub(tail)..]
             .iter()
@@ -91,23 +92,29 @@ fn log_figures(log: &Path) -> Result<(Option<f64>, Option<f64>, Option<f64>), Ev
 
 /// How fast a return curve rises, apart from how high: the point of training, in %, where its
 /// moving mean over a twentieth of training first reaches half of its rise, from its mean over
-/// the first tenth to its mean over the last. None when it does not rise.
+/// the first tenth to its mean over the last. A curve that does not rise never gets there: 100 %.
+/// None for a log too short to tell.
 fn half_rise(returns: &[f64]) -> Option<f64> {
+    let returns: Vec<f64> = returns.iter().copied().filter(|r| r.is_finite()).collect();
     let n = returns.len();
     let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len() as f64;
-    let tenth = ((n as f64 * FINAL_FRACTION).ceil() as usize).max(1);
+    let tenth = share_of(n, FINAL_FRACTION);
     if n < 2 * tenth {
         return None;
     }
     let (start, end) = (mean(&returns[..tenth]), mean(&returns[n - tenth..]));
-    if end <= start {
-        return None;
-    }
-    let window = n.div_ceil(20);
+    let window = share_of(n, 0.05);
     let halfway = start + 0.5 * (end - start);
-    (window..=n)
-        .find(|&i| mean(&returns[i - window..i]) >= halfway)
-        .map(|i| 100.0 * i as f64 / n as f64)
+    let reached = (window..=n).find(|&i| mean(&returns[i - window..i]) >= halfway);
+    Some(match reached {
+        Some(i) if end > start => 100.0 * i as f64 / n as f64,
+        _ => 100.0,
+    })
+}
+
+/// How many of `n` iterations make up `fraction` of them (at least one).
+fn share_of(n: usize, fraction: f64) -> usize {
+    ((n as f64 * fraction).ceil() as usize).max(1)
 }
 
 /// What a claim says of its effect.
@@ -441,7 +448,8 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
             direction: Direction::Negative,
             ..above(
                 "… and its return reaches half of its own rise earliest (in % of training; half the rise from its \
-                 mean over the first tenth to that over the last, on a moving mean over a twentieth)",
+                 mean over the first tenth to that over the last, on a moving mean over a twentieth; 100 % for a \
+                 return that never rises)",
                 "Fig. 5",
                 "omoe",
                 &not_omoe,
@@ -567,23 +575,28 @@ mod tests {
 
     #[test]
     fn the_half_rise_point_measures_speed_not_height() {
-        let ramp: Vec<f64> = (0..100).map(|i| i as f64).collect();
-        let early_step: Vec<f64> = (0..100).map(|i| if i < 20 { 0.0 } else { 1.0 }).collect();
-        let tall_late_step: Vec<f64> = (0..100).map(|i| if i < 60 { 0.0 } else { 50.0 }).collect();
+        let step =
+            |at: usize, height: f64| -> Vec<f64> { (0..100).map(|i| if i < at { 0.0 } else { height }).collect() };
         let at = |r: &[f64]| half_rise(r).unwrap();
+        let ramp: Vec<f64> = (0..100).map(|i| i as f64).collect();
         // The ramp's moving mean (5 wide) first reaches the middle of 4.5 … 94.5 with iteration 53.
         assert!((at(&ramp) - 53.0).abs() < 1e-9, "{}", at(&ramp));
-        // A step: once half of the window is past it.
-        assert!((at(&early_step) - 23.0).abs() < 1e-9, "{}", at(&early_step));
+        // A step: once three of the window's five iterations are past it.
+        assert!((at(&step(20, 1.0)) - 23.0).abs() < 1e-9, "{}", at(&step(20, 1.0)));
+        assert_eq!(at(&step(20, 1.0)), at(&step(20, 50.0)), "the same rise at any height");
         assert!(
-            at(&tall_late_step) > at(&early_step),
-            "height does not make a rise earlier"
+            at(&step(20, 1.0)) < at(&step(60, 50.0)),
+            "a low early rise is the earlier"
         );
-        assert_eq!(half_rise(&[3.0; 100]), None, "flat: no rise");
+        assert_eq!(half_rise(&[3.0; 100]), Some(100.0), "flat: never rises");
+        let falling: Vec<f64> = ramp.iter().rev().copied().collect();
+        assert_eq!(half_rise(&falling), Some(100.0), "falling: never rises");
+        let mut gappy = step(20, 1.0);
+        gappy.insert(50, f64::NAN);
         assert_eq!(
-            half_rise(&ramp.iter().rev().copied().collect::<Vec<_>>()),
-            None,
-            "falling"
+            half_rise(&gappy),
+            half_rise(&step(20, 1.0)),
+            "a NaN iteration is left out"
         );
         assert_eq!(half_rise(&[1.0]), None, "too short");
     }

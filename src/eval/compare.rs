@@ -97,6 +97,9 @@ fn by_variant<T>(items: &[T], dir: impl Fn(&T) -> &Path) -> Vec<(String, Vec<&T>
 
 /// The fewest trailing components of `folder` that none of `others` ends with.
 fn distinguishing_suffix(folder: &Path, others: &[PathBuf]) -> PathBuf {
+    if folder.as_os_str().is_empty() {
+        return PathBuf::from(".");
+    }
     let components: Vec<_> = folder.components().collect();
     (1..=components.len())
         .map(|k| components[components.len() - k..].iter().collect::<PathBuf>())
@@ -183,6 +186,26 @@ pub fn plot_reward_curves(dirs: &[PathBuf], stem: &Path) -> Result<(), EvalError
     plot_panels(stem, &panels, (900, 900)).map_err(EvalError::Usage)
 }
 
+/// A run given twice (under any spelling of its path) would count as two seeds of one variant.
+fn refuse_repeated_runs(dirs: &[PathBuf]) -> Result<(), EvalError> {
+    let mut seen: Vec<(PathBuf, &PathBuf)> = Vec::new();
+    for dir in dirs {
+        let canonical = dir.canonicalize().map_err(|source| EvalError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+        if let Some((_, first)) = seen.iter().find(|(c, _)| *c == canonical) {
+            return Err(EvalError::Usage(format!(
+                "--run {} and --run {} are the same run: give each run once",
+                first.display(),
+                dir.display()
+            )));
+        }
+        seen.push((canonical, dir));
+    }
+    Ok(())
+}
+
 /// One run of a comparison.
 pub struct ComparedRun {
     pub label: String,
@@ -193,7 +216,7 @@ pub struct ComparedRun {
 }
 
 /// A comparison of runs, measured.
-pub struct Comparison {
+pub struct ComparedRuns {
     pub markdown: String,
     /// Coverage over training under the comparison's bounds, each variant's seeds as one curve;
     /// none when no run kept snapshots.
@@ -203,10 +226,16 @@ pub struct Comparison {
 /// Evaluates every run in `dirs` (finished or not: the policy of its last iteration) and its
 /// snapshots, with coverage bounds shared by all of them. `table` names the comparison in each
 /// run's cache of its coverage over training.
-pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str, table: &str) -> Result<Comparison, EvalError> {
+pub fn compare_runs(
+    dirs: &[PathBuf],
+    eval: &EvalConfig,
+    command: &str,
+    table: &str,
+) -> Result<ComparedRuns, EvalError> {
     if dirs.is_empty() {
         return Err(EvalError::Usage("compare needs at least one --run".into()));
     }
+    refuse_repeated_runs(dirs)?;
     let mut runs = Vec::new();
     for dir in dirs {
         let policy = TrainedPolicy::load(dir)?;
@@ -318,7 +347,7 @@ pub fn compare_runs(dirs: &[PathBuf], eval: &EvalConfig, command: &str, table: &
             .collect();
         coverage_panels(&groups, eval)
     });
-    Ok(Comparison {
+    Ok(ComparedRuns {
         markdown: md,
         coverage_panels,
     })

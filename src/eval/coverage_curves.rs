@@ -28,9 +28,10 @@ pub fn cache_path(dir: &Path, table: &str) -> PathBuf {
 }
 
 /// Every snapshot of the run in `dir`, rolled out and measured under `bounds`, the bounds of the
-/// table `table` (samples outside them count in the edge bins), written to its cache. A run whose
-/// snapshots are gone (a clone of results/) is read from the cache instead, as measured when the
-/// table was last built from them. Empty for a run without either.
+/// table `table` (samples outside them count in the edge bins), written to its cache with those
+/// bounds. A run whose snapshots are gone (a clone of results/) is read from the cache instead, as
+/// measured when the table was last built from them; a cache measured under other bounds is an
+/// error, since it cannot be measured again. Empty for a run without either.
 pub fn coverage_over_training(
     dir: &Path,
     table: &str,
@@ -39,7 +40,7 @@ pub fn coverage_over_training(
 ) -> Result<Vec<CoveragePoint>, EvalError> {
     let snapshots = RunDir::new(dir).list_snapshots();
     if snapshots.is_empty() {
-        return read_cache(&cache_path(dir, table));
+        return read_cache(&cache_path(dir, table), bounds);
     }
     let mut points = Vec::new();
     for (iteration, path) in snapshots {
@@ -52,7 +53,7 @@ pub fn coverage_over_training(
             row: skills.coverage(bounds, eval),
         });
     }
-    write_cache(&cache_path(dir, table), &points, eval)?;
+    write_cache(&cache_path(dir, table), &points, eval, bounds)?;
     Ok(points)
 }
 
@@ -63,6 +64,7 @@ pub fn coverage_panels(groups: &[(String, Vec<&[CoveragePoint]>)], eval: &EvalCo
     let curves = |pick: fn(&CoverageRow) -> f64| -> Vec<Curve> {
         groups
             .iter()
+            .filter(|(_, runs)| runs.iter().any(|c| !c.is_empty()))
             .map(|(name, runs)| {
                 let seeds: Vec<Vec<(f64, f64)>> = runs
                     .iter()
@@ -92,25 +94,63 @@ pub fn coverage_panels(groups: &[(String, Vec<&[CoveragePoint]>)], eval: &EvalCo
     ]
 }
 
-fn write_cache(path: &Path, points: &[CoveragePoint], eval: &EvalConfig) -> Result<(), EvalError> {
+/// The cache's columns that hold the bounds its coverage was measured under.
+fn bounds_columns() -> Vec<String> {
+    ["lo", "hi"]
+        .iter()
+        .flat_map(|side| (0..9).map(move |d| format!("bounds_{side}_{d}")))
+        .collect()
+}
+
+fn write_cache(path: &Path, points: &[CoveragePoint], eval: &EvalConfig, bounds: &Bounds) -> Result<(), EvalError> {
     let columns: Vec<&str> = CoverageRow::default().fields(eval).map(|f| f.column).to_vec();
-    let mut csv = format!("iteration,env_steps,{}\n", columns.join(","));
+    let mut csv = format!(
+        "iteration,env_steps,{},{}\n",
+        columns.join(","),
+        bounds_columns().join(",")
+    );
+    // Shortest round-trip formatting: the bounds read back equal.
+    let bounds: Vec<String> = bounds.lo.iter().chain(&bounds.hi).map(|b| b.to_string()).collect();
     for p in points {
         let values: Vec<String> = p.row.fields(eval).iter().map(|f| format!("{:.6}", f.value)).collect();
-        let _ = writeln!(csv, "{},{},{}", p.iteration, p.env_steps, values.join(","));
+        let _ = writeln!(
+            csv,
+            "{},{},{},{}",
+            p.iteration,
+            p.env_steps,
+            values.join(","),
+            bounds.join(",")
+        );
     }
     write_file(path, &csv)
 }
 
-fn read_cache(path: &Path) -> Result<Vec<CoveragePoint>, EvalError> {
+/// A cache written before it kept its bounds is read unchecked.
+fn read_cache(path: &Path, bounds: &Bounds) -> Result<Vec<CoveragePoint>, EvalError> {
     if !path.exists() {
         return Ok(Vec::new());
     }
     let eval = EvalConfig::default();
     let mut names = vec!["iteration", "env_steps"];
     names.extend(CoverageRow::default().fields(&eval).map(|f| f.column));
-    read_log_columns(path, &names)?
-        .into_iter()
+    let bound_names = bounds_columns();
+    let has_bounds = read_log_columns(path, &[bound_names[0].as_str()]).is_ok();
+    if has_bounds {
+        names.extend(bound_names.iter().map(String::as_str));
+    }
+    let rows = read_log_columns(path, &names)?;
+    let expected: Vec<f64> = bounds.lo.iter().chain(&bounds.hi).copied().collect();
+    let measured_under = 2 + COVERAGE_FIELDS;
+    let same_bounds = |row: &[Option<f64>]| row[measured_under..].iter().zip(&expected).all(|(b, e)| *b == Some(*e));
+    if has_bounds && !rows.iter().all(|r| same_bounds(r)) {
+        return Err(EvalError::Usage(format!(
+            "{} was measured under other coverage bounds than this table's (another set of runs, or other [eval] \
+             settings), and the run's snapshots are gone, so it cannot be measured again: build the table from the \
+             same runs, or restore the snapshots",
+            path.display()
+        )));
+    }
+    rows.into_iter()
         .map(|row| {
             let value = |i: usize| {
                 row[i].ok_or_else(|| EvalError::Usage(format!("{}: a row lacks {}", path.display(), names[i])))
@@ -154,9 +194,17 @@ mod tests {
             },
         ];
         let path = std::env::temp_dir().join(format!("modskill-curve-{}.csv", std::process::id()));
-        write_cache(&path, &points, &eval).unwrap();
-        let back = read_cache(&path).unwrap();
+        let bounds = Bounds {
+            lo: std::array::from_fn(|d| -1.0 / (d as f64 + 3.0)),
+            hi: std::array::from_fn(|d| 0.1 * d as f64 + 1.0 / 7.0),
+        };
+        write_cache(&path, &points, &eval, &bounds).unwrap();
+        let back = read_cache(&path, &bounds).unwrap();
+        let mut other = bounds;
+        other.hi[4] += 1e-9;
+        let refused = read_cache(&path, &other).unwrap_err().to_string();
         std::fs::remove_file(&path).unwrap();
+        assert!(refused.contains("other coverage bounds"), "{refused}");
         assert_eq!(back.len(), 2);
         assert_eq!((back[1].iteration, back[1].env_steps), (50, 307_200.0));
         let again: Vec<f64> = back[1].row.fields(&eval).iter().map(|f| f.value).collect();

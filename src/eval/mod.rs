@@ -16,7 +16,7 @@ mod stats;
 pub use ablation::{finished, report, train_cells, Ablation, AblationPlan};
 pub use audit::{audit_csv, audit_markdown, audit_skill, AuditFlag, AuditLimits, SkillAudit};
 pub use claims::{claims_markdown, claims_path};
-pub use compare::{compare_runs, plot_reward_curves, reward_balance, variant_of, Comparison, RewardBalance};
+pub use compare::{compare_runs, plot_reward_curves, reward_balance, variant_of, ComparedRuns, RewardBalance};
 pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
 pub use plots::{plot_coverage, plot_panels, register_font, variant_color, variant_label, Curve, Panel};
