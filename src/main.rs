@@ -102,6 +102,10 @@ enum Command {
         /// A config whose [eval] settings to use (default: the first run's).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Evaluate only each run's first K skills (eval.skills): runs of different N_k at the
+        /// same number of skills.
+        #[arg(long)]
+        skills: Option<usize>,
     },
     /// Rolls out one skill of a trained run and writes its trajectory as CSV.
     Play {
@@ -287,7 +291,12 @@ fn dispatch(cli: Cli) -> Result<()> {
             cone,
             impratio,
         } => evaluate(&run, &OtherPhysics { model, cone, impratio }),
-        Command::Compare { runs, out, config } => compare(&runs, &out, config.as_deref()),
+        Command::Compare {
+            runs,
+            out,
+            config,
+            skills,
+        } => compare(&runs, &out, config.as_deref(), skills),
         Command::Play {
             run,
             skill,
@@ -495,11 +504,14 @@ fn print_coverage(title: &str, row: &CoverageRow, eval: &EvalConfig) {
     }
 }
 
-fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>) -> Result<()> {
-    let eval = match config {
+fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>, skills: Option<usize>) -> Result<()> {
+    let mut eval = match config {
         Some(path) => Config::from_file(path)?.eval,
         None => TrainedPolicy::load(&runs[0])?.config.eval,
     };
+    if let Some(k) = skills {
+        eval.skills = k;
+    }
     let name = out
         .file_stem()
         .map_or("comparison".into(), |s| s.to_string_lossy().into_owned());

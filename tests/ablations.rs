@@ -238,6 +238,27 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
         !twice.status.success() && stderr.contains("are the same run"),
         "{stderr}"
     );
+    // Runs of different N_k compare at one number of skills.
+    let first = |k: &str| {
+        Command::new(env!("CARGO_BIN_EXE_modskill"))
+            .args(["compare", "--skills", k, "--run"])
+            .arg(&runs[1])
+            .arg("--out")
+            .arg(results.join("budget/first-skills.md"))
+            .output()
+            .unwrap()
+    };
+    let two = first("2");
+    assert!(two.status.success(), "{}", String::from_utf8_lossy(&two.stderr));
+    let table = std::fs::read_to_string(results.join("budget/first-skills.md")).unwrap();
+    assert!(table.contains("the first 2 skills'"), "{table}");
+    assert_eq!(csv_rows(&runs[1].join("audit.csv")).len(), 2, "2 skills audited");
+    let too_many = first("5");
+    let stderr = String::from_utf8_lossy(&too_many.stderr);
+    assert!(
+        !too_many.status.success() && stderr.contains("eval.skills = 5") && stderr.contains("only 4 skills"),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -616,9 +616,11 @@ impl<'a> AblationReport<'a> {
         );
         let _ = writeln!(
             md,
-            "- rollouts: every skill's mean action for {} s with randomization off, starting from the settled standing \
+            "- rollouts: {} mean action for {} s with randomization off, starting from the settled standing \
              pose ({} s of zero action first, so the drop onto the ground is not counted)",
-            eval.seconds, eval.settle_s
+            eval.which_skills(),
+            eval.seconds,
+            eval.settle_s
         );
         let _ = writeln!(
             md,

@@ -255,7 +255,8 @@ pub fn compare_runs(
     let _ = writeln!(md, "- normalization: {}; {} bins", bounds_description(eval), eval.bins);
     let _ = writeln!(
         md,
-        "- rollouts: every skill's mean action for {} s from the settled standing pose, randomization off",
+        "- rollouts: {} mean action for {} s from the settled standing pose, randomization off",
+        eval.which_skills(),
         eval.seconds
     );
     let _ = writeln!(

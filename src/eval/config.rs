@@ -39,6 +39,9 @@ pub struct EvalConfig {
     /// The physics audit flags a skill whose joints are at the motor's torque limit in more
     /// than this fraction of (joint, physics step) pairs.
     pub saturated_fraction: f64,
+    /// Evaluate only the first this many skills (0: all). Coverage grows with the number of
+    /// skills rolled out, so runs of different N_k compare at the same number.
+    pub skills: usize,
 }
 
 impl Default for EvalConfig {
@@ -53,11 +56,20 @@ impl Default for EvalConfig {
             transient_s: 2.0,
             moving_speed: 0.1,
             saturated_fraction: 0.5,
+            skills: 0,
         }
     }
 }
 
 impl EvalConfig {
+    /// Which skills a rollout takes, as a table's provenance says it.
+    pub fn which_skills(&self) -> String {
+        match self.skills {
+            0 => "every skill's".to_string(),
+            k => format!("the first {k} skills' (eval.skills)"),
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         check(self.seconds > 0.0, "eval.seconds", "must be positive")?;
         check(self.settle_s >= 0.0, "eval.settle_s", "must be non-negative")?;

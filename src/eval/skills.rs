@@ -26,7 +26,15 @@ pub struct EvaluatedSkills {
 impl EvaluatedSkills {
     /// Rolls out every skill of `policy` in `env` and audits each.
     pub fn new(policy: &TrainedPolicy, env: &A1Config, eval: &EvalConfig) -> Result<Self, EvalError> {
-        let skills: Vec<usize> = (0..policy.config.skills.count).collect();
+        let count = policy.config.skills.count;
+        if eval.skills > count {
+            return Err(EvalError::Usage(format!(
+                "eval.skills = {} but the run has only {count} skills (skills.count)",
+                eval.skills
+            )));
+        }
+        let evaluated = if eval.skills == 0 { count } else { eval.skills };
+        let skills: Vec<usize> = (0..evaluated).collect();
         let trajectories = rollout_skills_in(policy, env, &skills, eval)?;
         let a1 = A1Model::for_config(env).map_err(A1EnvError::from)?;
         let limits = audit_limits(env, &a1, eval);
