@@ -252,7 +252,12 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
     assert!(two.status.success(), "{}", String::from_utf8_lossy(&two.stderr));
     let table = std::fs::read_to_string(results.join("budget/first-skills.md")).unwrap();
     assert!(table.contains("the first 2 skills'"), "{table}");
-    assert_eq!(csv_rows(&runs[1].join("audit.csv")).len(), 2, "2 skills audited");
+    assert!(table.contains("not written by this command"), "{table}");
+    assert_eq!(
+        csv_rows(&runs[1].join("audit.csv")).len(),
+        4,
+        "the run's own audit of all 4 skills is kept"
+    );
     let too_many = first("5");
     let stderr = String::from_utf8_lossy(&too_many.stderr);
     assert!(

@@ -211,6 +211,8 @@ pub struct ComparedRun {
     pub label: String,
     pub dir: PathBuf,
     pub iterations: usize,
+    /// Whether every skill of the run was evaluated (not only the first `eval.skills`).
+    pub all_skills: bool,
     pub skills: EvaluatedSkills,
     pub balance: RewardBalance,
 }
@@ -245,6 +247,7 @@ pub fn compare_runs(
             label,
             dir: dir.clone(),
             iterations: policy.iteration,
+            all_skills: skills.audits.len() == policy.config.skills.count,
             balance: reward_balance(&RunDir::new(dir).log(), 10)?,
             skills,
         });
@@ -328,11 +331,17 @@ pub fn compare_runs(
         format!("{:.0}", r.balance.episode_length)
     });
     md.push_str(&over_seeds_markdown(&runs, &bounds, eval));
+    // A run's audit files hold every skill: one of only the first K is not written over them.
+    let note = if runs.iter().all(|r| r.all_skills) {
+        "written by this command"
+    } else {
+        "not written by this command, which evaluated only the first skills (eval.skills)"
+    };
     let _ = writeln!(
         md,
-        "\nEach run's per-skill audit: <run>/skills.md and audit.csv (written by this command)."
+        "\nEach run's per-skill audit: <run>/skills.md and audit.csv ({note})."
     );
-    for r in &runs {
+    for r in runs.iter().filter(|r| r.all_skills) {
         r.skills.write(&r.dir, &r.label, eval)?;
     }
     let curves: Vec<Vec<CoveragePoint>> = runs
