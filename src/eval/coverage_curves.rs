@@ -109,7 +109,7 @@ fn write_cache(path: &Path, points: &[CoveragePoint], eval: &EvalConfig, bounds:
         columns.join(","),
         bounds_columns().join(",")
     );
-    // Shortest round-trip formatting: the bounds read back equal.
+    // Shortest round-trip formatting: the bounds read back as written.
     let bounds: Vec<String> = bounds.lo.iter().chain(&bounds.hi).map(|b| b.to_string()).collect();
     for p in points {
         let values: Vec<String> = p.row.fields(eval).iter().map(|f| format!("{:.6}", f.value)).collect();
@@ -141,7 +141,9 @@ fn read_cache(path: &Path, bounds: &Bounds) -> Result<Vec<CoveragePoint>, EvalEr
     let rows = read_log_columns(path, &names)?;
     let expected: Vec<f64> = bounds.lo.iter().chain(&bounds.hi).copied().collect();
     let measured_under = 2 + COVERAGE_FIELDS;
-    let same_bounds = |row: &[Option<f64>]| row[measured_under..].iter().zip(&expected).all(|(b, e)| *b == Some(*e));
+    // Within float noise: another CPU's kernels may round the rollouts, and so the bounds, apart.
+    let near = |b: Option<f64>, e: f64| b.is_some_and(|b| (b - e).abs() <= 1e-6 * (1.0 + e.abs()));
+    let same_bounds = |row: &[Option<f64>]| row[measured_under..].iter().zip(&expected).all(|(b, e)| near(*b, *e));
     if has_bounds && !rows.iter().all(|r| same_bounds(r)) {
         return Err(EvalError::Usage(format!(
             "{} was measured under other coverage bounds than this table's (another set of runs, or other [eval] \
@@ -200,8 +202,15 @@ mod tests {
         };
         write_cache(&path, &points, &eval, &bounds).unwrap();
         let back = read_cache(&path, &bounds).unwrap();
+        let mut noisy = bounds;
+        noisy.lo[2] += 1e-12;
+        assert_eq!(
+            read_cache(&path, &noisy).unwrap().len(),
+            2,
+            "float noise is the same bounds"
+        );
         let mut other = bounds;
-        other.hi[4] += 1e-9;
+        other.hi[4] += 1e-3;
         let refused = read_cache(&path, &other).unwrap_err().to_string();
         std::fs::remove_file(&path).unwrap();
         assert!(refused.contains("other coverage bounds"), "{refused}");
