@@ -199,11 +199,6 @@ fn saved_config(dir: &Path) -> Option<Config> {
     Config::from_toml(&text, &path).ok()
 }
 
-/// Whether the run in `dir` has trained all `iterations`.
-pub fn finished(dir: &Path, iterations: usize) -> bool {
-    RunDir::new(dir).finished(iterations)
-}
-
 /// Trains every cell of the plan that is not finished (resuming interrupted ones).
 pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1TrainError> {
     for (variant, seed) in plan.cells() {
@@ -242,7 +237,7 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1Train
                 )));
             }
         }
-        if finished(&dir, config.train.iterations) {
+        if RunDir::new(&dir).finished(config.train.iterations) {
             println!(
                 "{}: trained before, skipped (--retrain trains it again from scratch)",
                 dir.display()
@@ -389,7 +384,7 @@ fn evaluate_finished_runs(plan: &AblationPlan) -> Result<Vec<EvaluatedRun>, Eval
     for (variant, seed) in cells {
         let config = plan.ablation.configure(&plan.base, variant, seed)?;
         let dir = plan.cell_dir(variant, seed, &config);
-        if !finished(&dir, config.train.iterations) {
+        if !RunDir::new(&dir).finished(config.train.iterations) {
             continue; // not trained, or still training: no half-trained run in the table
         }
         let policy = TrainedPolicy::load(&dir)?;

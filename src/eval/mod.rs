@@ -13,7 +13,7 @@ mod rollout;
 mod skills;
 mod stats;
 
-pub use ablation::{finished, report, train_cells, Ablation, AblationPlan};
+pub use ablation::{report, train_cells, Ablation, AblationPlan};
 pub use audit::{audit_csv, audit_markdown, audit_skill, AuditFlag, AuditLimits, SkillAudit};
 pub use claims::{claims_markdown, claims_path};
 pub use compare::{compare_runs, plot_reward_curves, reward_balance, variant_of, ComparedRuns, RewardBalance};

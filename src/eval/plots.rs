@@ -122,6 +122,64 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A curve's entry in its panel's legend.
+fn legend_label(curve: &Curve) -> String {
+    format!("{} (n = {})", variant_label(&curve.variant), curve.seeds)
+}
+
+/// The legend box's share of the width and height of a panel of `pixels` (14-px text after a
+/// 20-px sample line, 20 px a row, with the margins and axis label areas of `draw_panels`),
+/// a fifth larger than measured so that a curve just beside it stays clear.
+fn legend_share(panel: &Panel, (width, height): (u32, u32)) -> (f64, f64) {
+    let longest = panel
+        .curves
+        .iter()
+        .map(|c| legend_label(c).chars().count())
+        .max()
+        .unwrap_or(0);
+    let box_width = 40.0 + 8.0 * longest as f64;
+    let box_height = 15.0 + 20.0 * panel.curves.len() as f64;
+    let plot = |pixels: u32, taken: f64| (pixels as f64 - taken).max(1.0);
+    (
+        (1.2 * box_width / plot(width, 80.0)).min(1.0),
+        (1.2 * box_height / plot(height, 100.0)).min(1.0),
+    )
+}
+
+/// The corner of a panel where a legend box of `(width, height)` (shares of the plotting area)
+/// hides the fewest points of its curves and bands, lower right on a tie.
+fn emptiest_corner(
+    panel: &Panel,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (width, height): (f64, f64),
+) -> SeriesLabelPosition {
+    let hidden = |right: bool, upper: bool| {
+        panel
+            .curves
+            .iter()
+            .flat_map(|c| c.x.iter().zip(c.lo.iter().zip(&c.hi)))
+            .filter(|&(&x, (&lo, &hi))| {
+                let across = (x - x0) / (x1 - x0);
+                let (bottom, top) = ((lo - y0) / (y1 - y0), (hi - y0) / (y1 - y0));
+                let in_width = if right { across > 1.0 - width } else { across < width };
+                let in_height = if upper { top > 1.0 - height } else { bottom < height };
+                in_width && in_height
+            })
+            .count()
+    };
+    [
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::LowerLeft, false, false),
+        (SeriesLabelPosition::UpperLeft, false, true),
+    ]
+    .into_iter()
+    .min_by_key(|&(_, right, upper)| hidden(right, upper))
+    .map(|(corner, ..)| corner)
+    .expect("four corners")
+}
+
 fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel]) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let areas = root.split_evenly((panels.len(), 1));
@@ -160,7 +218,7 @@ fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel
                     color.stroke_width(2),
                 ))
                 .map_err(|e| e.to_string())?
-                .label(format!("{} (n = {})", variant_label(&curve.variant), curve.seeds))
+                .label(legend_label(curve))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
         chart
@@ -168,7 +226,12 @@ fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, panels: &[Panel
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::LowerRight)
+            .position(emptiest_corner(
+                panel,
+                (x0, x1),
+                (y0, y1),
+                legend_share(panel, area.dim_in_pixel()),
+            ))
             .draw()
             .map_err(|e| e.to_string())?;
     }
@@ -261,5 +324,38 @@ mod tests {
         for (i, a) in others.iter().enumerate() {
             assert!(others[i + 1..].iter().all(|b| b != a), "{others:?}");
         }
+    }
+
+    #[test]
+    fn the_legend_goes_to_the_corner_that_hides_no_curve() {
+        let curve = |ys: &[f64]| Curve {
+            variant: "md".into(),
+            seeds: 1,
+            x: (0..ys.len()).map(|i| i as f64).collect(),
+            mean: ys.to_vec(),
+            lo: ys.to_vec(),
+            hi: ys.to_vec(),
+        };
+        let panel = |curves| Panel {
+            title: String::new(),
+            x_label: String::new(),
+            y_label: String::new(),
+            curves,
+        };
+        let corner = |p: &Panel| emptiest_corner(p, (0.0, 9.0), (0.0, 1.0), (0.4, 0.3));
+        let free = panel(vec![curve(&[0.5; 10])]);
+        assert_eq!(
+            corner(&free),
+            SeriesLabelPosition::LowerRight,
+            "lower right while it is free"
+        );
+        // One curve rises to the top, another falls to the bottom: both right corners are taken.
+        let rise = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.8, 0.9, 0.9, 0.9];
+        let fall = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.2, 0.1, 0.1, 0.1];
+        assert_eq!(corner(&panel(vec![curve(&fall)])), SeriesLabelPosition::UpperRight);
+        assert_eq!(
+            corner(&panel(vec![curve(&rise), curve(&fall)])),
+            SeriesLabelPosition::LowerLeft
+        );
     }
 }
