@@ -89,6 +89,11 @@ enum Command {
         /// MuJoCo impratio to evaluate with instead of the model's.
         #[arg(long)]
         impratio: Option<f64>,
+        /// Seconds of zero action before each rollout instead of the run's eval.settle_s; 0 starts
+        /// the policy at the drop onto the ground, as training episodes start. Writes into
+        /// <run>/settle-<S>s/ (or the sim-to-sim folder with that suffix).
+        #[arg(long)]
+        settle: Option<f64>,
     },
     /// Evaluates several runs side by side (coverage under shared bounds, physics audit, reward
     /// balance) and writes the table to --out.
@@ -106,6 +111,10 @@ enum Command {
         /// same number of skills.
         #[arg(long)]
         skills: Option<usize>,
+        /// Seconds of zero action before each rollout instead of the settings' eval.settle_s (0:
+        /// from the drop onto the ground, as training episodes start).
+        #[arg(long)]
+        settle: Option<f64>,
     },
     /// Rolls out one skill of a trained run and writes its trajectory as CSV.
     Play {
@@ -294,13 +303,15 @@ fn dispatch(cli: Cli) -> Result<()> {
             model,
             cone,
             impratio,
-        } => evaluate(&run, &OtherPhysics { model, cone, impratio }),
+            settle,
+        } => evaluate(&run, &OtherPhysics { model, cone, impratio }, settle),
         Command::Compare {
             runs,
             out,
             config,
             skills,
-        } => compare(&runs, &out, config.as_deref(), skills),
+            settle,
+        } => compare(&runs, &out, config.as_deref(), skills, settle),
         Command::Play {
             run,
             skill,
@@ -464,20 +475,24 @@ fn ablation(args: AblationArgs) -> Result<()> {
     Ok(())
 }
 
-fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
+/// `settle`: seconds of zero action before each rollout, instead of the settings' own; its
+/// results go into their own folder, so that the run's skills.md and audit.csv stay as they are.
+fn evaluate(run: &Path, other: &OtherPhysics, settle: Option<f64>) -> Result<()> {
     let policy = TrainedPolicy::load(run)?;
-    let eval = policy.config.eval.clone();
+    let eval = with_settle(policy.config.eval.clone(), settle)?;
+    let suffix = settle.map_or(String::new(), |seconds| format!("settle-{seconds}s"));
     let trained = EvaluatedSkills::new(&policy, &policy.config.env, &eval)?;
     let title = format!("{} after {} iterations", run.display(), policy.iteration);
     if other.is_empty() {
+        let dir = run.join(&suffix);
         let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained]);
         print_coverage(&title, &trained.coverage(&bounds, &eval), &eval);
-        trained.write(run, &title, &eval)?;
+        trained.write(&dir, &title, &eval)?;
         println!("\n{}", trained.markdown(&title, &eval));
         println!(
             "written to {} and {}",
-            run.join("skills.md").display(),
-            run.join("audit.csv").display()
+            dir.join("skills.md").display(),
+            dir.join("audit.csv").display()
         );
         return Ok(());
     }
@@ -487,7 +502,10 @@ fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
         let row = skills.coverage(&bounds, &eval);
         print_coverage(&format!("{title}, {which} ({})", skills.physics), &row, &eval);
     }
-    let dir = run.join(format!("sim2sim-{}", other.label()));
+    let dir = match suffix.as_str() {
+        "" => run.join(format!("sim2sim-{}", other.label())),
+        suffix => run.join(format!("sim2sim-{}-{suffix}", other.label())),
+    };
     elsewhere.write(&dir, &format!("{title}, sim-to-sim"), &eval)?;
     let comparison = comparison_markdown(&trained, &elsewhere);
     write_file(
@@ -501,6 +519,17 @@ fn evaluate(run: &Path, other: &OtherPhysics) -> Result<()> {
     Ok(())
 }
 
+/// `eval` with `settle` seconds of zero action before each rollout, where given (`--settle`).
+fn with_settle(mut eval: EvalConfig, settle: Option<f64>) -> Result<EvalConfig> {
+    if let Some(seconds) = settle {
+        if !(seconds.is_finite() && seconds >= 0.0) {
+            bail!("--settle is {seconds}; expected a non-negative number of seconds");
+        }
+        eval.settle_s = seconds;
+    }
+    Ok(eval)
+}
+
 fn print_coverage(title: &str, row: &CoverageRow, eval: &EvalConfig) {
     println!("{title}; {}", bounds_description(eval));
     for field in row.fields(eval) {
@@ -508,11 +537,18 @@ fn print_coverage(title: &str, row: &CoverageRow, eval: &EvalConfig) {
     }
 }
 
-fn compare(runs: &[PathBuf], out: &Path, config: Option<&Path>, skills: Option<usize>) -> Result<()> {
-    let mut eval = match config {
+fn compare(
+    runs: &[PathBuf],
+    out: &Path,
+    config: Option<&Path>,
+    skills: Option<usize>,
+    settle: Option<f64>,
+) -> Result<()> {
+    let settings = match config {
         Some(path) => Config::from_file(path)?.eval,
         None => TrainedPolicy::load(&runs[0])?.config.eval,
     };
+    let mut eval = with_settle(settings, settle)?;
     if let Some(k) = skills {
         eval.skills = k;
     }

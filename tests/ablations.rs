@@ -258,6 +258,44 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
         4,
         "the run's own audit of all 4 skills is kept"
     );
+    // Other [eval] settings (rollouts from the drop) leave the run's own audit alone, too.
+    let own_audit = std::fs::read_to_string(runs[1].join("audit.csv")).unwrap();
+    let own_skills = std::fs::read_to_string(runs[1].join("skills.md")).unwrap();
+    let from_the_drop = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .args(["compare", "--settle", "0", "--run"])
+        .arg(&runs[1])
+        .arg("--out")
+        .arg(results.join("budget/from-the-drop.md"))
+        .output()
+        .unwrap();
+    assert!(
+        from_the_drop.status.success(),
+        "{}",
+        String::from_utf8_lossy(&from_the_drop.stderr)
+    );
+    let table = std::fs::read_to_string(results.join("budget/from-the-drop.md")).unwrap();
+    assert!(table.contains("from the drop onto the ground"), "{table}");
+    assert!(table.contains("not written by this command"), "{table}");
+    assert_eq!(std::fs::read_to_string(runs[1].join("audit.csv")).unwrap(), own_audit);
+    let eval = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .args(["eval", "--settle", "0", "--run"])
+        .arg(&runs[1])
+        .output()
+        .unwrap();
+    assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
+    let dropped = std::fs::read_to_string(runs[1].join("settle-0s/skills.md")).unwrap();
+    assert!(dropped.contains("from the drop onto the ground"), "{dropped}");
+    assert_eq!(std::fs::read_to_string(runs[1].join("skills.md")).unwrap(), own_skills);
+    let negative = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .args(["eval", "--settle=-1", "--run"])
+        .arg(&runs[1])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&negative.stderr);
+    assert!(
+        !negative.status.success() && stderr.contains("--settle is -1"),
+        "{stderr}"
+    );
     let too_many = first("5");
     let stderr = String::from_utf8_lossy(&too_many.stderr);
     assert!(

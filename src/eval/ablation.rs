@@ -609,13 +609,20 @@ impl<'a> AblationReport<'a> {
             runs[0].log.last().map_or(0.0, |l| l.env_steps) / 1e6,
             wall / 60.0
         );
+        let settling = if eval.settle_s > 0.0 {
+            format!(
+                " ({} s of zero action first, so the drop onto the ground is not counted)",
+                eval.settle_s
+            )
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             md,
-            "- rollouts: {} mean action for {} s with randomization off, starting from the settled standing \
-             pose ({} s of zero action first, so the drop onto the ground is not counted)",
+            "- rollouts: {} mean action for {} s with randomization off, starting {}{settling}",
             eval.which_skills(),
             eval.seconds,
-            eval.settle_s
+            eval.start()
         );
         let _ = writeln!(
             md,

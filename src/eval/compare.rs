@@ -211,8 +211,9 @@ pub struct ComparedRun {
     pub label: String,
     pub dir: PathBuf,
     pub iterations: usize,
-    /// Whether every skill of the run was evaluated (not only the first `eval.skills`).
-    pub all_skills: bool,
+    /// Whether this is the run's own evaluation: every skill (not only the first `eval.skills`),
+    /// under the run's own [eval] settings. Only then are its skills.md and audit.csv rewritten.
+    pub own_evaluation: bool,
     pub skills: EvaluatedSkills,
     pub balance: RewardBalance,
 }
@@ -247,7 +248,11 @@ pub fn compare_runs(
             label,
             dir: dir.clone(),
             iterations: policy.iteration,
-            all_skills: skills.audits.len() == policy.config.skills.count,
+            own_evaluation: skills.audits.len() == policy.config.skills.count
+                && EvalConfig {
+                    skills: eval.skills,
+                    ..policy.config.eval.clone()
+                } == *eval,
             balance: reward_balance(&RunDir::new(dir).log(), 10)?,
             skills,
         });
@@ -258,9 +263,10 @@ pub fn compare_runs(
     let _ = writeln!(md, "- normalization: {}; {} bins", bounds_description(eval), eval.bins);
     let _ = writeln!(
         md,
-        "- rollouts: {} mean action for {} s from the settled standing pose, randomization off",
+        "- rollouts: {} mean action for {} s {}, randomization off",
         eval.which_skills(),
-        eval.seconds
+        eval.seconds,
+        eval.start()
     );
     let _ = writeln!(
         md,
@@ -332,16 +338,17 @@ pub fn compare_runs(
     });
     md.push_str(&over_seeds_markdown(&runs, &bounds, eval));
     // A run's audit files hold every skill: one of only the first K is not written over them.
-    let note = if runs.iter().all(|r| r.all_skills) {
+    let note = if runs.iter().all(|r| r.own_evaluation) {
         "written by this command"
     } else {
-        "not written by this command, which evaluated only the first skills (eval.skills)"
+        "not written by this command where its evaluation is not the run's own: only the first skills \
+         (eval.skills), or other [eval] settings"
     };
     let _ = writeln!(
         md,
         "\nEach run's per-skill audit: <run>/skills.md and audit.csv ({note})."
     );
-    for r in runs.iter().filter(|r| r.all_skills) {
+    for r in runs.iter().filter(|r| r.own_evaluation) {
         r.skills.write(&r.dir, &r.label, eval)?;
     }
     let curves: Vec<Vec<CoveragePoint>> = runs

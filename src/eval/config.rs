@@ -70,6 +70,15 @@ impl EvalConfig {
         }
     }
 
+    /// Where each rollout starts, as a table's provenance says it.
+    pub fn start(&self) -> &'static str {
+        if self.settle_s > 0.0 {
+            "from the settled standing pose"
+        } else {
+            "from the drop onto the ground (eval.settle_s = 0)"
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         check(self.seconds > 0.0, "eval.seconds", "must be positive")?;
         check(self.settle_s >= 0.0, "eval.settle_s", "must be non-negative")?;
@@ -91,5 +100,22 @@ impl EvalConfig {
             "eval.transient_s",
             "must lie in [0, eval.seconds)",
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_table_says_whether_its_rollouts_start_settled_or_at_the_drop() {
+        let settled = EvalConfig::default();
+        assert!(settled.settle_s > 0.0);
+        assert_eq!(settled.start(), "from the settled standing pose");
+        let at_the_drop = EvalConfig {
+            settle_s: 0.0,
+            ..EvalConfig::default()
+        };
+        assert!(at_the_drop.start().contains("drop"), "{}", at_the_drop.start());
     }
 }

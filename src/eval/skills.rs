@@ -62,8 +62,9 @@ impl EvaluatedSkills {
     /// skills.md: what each skill does, then its physics audit.
     pub fn markdown(&self, title: &str, eval: &EvalConfig) -> String {
         format!(
-            "# {title}: what each skill does ({} s from the settled standing pose, {})\n\n{}\n{}",
+            "# {title}: what each skill does ({} s {}, {})\n\n{}\n{}",
             eval.seconds,
+            eval.start(),
             self.physics,
             skill_summary(&self.trajectories),
             audit_markdown(&self.audits, &self.limits)
