@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The longer budget (README, "A longer budget"): MD and SD1 at configs/long.toml, two seeds each,
 # trained two cells at a time with one thread each (1.19× the throughput of one cell on both of
-# this machine's cores), then the report and the comparison with the quick runs at 16 skills.
+# this machine's cores), then the report, the comparison with the quick runs at 16 skills, and
+# the long runs evaluated from the drop.
 # Resumable: rerun it; finished cells are skipped and interrupted ones continue from their
 # checkpoint, which is committed with results/long/ (.gitignore) so that a new checkout has it.
 #
@@ -34,3 +35,5 @@ for variant in md sd1; do
 done
 "${modskill[@]}" compare --skills 16 --config configs/quick.toml "${quick_runs[@]}" "${long_runs[@]}" \
     --out results/long/budget.md
+# The long runs again from the drop onto the ground, where training episodes start (README).
+"${modskill[@]}" compare --settle 0 "${long_runs[@]}" --out results/long/from-the-drop.md
