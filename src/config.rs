@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use crate::algo::{PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
-use crate::envs::{A1Config, PointMassConfig};
+use crate::envs::{EnvConfig, PointMassConfig};
 use crate::eval::EvalConfig;
 use crate::models::DiscriminatorSpec;
 pub use crate::validate::{check, ConfigError};
@@ -16,8 +16,8 @@ pub use crate::validate::{check, ConfigError};
 pub struct Config {
     /// Seed of every random stream of the run (envs, networks, skills).
     pub seed: u64,
-    /// The MuJoCo A1 environment.
-    pub env: A1Config,
+    /// The robot environment: which robot, its simulation, control, rewards, randomization.
+    pub env: EnvConfig,
     /// The point-mass environment (algorithm tests).
     pub point_mass: PointMassConfig,
     /// The outer loop: iterations, steps per env, checkpoints, backend.
@@ -38,7 +38,7 @@ impl Default for Config {
     fn default() -> Self {
         Self {
             seed: 1,
-            env: A1Config::default(),
+            env: EnvConfig::default(),
             point_mass: PointMassConfig::default(),
             train: TrainConfig::default(),
             ppo: PpoConfig::default(),
@@ -57,11 +57,12 @@ impl Config {
             path: origin.to_path_buf(),
             message: e.to_string(),
         };
-        let config: Config = match moved_fields(text) {
+        let mut config: Config = match moved_fields(text) {
             Some(rewritten) => toml::from_str(&rewritten),
             None => toml::from_str(text),
         }
         .map_err(parse_error)?;
+        config.env.fill_from_robot()?;
         config.validate()?;
         Ok(config)
     }

@@ -5,7 +5,6 @@
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
-use crate::envs::{joint_names, ObsLayout, MOTION_OBS, NUM_JOINTS};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::models::{OnnxGraph, ONNX_OPSET};
 
@@ -14,7 +13,7 @@ pub const INPUT: &str = "policy_input";
 pub const OUTPUT: &str = "action_mean";
 
 /// The ONNX model of `policy`: [B, |o^p| + N_k] raw observations and skill one-hot in, the
-/// action mean [B, 12] out (before clipping and scaling: the robot side does both, see the JSON).
+/// action mean [B, joints] out (before clipping and scaling: the robot side does both, see the JSON).
 pub fn policy_onnx(policy: &TrainedPolicy) -> Vec<u8> {
     let input = &policy.input;
     let (d_obs, width) = (input.obs_dims(), input.width());
@@ -46,7 +45,7 @@ pub fn policy_onnx(policy: &TrainedPolicy) -> Vec<u8> {
     );
     g.finish(
         (INPUT, &[None, Some(width)]),
-        (&mean, OUTPUT, &[None, Some(NUM_JOINTS)]),
+        (&mean, OUTPUT, &[None, Some(policy.robot.num_joints())]),
         &doc,
     )
 }
@@ -54,7 +53,7 @@ pub fn policy_onnx(policy: &TrainedPolicy) -> Vec<u8> {
 /// What the robot side needs besides the graph: how to build its input, what its output means,
 /// and the controller and motors it was trained behind.
 pub fn deployment_spec(policy: &TrainedPolicy) -> serde_json::Value {
-    let env = &policy.config.env;
+    let (env, robot) = (&policy.config.env, &policy.robot);
     let units = |name: &str| match name {
         "lin_vel" => "m/s, base frame",
         "ang_vel" => "rad/s, base frame",
@@ -63,14 +62,15 @@ pub fn deployment_spec(policy: &TrainedPolicy) -> serde_json::Value {
         "joint_vel" => "rad/s",
         _ => "",
     };
-    let mut observation: Vec<serde_json::Value> = ObsLayout::a1_motion()
+    let motion = robot.motion_layout();
+    let mut observation: Vec<serde_json::Value> = motion
         .slices()
         .iter()
         .map(|s| json!({"name": s.name, "columns": [s.range.start, s.range.end], "unit": units(s.name)}))
         .collect();
     observation.push(json!({
         "name": "last_action",
-        "columns": [MOTION_OBS, MOTION_OBS + NUM_JOINTS],
+        "columns": [motion.len(), motion.len() + robot.num_joints()],
         "unit": "the previous policy output after clipping to ±action_clip (not scaled)",
     }));
     let width = policy.input.width();
@@ -79,7 +79,13 @@ pub fn deployment_spec(policy: &TrainedPolicy) -> serde_json::Value {
         "columns": [policy.input.obs_dims(), width],
         "unit": "1 at the chosen skill k, 0 elsewhere",
     }));
-    let motor = &env.motor;
+    let motor = |pick: fn(&crate::envs::Motor) -> f64| {
+        let values: Vec<f64> = robot.motors.iter().map(pick).collect();
+        match values.first() {
+            Some(&first) if values.iter().all(|&v| v == first) => json!(first),
+            _ => json!(values),
+        }
+    };
     json!({
         "format": "modskill policy export 1",
         "onnx": {"file": "policy.onnx", "opset": ONNX_OPSET, "input": INPUT, "output": OUTPUT, "input_width": width},
@@ -91,26 +97,27 @@ pub fn deployment_spec(policy: &TrainedPolicy) -> serde_json::Value {
         } else {
             "none: the policy was trained on raw observations"
         },
-        "joint_order": joint_names(),
+        "robot": robot.name,
+        "joint_order": robot.joints,
         "action": {
             "meaning": "q* = default_joint_angles + action_scale · clip(action_mean, ±action_clip), \
                         the PD target of each joint",
-            "action_scale": env.action_scale,
+            "action_scale": robot.action_scale,
             "action_clip": env.action_clip,
-            "default_joint_angles": env.default_joint_angles,
+            "default_joint_angles": robot.default_joint_angles,
         },
         "controller": {
             "law": "τ = Kp (q* − q) − Kd q̇, every physics step, behind the motor model",
-            "kp": env.kp,
-            "kd": env.kd,
+            "kp": robot.kp,
+            "kd": robot.kd,
             "policy_rate_hz": 1.0 / env.policy_dt(),
             "pd_rate_hz": 1.0 / env.sim_dt,
         },
         "motor": {
-            "kind": format!("{:?}", motor.kind).to_lowercase(),
-            "effort_limit_nm": motor.effort_limit,
-            "saturation_effort_nm": motor.saturation_effort,
-            "velocity_limit_rad_s": motor.velocity_limit,
+            "kind": format!("{:?}", env.motor.kind).to_lowercase(),
+            "effort_limit_nm": motor(|m| m.effort_limit),
+            "saturation_effort_nm": motor(|m| m.saturation_effort),
+            "velocity_limit_rad_s": motor(|m| m.velocity_limit),
         },
     })
 }

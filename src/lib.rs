@@ -1,7 +1,6 @@
 //! modskill: MOD-Skill (multi-discriminator DIAYN + Orthogonal Mixture-of-Experts policy,
 //! trained with PPO) for the Unitree A1 in MuJoCo.
 
-pub mod a1_training;
 pub mod algo;
 pub mod allocator;
 pub mod bench;
@@ -11,4 +10,5 @@ pub mod eval;
 pub mod export;
 pub mod models;
 pub mod render;
+pub mod robot_training;
 pub mod validate;

@@ -4,18 +4,18 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
-use modskill::a1_training::train_a1;
 use modskill::algo::{DeviceKind, RunDir};
 use modskill::bench;
 use modskill::config::Config;
+use modskill::envs::EnvConfig;
 use modskill::envs::FrictionCone;
-use modskill::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use modskill::eval::{
     bounds_description, compare_runs, comparison_markdown, plot_panels, plot_reward_curves, report, rollout_skills,
     train_cells, write_file, write_qpos_csv, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig,
     EvaluatedSkills, OtherPhysics, TrainedPolicy,
 };
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
+use modskill::robot_training::train_robot;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -30,13 +30,18 @@ struct Cli {
     command: Command,
 }
 
-/// Options every command that builds the A1 env shares.
+/// Options every command that builds the robot env shares.
 #[derive(clap::Args, Clone)]
 struct EnvArgs {
     /// TOML run config (defaults: the paper's settings).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// MJCF model to use instead of the built-in A1 (same joint and body names).
+    /// The robot: a built-in one (a1, go2) or a robot file (as `--set env.robot=…`; its figures
+    /// fill in what the config leaves out).
+    #[arg(long)]
+    robot: Option<String>,
+    /// MJCF model to use instead of the robot file's (with the bodies, joints and feet the robot
+    /// file names, e.g. MuJoCo Menagerie's).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Overrides a config field, as if written in the file: `--set skills.clip_total_at_zero=false`
@@ -47,7 +52,12 @@ struct EnvArgs {
 
 impl EnvArgs {
     fn load(&self) -> Result<Config> {
-        let mut config = Config::with_overrides(self.config.as_deref(), &self.overrides)?;
+        let robot = self
+            .robot
+            .iter()
+            .map(|r| format!("env.robot={}", toml::Value::String(r.clone())));
+        let overrides: Vec<String> = robot.chain(self.overrides.iter().cloned()).collect();
+        let mut config = Config::with_overrides(self.config.as_deref(), &overrides)?;
         if let Some(model) = &self.model {
             config.env.model = Some(model.clone());
         }
@@ -79,8 +89,9 @@ enum Command {
         /// The run folder (holding policy.bin and config.toml).
         #[arg(long)]
         run: PathBuf,
-        /// Another MJCF with the A1's joint and body names (e.g. MuJoCo Menagerie's
-        /// unitree_a1/scene.xml), simulated with its own damping, friction and contact settings.
+        /// Another MJCF with the names the run's robot file gives (e.g. MuJoCo Menagerie's
+        /// unitree_a1/scene.xml or unitree_go2/scene.xml), simulated with its own damping,
+        /// friction and contact settings.
         #[arg(long)]
         model: Option<PathBuf>,
         /// Friction cone to evaluate with instead of the model's.
@@ -268,6 +279,10 @@ enum InfoWhat {
         /// N_k, the number of skills (paper: 100).
         #[arg(long, default_value_t = 100)]
         skills: usize,
+        /// The robot whose observation and action sizes the networks take: a built-in one (a1,
+        /// go2) or a robot file.
+        #[arg(long, default_value = "a1")]
+        robot: String,
     },
 }
 
@@ -330,8 +345,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Info {
-            what: InfoWhat::Models { skills },
-        } => info_models(skills),
+            what: InfoWhat::Models { skills, robot },
+        } => info_models(skills, &robot),
         Command::Bench(args) => bench_all(&args),
     }
 }
@@ -400,7 +415,7 @@ fn train(args: TrainArgs) -> Result<()> {
         ))
     });
     let stop = stop_on_signal()?;
-    train_a1(
+    train_robot(
         &config,
         &dir,
         &stop,
@@ -626,7 +641,7 @@ fn play(run: &Path, skill: usize, seconds: Option<f64>, out: Option<PathBuf>) ->
     let eval = eval_for(&policy, seconds);
     let trajectory = rollout_skills(&policy, &[skill], &eval)?.remove(0);
     let out = out.unwrap_or_else(|| run.join(format!("skill{skill}.csv")));
-    write_trajectory_csv(&trajectory, &out)?;
+    write_trajectory_csv(&trajectory, &policy.robot, &out)?;
     let qpos = out.with_extension("qpos.csv");
     write_qpos_csv(&trajectory, &qpos)?;
     let steps = trajectory.motion.len();
@@ -657,15 +672,13 @@ fn stop_on_signal() -> Result<Arc<AtomicBool>> {
     Ok(stop)
 }
 
-fn info_models(n_skills: usize) -> Result<()> {
+fn info_models(n_skills: usize, robot: &str) -> Result<()> {
     if n_skills == 0 {
         bail!("--skills must be at least 1");
     }
-    let policy = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS);
-    print!(
-        "{}",
-        params_markdown(&policy, &ObsLayout::a1_motion(), &[256, 256, 128])
-    );
+    let robot = EnvConfig::for_robot(robot)?.robot()?;
+    let policy = ActorCriticConfig::new(robot.policy_obs_size(), n_skills, robot.num_joints());
+    print!("{}", params_markdown(&policy, &robot.motion_layout(), &[256, 256, 128]));
     Ok(())
 }
 
@@ -686,6 +699,7 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
         bail!("--envs and --loop-envs need positive env counts and --steps a positive number");
     }
     let config = Config::from_file(config_path)?;
+    let robot = config.env.robot()?;
     for backend in backends {
         backend.open()?; // fail before the physics runs, not after
     }
@@ -709,7 +723,7 @@ fn bench_all(args: &BenchArgs) -> Result<()> {
             .collect();
         let networks: Vec<_> = variants
             .iter()
-            .map(|&(b, p)| bench::networks::networks(b, p, envs, minibatch, config.skills.count))
+            .map(|&(b, p)| bench::networks::networks(b, p, envs, minibatch, config.skills.count, &robot))
             .collect::<Result<_, _>>()?;
         let mut loops = Vec::new();
         for &(b, p) in &variants {

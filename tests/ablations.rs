@@ -358,11 +358,15 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
 /// file: the same skills in both, a comparison per skill, and physics that really differ.
 fn sim_to_sim_on_a_damped_model(run: &Path, results: &Path) {
     let model = results.join("a1_damped.xml");
-    let xml = modskill::envs::A1_MJCF.replace(
+    let xml = modskill::envs::built_in_mjcf("a1").unwrap().replace(
         "<joint armature=\"0.01\" damping=\"0\" frictionloss=\"0\"/>",
         "<joint armature=\"0.01\" damping=\"2\" frictionloss=\"0.5\"/>",
     );
-    assert_ne!(xml, modskill::envs::A1_MJCF, "the test must change the model");
+    assert_ne!(
+        xml,
+        modskill::envs::built_in_mjcf("a1").unwrap(),
+        "the test must change the model"
+    );
     std::fs::write(&model, xml).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_modskill"))
         .args(["eval", "--run"])

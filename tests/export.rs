@@ -4,12 +4,12 @@
 //! typed model, the ONNX operators as written: its optimizer (0.21.10) panics on the MoE graph.
 
 use burn::prelude::*;
-use modskill::a1_training::a1_trainer;
 use modskill::algo::RunDir;
 use modskill::config::Config;
 use modskill::eval::TrainedPolicy;
 use modskill::export::{deployment_spec, export, policy_onnx};
 use modskill::models::PolicyArch;
+use modskill::robot_training::robot_trainer;
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use tract_onnx::prelude::{tract_ndarray, tvec, Framework, InferenceModelExt, Tensor as TractTensor};
@@ -23,7 +23,7 @@ fn trained_run(arch: PolicyArch) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("modskill-export-{}-{}", arch.name(), std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let mut trainer = a1_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
+    let mut trainer = robot_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
     for _ in 0..2 {
         trainer.train_iteration().unwrap();
     }

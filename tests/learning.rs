@@ -4,7 +4,7 @@
 
 use modskill::algo::{train_resumably, Checkpoint, IterationStats, RunDir, TrainError, Trainer};
 use modskill::config::Config;
-use modskill::envs::{A1VecEnv, PointMassConfig, PointMassVecEnv, VecEnv};
+use modskill::envs::{PointMassConfig, PointMassVecEnv, RobotVecEnv, VecEnv};
 use modskill::models::{DiscriminatorSpec, Precision};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -195,8 +195,8 @@ fn a1_config() -> Config {
 }
 
 fn a1_run(config: &Config, dir: &std::path::Path, stop_after: Option<usize>) {
-    let env = A1VecEnv::new(&config.env, config.seed).unwrap();
-    let mut trainer = Trainer::new(config, env, modskill::a1_training::a1_term_weights(config)).unwrap();
+    let env = RobotVecEnv::new(&config.env, config.seed).unwrap();
+    let mut trainer = Trainer::new(config, env, modskill::robot_training::term_weights(config)).unwrap();
     let stop = AtomicBool::new(false);
     train_resumably(&mut trainer, &RunDir::new(dir), &stop, |s| {
         if Some(s.iteration) == stop_after {
@@ -244,8 +244,8 @@ fn a_checkpoint_of_another_architecture_is_refused_by_name() {
     a1_run(&config, &root, None);
     config.policy.arch = modskill::models::PolicyArch::Mlp;
     config.train.iterations = 2;
-    let env = A1VecEnv::new(&config.env, config.seed).unwrap();
-    let mut trainer = Trainer::new(&config, env, modskill::a1_training::a1_term_weights(&config)).unwrap();
+    let env = RobotVecEnv::new(&config.env, config.seed).unwrap();
+    let mut trainer = Trainer::new(&config, env, modskill::robot_training::term_weights(&config)).unwrap();
     let err = train_resumably(&mut trainer, &RunDir::new(&root), &AtomicBool::new(false), |_| {})
         .unwrap_err()
         .to_string();

@@ -1,14 +1,15 @@
-//! The README quotes the committed results as they are: each table it copies from results/ is
-//! that file's table, line for line, so a rerun that changes results/ cannot leave the README
-//! telling the old numbers.
+//! The README and results/README.md quote the committed results as they are: each table they
+//! copy from results/ is that file's table, line for line, so a rerun that changes results/
+//! cannot leave them telling the old numbers.
 
 use std::path::Path;
 
-/// Tables the README copies, by the results file they come from.
-const QUOTED: [&str; 3] = [
-    "results/discriminator/coverage.md",
-    "results/policy/coverage.md",
-    "results/claims.md",
+/// Tables each document copies, by the results file they come from.
+const QUOTED: [(&str, &str); 4] = [
+    ("README.md", "results/claims.md"),
+    ("results/README.md", "results/discriminator/coverage.md"),
+    ("results/README.md", "results/policy/coverage.md"),
+    ("results/README.md", "results/go2/discriminator/coverage.md"),
 ];
 
 fn read(path: &str) -> String {
@@ -35,17 +36,17 @@ fn tables(markdown: &str) -> Vec<Vec<&str>> {
 
 #[test]
 fn readme_quotes_the_committed_tables_unchanged() {
-    let readme = read("README.md");
-    let readme_tables = tables(&readme);
-    for source in QUOTED {
-        let text = read(source);
-        let table = tables(&text)
+    for (document, source) in QUOTED {
+        let text = read(document);
+        let readme_tables = tables(&text);
+        let quoted = read(source);
+        let table = tables(&quoted)
             .into_iter()
             .next()
             .unwrap_or_else(|| panic!("{source} has no table"));
         assert!(
             readme_tables.contains(&table),
-            "README.md does not quote {source}'s table as it is now: copy it again after `--report` \
+            "{document} does not quote {source}'s table as it is now: copy it again after `--report` \
              (its first row: {})",
             table[0]
         );

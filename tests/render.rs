@@ -4,9 +4,9 @@
 
 #![cfg(feature = "render")]
 
-use modskill::a1_training::a1_trainer;
 use modskill::algo::RunDir;
 use modskill::config::Config;
+use modskill::robot_training::robot_trainer;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -17,7 +17,7 @@ fn trained_run(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("modskill-render-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let mut trainer = a1_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
+    let mut trainer = robot_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
     trainer.train_iteration().unwrap();
     trainer.policy_snapshot().save(&RunDir::new(&dir).policy()).unwrap();
     dir

@@ -6,15 +6,15 @@
 
 use modskill::algo::{DeviceKind, IterationStats, Trainer};
 use modskill::config::Config;
-use modskill::envs::A1VecEnv;
+use modskill::envs::RobotVecEnv;
 
 fn one_iteration(device: DeviceKind) -> IterationStats {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
     let mut config = Config::from_file(&path).unwrap();
     config.train.device = device;
-    let env = A1VecEnv::new(&config.env, config.seed).unwrap();
+    let env = RobotVecEnv::new(&config.env, config.seed).unwrap();
     let mut trainer =
-        Trainer::new(&config, env, modskill::a1_training::a1_term_weights(&config)).unwrap_or_else(|e| panic!("{e}"));
+        Trainer::new(&config, env, modskill::robot_training::term_weights(&config)).unwrap_or_else(|e| panic!("{e}"));
     trainer.train_iteration().unwrap()
 }
 

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use std::fmt::Write as _;
 use std::time::Instant;
 
-use crate::envs::{A1Config, A1Context, A1Env, A1EnvError, A1VecEnv, ContactConfig, FrictionCone, VecEnv, NUM_JOINTS};
+use crate::envs::{ContactConfig, EnvConfig, FrictionCone, RobotContext, RobotEnv, RobotEnvError, RobotVecEnv, VecEnv};
 use crate::models::Precision;
 
 /// One row of the physics table.
@@ -32,25 +32,22 @@ impl PhysicsRow {
     }
 }
 
-/// Random actions in [−1, 1], the same sequence for every measurement.
-fn random_actions(num_envs: usize, steps: usize, seed: u64) -> Vec<Vec<f32>> {
+/// Random actions in [−1, 1] for `num_envs` envs of `joints` joints, the same sequence for
+/// every measurement.
+fn random_actions(num_envs: usize, joints: usize, steps: usize, seed: u64) -> Vec<Vec<f32>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..steps)
-        .map(|_| {
-            (0..num_envs * NUM_JOINTS)
-                .map(|_| rng.random_range(-1.0..1.0))
-                .collect()
-        })
+        .map(|_| (0..num_envs * joints).map(|_| rng.random_range(-1.0..1.0)).collect())
         .collect()
 }
 
-fn physics_only(env: &mut A1VecEnv, actions: &[Vec<f32>], parallel: bool) -> f64 {
+fn physics_only(env: &mut RobotVecEnv, actions: &[Vec<f32>], parallel: bool) -> f64 {
     env.reset();
     let start = Instant::now();
     for step_actions in actions {
-        let simulate = |i: usize, e: &mut A1Env, ctx: &A1Context| {
-            let action: [f32; 12] = std::array::from_fn(|j| step_actions[i * NUM_JOINTS + j]);
-            e.simulate(ctx, &action);
+        let simulate = |i: usize, e: &mut RobotEnv, ctx: &RobotContext| {
+            let n = ctx.num_joints();
+            e.simulate(ctx, &step_actions[i * n..(i + 1) * n]);
         };
         if parallel {
             env.par_for_each_env(simulate);
@@ -61,7 +58,7 @@ fn physics_only(env: &mut A1VecEnv, actions: &[Vec<f32>], parallel: bool) -> f64
     (env.num_envs() * actions.len()) as f64 / start.elapsed().as_secs_f64()
 }
 
-fn vec_env_steps(env: &mut A1VecEnv, actions: &[Vec<f32>]) -> f64 {
+fn vec_env_steps(env: &mut RobotVecEnv, actions: &[Vec<f32>]) -> f64 {
     env.reset();
     let start = Instant::now();
     for step_actions in actions {
@@ -71,17 +68,17 @@ fn vec_env_steps(env: &mut A1VecEnv, actions: &[Vec<f32>]) -> f64 {
 }
 
 /// Measures physics alone (1 thread, all threads) and the vectorized env for each env count.
-pub fn physics(config: &A1Config, env_counts: &[usize], steps: usize) -> Result<Vec<PhysicsRow>, A1EnvError> {
+pub fn physics(config: &EnvConfig, env_counts: &[usize], steps: usize) -> Result<Vec<PhysicsRow>, RobotEnvError> {
     let warmup = (steps / 10).max(5);
     env_counts
         .iter()
         .map(|&num_envs| {
-            let config = A1Config {
+            let config = EnvConfig {
                 num_envs,
                 ..config.clone()
             };
-            let mut env = A1VecEnv::new(&config, 0)?;
-            let actions = random_actions(num_envs, steps, 1);
+            let mut env = RobotVecEnv::new(&config, 0)?;
+            let actions = random_actions(num_envs, env.action_size(), steps, 1);
             vec_env_steps(&mut env, &actions[..warmup]);
             let physics_1_thread = physics_only(&mut env, &actions, false);
             let physics_all_threads = physics_only(&mut env, &actions, true);
@@ -99,10 +96,10 @@ pub fn physics(config: &A1Config, env_counts: &[usize], steps: usize) -> Result<
 
 /// Physics under each friction cone MuJoCo offers, at one env count: what the choice costs.
 pub fn contact_settings(
-    config: &A1Config,
+    config: &EnvConfig,
     num_envs: usize,
     steps: usize,
-) -> Result<Vec<(&'static str, PhysicsRow)>, A1EnvError> {
+) -> Result<Vec<(&'static str, PhysicsRow)>, RobotEnvError> {
     let settings = [
         (
             "pyramidal cone, impratio 1 (the built-in model)",
@@ -124,7 +121,7 @@ pub fn contact_settings(
                 impratio: Some(impratio),
             };
             let row = physics(
-                &A1Config {
+                &EnvConfig {
                     contact,
                     ..config.clone()
                 },
@@ -271,12 +268,12 @@ pub fn training_loop(
     backend: crate::algo::DeviceKind,
     precision: Precision,
     num_envs: usize,
-) -> Result<LoopRow, crate::a1_training::A1TrainError> {
+) -> Result<LoopRow, crate::robot_training::RobotTrainError> {
     let mut config = base.clone();
     config.env.num_envs = num_envs;
     config.train.device = backend;
     config.train.precision = precision;
-    let mut trainer = crate::a1_training::a1_trainer(&config)?;
+    let mut trainer = crate::robot_training::robot_trainer(&config)?;
     trainer.train_iteration()?; // warm-up: allocations, first-touch of buffers
     let mut measured = (0..LOOP_ITERATIONS)
         .map(|_| trainer.train_iteration())

@@ -9,7 +9,7 @@ use burn::tensor::Distribution;
 use std::time::Instant;
 
 use crate::algo::{DeviceError, DeviceKind};
-use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
+use crate::envs::Robot;
 use crate::models::{
     Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, MlpConfig, Precision,
 };
@@ -30,17 +30,22 @@ pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
     times[times.len() / 2]
 }
 
+/// The reference MLP's input and output widths (../shared/reference/torch_mlp_step.py: the A1's
+/// o^p and actions).
+const REFERENCE_IN: usize = 45;
+const REFERENCE_OUT: usize = 12;
+
 /// One training step of the reference MLP 45 → 256 → 256 → 128 → 12 (MSE, Adam) at `batch`.
 pub fn mlp_train_step_ms(plain: &Device, activation: Activation, batch: usize, precision: Precision) -> f64 {
     let device = plain.clone().autodiff();
     device.seed(0);
-    let mut mlp = MlpConfig::new(POLICY_OBS, NUM_JOINTS)
+    let mut mlp = MlpConfig::new(REFERENCE_IN, REFERENCE_OUT)
         .with_activation(activation)
         .with_precision(precision)
         .init(&device);
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
-    let x = Tensor::<2>::random([batch, POLICY_OBS], Distribution::Uniform(-1.0, 1.0), &device);
-    let y = Tensor::<2>::random([batch, NUM_JOINTS], Distribution::Uniform(-1.0, 1.0), &device);
+    let x = Tensor::<2>::random([batch, REFERENCE_IN], Distribution::Uniform(-1.0, 1.0), &device);
+    let y = Tensor::<2>::random([batch, REFERENCE_OUT], Distribution::Uniform(-1.0, 1.0), &device);
     median_ms(5, 25, || {
         let loss = (mlp.forward(x.clone()) - y.clone()).square().mean();
         let grads = GradientsParams::from_grads(loss.backward(), &mlp);
@@ -118,16 +123,18 @@ pub fn variant_label(backend: DeviceKind, precision: Precision) -> String {
 }
 
 /// Measures the network side at `envs` parallel envs and `minibatch` samples per update, with
-/// the paper's networks, N_k skills and the MLP policy.
+/// the paper's networks, N_k skills and the MLP policy, sized for `robot`.
 pub fn networks(
     kind: DeviceKind,
     precision: Precision,
     envs: usize,
     minibatch: usize,
     n_skills: usize,
+    robot: &Robot,
 ) -> Result<NetworkRow, DeviceError> {
-    let d_in = POLICY_OBS + n_skills;
-    let config = ActorCriticConfig::new(POLICY_OBS, n_skills, NUM_JOINTS).with_precision(precision);
+    let (policy_obs, joints, motion_layout) = (robot.policy_obs_size(), robot.num_joints(), robot.motion_layout());
+    let d_in = policy_obs + n_skills;
+    let config = ActorCriticConfig::new(policy_obs, n_skills, joints).with_precision(precision);
     let plain = kind.open()?;
     let train_device = plain.clone().autodiff();
     train_device.seed(0);
@@ -143,7 +150,7 @@ pub fn networks(
 
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let x = Tensor::<2>::random([minibatch, d_in], Distribution::Normal(0.0, 1.0), &train_device);
-    let a = Tensor::<2>::random([minibatch, NUM_JOINTS], Distribution::Normal(0.0, 1.0), &train_device);
+    let a = Tensor::<2>::random([minibatch, joints], Distribution::Normal(0.0, 1.0), &train_device);
     let target = Tensor::<1>::random([minibatch], Distribution::Normal(0.0, 1.0), &train_device);
     let ppo_ms = median_ms(3, 10, || {
         // The PPO loss's shape of work: log-prob of the actions, the value, the entropy.
@@ -156,13 +163,17 @@ pub fn networks(
     });
 
     let columns = DiscriminatorSpec::preset("md")
-        .and_then(|s| s.resolve(&ObsLayout::a1_motion()))
+        .and_then(|s| s.resolve(&motion_layout))
         .expect("md resolves");
     let mut set = DiscriminatorSetConfig::new(columns, n_skills)
         .with_precision(precision)
         .init(&train_device);
     let mut disc_optim = AdamConfig::new().with_epsilon(1e-8).init();
-    let motion = Tensor::<2>::random([minibatch, 33], Distribution::Normal(0.0, 1.0), &train_device);
+    let motion = Tensor::<2>::random(
+        [minibatch, motion_layout.len()],
+        Distribution::Normal(0.0, 1.0),
+        &train_device,
+    );
     let ids: Vec<i64> = (0..minibatch).map(|i| (i % n_skills) as i64).collect();
     let skills = Tensor::<1, Int>::from_data(TensorData::new(ids, [minibatch]), &train_device);
     let disc_ms = median_ms(3, 10, || {

@@ -1,23 +1,31 @@
-//! Settings of the environments. Defaults are the paper's (Section III) and legged_gym's A1
-//! values from ../shared/a1-spec.md; every field is one TOML key of the `[env]`,
+//! Settings of the environments. Defaults are the paper's (Section III) and the robot file's
+//! (robots/a1.toml: legged_gym's A1 values from ../shared/a1-spec.md); every field is one TOML
+//! key of the `[env]`,
 //! `[env.reset]`, `[env.rewards]`, `[env.randomization]` and `[point_mass]` tables.
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-use super::motor::MotorConfig;
+use super::motor::{Motor, MotorConfig};
+use super::robot::{Mjcf, PerJoint, Robot, RobotSource};
 use crate::validate::{check, ConfigError};
 
-/// The MuJoCo A1 environment (`[env]`).
+/// The robot environment (`[env]`): which robot, and how it is simulated, controlled and
+/// rewarded. The robot's own figures (pose, gains, motor limits, start height) come from its
+/// robot file; each one set here overrides it. A parsed config has every one of them filled in
+/// (`fill_from_robot`), so the resolved config a run writes names the values it trained with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct A1Config {
+#[serde(default = "EnvConfig::unfilled", deny_unknown_fields)]
+pub struct EnvConfig {
     /// Parallel environments N (paper: 4096).
     pub num_envs: usize,
     /// Worker threads that step the envs; 0 = one per core.
     pub num_threads: usize,
-    /// MJCF file to load instead of the built-in A1 model; it must have the same joint and
-    /// body names (FR_hip_joint … RL_calf_joint, trunk, XX_thigh, XX_calf) and torque motors.
+    /// The robot: a built-in one (`a1`, `go2`) or the path of a robot file (robots/a1.toml shows
+    /// what one holds).
+    pub robot: String,
+    /// MJCF file to load instead of the robot file's model; it must have the bodies, joints and
+    /// foot geoms the robot file names (a position-servo model is turned into torque motors).
     pub model: Option<PathBuf>,
     /// Physics timestep in seconds (paper: 200 Hz).
     pub sim_dt: f64,
@@ -25,21 +33,22 @@ pub struct A1Config {
     pub decimation: usize,
     /// Episode length in seconds before truncation (20 s = 1000 policy steps).
     pub episode_length_s: f64,
-    /// q* = q_default + action_scale · a.
-    pub action_scale: f64,
+    /// q* = q_default + action_scale · a (robot file; A1: 0.25).
+    pub action_scale: Option<f64>,
     /// Actions are clipped to ±action_clip before use (rsl_rl's convention: 100).
     pub action_clip: f64,
-    /// PD stiffness Kp in N·m/rad (paper: 20).
-    pub kp: f64,
-    /// PD damping Kd in N·m·s/rad (paper: 0.5).
-    pub kd: f64,
+    /// PD stiffness Kp in N·m/rad (robot file; paper: 20).
+    pub kp: Option<f64>,
+    /// PD damping Kd in N·m·s/rad (robot file; paper: 0.5).
+    pub kd: Option<f64>,
     /// The motors behind the PD law: a DC motor's torque–speed limits, passive joint damping
     /// and friction (`[env.motor]`).
     pub motor: MotorConfig,
     /// MuJoCo's contact settings (`[env.contact]`).
     pub contact: ContactConfig,
-    /// Reference pose q_default in rad, order FR, FL, RR, RL × (hip, thigh, calf).
-    pub default_joint_angles: [f64; 12],
+    /// Reference pose q_default in rad, in the robot file's joint order (robot file; A1: FR, FL,
+    /// RR, RL × hip, thigh, calf).
+    pub default_joint_angles: Option<Vec<f64>>,
     /// Where episodes start.
     pub reset: ResetConfig,
     /// Weights of the regularization reward r^R (paper Table I).
@@ -48,35 +57,111 @@ pub struct A1Config {
     pub randomization: RandomizationConfig,
 }
 
-impl Default for A1Config {
+impl Default for EnvConfig {
+    /// The paper's settings on the built-in A1, its figures filled in from robots/a1.toml.
     fn default() -> Self {
+        Self::for_robot("a1").expect("the built-in A1 robot file is valid (tested)")
+    }
+}
+
+impl EnvConfig {
+    /// The default settings on `robot` (a built-in name or a robot file), its figures filled in.
+    pub fn for_robot(robot: &str) -> Result<Self, ConfigError> {
+        let mut config = Self {
+            robot: robot.to_string(),
+            ..Self::unfilled()
+        };
+        config.fill_from_robot()?;
+        Ok(config)
+    }
+
+    /// The defaults with the robot's figures unset: what a TOML `[env]` table is read onto, so
+    /// that the figures it leaves out come from its own robot.
+    fn unfilled() -> Self {
         Self {
             num_envs: 4096,
             num_threads: 0,
+            robot: "a1".to_string(),
             model: None,
             sim_dt: 0.005,
             decimation: 4,
             episode_length_s: 20.0,
-            action_scale: 0.25,
+            action_scale: None,
             action_clip: 100.0,
-            kp: 20.0,
-            kd: 0.5,
+            kp: None,
+            kd: None,
             motor: MotorConfig::default(),
             contact: ContactConfig::default(),
-            default_joint_angles: [
-                -0.1, 0.8, -1.5, // FR
-                0.1, 0.8, -1.5, // FL
-                -0.1, 1.0, -1.5, // RR
-                0.1, 1.0, -1.5, // RL
-            ],
+            default_joint_angles: None,
             reset: ResetConfig::default(),
             rewards: RegularizationConfig::default(),
             randomization: RandomizationConfig::default(),
         }
     }
-}
 
-impl A1Config {
+    /// Sets every robot figure the config leaves unset to the robot file's value.
+    pub fn fill_from_robot(&mut self) -> Result<(), ConfigError> {
+        let file = RobotSource::find(&self.robot)?.file;
+        self.action_scale.get_or_insert(file.action_scale);
+        self.kp.get_or_insert(file.kp);
+        self.kd.get_or_insert(file.kd);
+        self.default_joint_angles.get_or_insert(file.default_joint_angles);
+        self.motor.effort_limit.get_or_insert(file.effort_limit);
+        self.motor.saturation_effort.get_or_insert(file.saturation_effort);
+        self.motor.velocity_limit.get_or_insert(file.velocity_limit);
+        self.reset.base_height.get_or_insert(file.start_height);
+        Ok(())
+    }
+
+    /// The robot this config simulates: its robot file with the config's overrides applied.
+    pub fn robot(&self) -> Result<Robot, ConfigError> {
+        let source = RobotSource::find(&self.robot)?;
+        let file = source.file;
+        let n = file.joints.len();
+        let default_joint_angles = self.default_joint_angles.clone().unwrap_or(file.default_joint_angles);
+        check(
+            default_joint_angles.len() == n && default_joint_angles.iter().all(|q| q.is_finite()),
+            "env.default_joint_angles",
+            &format!("must be {n} finite angles in rad, one per joint of {}", source.origin),
+        )?;
+        let figure =
+            |set: &Option<PerJoint>, own: &PerJoint, field: &str| set.as_ref().unwrap_or(own).per_joint(n, field);
+        let effort = figure(&self.motor.effort_limit, &file.effort_limit, "env.motor.effort_limit")?;
+        let saturation = figure(
+            &self.motor.saturation_effort,
+            &file.saturation_effort,
+            "env.motor.saturation_effort",
+        )?;
+        let velocity = figure(
+            &self.motor.velocity_limit,
+            &file.velocity_limit,
+            "env.motor.velocity_limit",
+        )?;
+        let motors = (0..n)
+            .map(|j| Motor {
+                kind: self.motor.kind,
+                effort_limit: effort[j],
+                saturation_effort: saturation[j],
+                velocity_limit: velocity[j],
+            })
+            .collect();
+        Ok(Robot {
+            name: file.name,
+            origin: source.origin,
+            mjcf: self.model.clone().map_or(source.mjcf, Mjcf::File),
+            trunk: file.trunk,
+            joints: file.joints,
+            legs: file.legs,
+            default_joint_angles,
+            action_scale: self.action_scale.unwrap_or(file.action_scale),
+            kp: self.kp.unwrap_or(file.kp),
+            kd: self.kd.unwrap_or(file.kd),
+            motors,
+            start_height: self.reset.base_height.unwrap_or(file.start_height),
+            min_standing_height: file.min_standing_height,
+        })
+    }
+
     pub fn policy_dt(&self) -> f64 {
         self.sim_dt * self.decimation as f64
     }
@@ -99,22 +184,22 @@ impl A1Config {
             "env.episode_length_s",
             "must be at least one policy step long",
         )?;
-        check(self.action_scale > 0.0, "env.action_scale", "must be positive")?;
+        check(
+            self.action_scale.is_none_or(|s| s > 0.0),
+            "env.action_scale",
+            "must be positive",
+        )?;
         check(self.action_clip > 0.0, "env.action_clip", "must be positive")?;
         check(
-            self.kp >= 0.0 && self.kd >= 0.0,
+            self.kp.is_none_or(|k| k >= 0.0) && self.kd.is_none_or(|k| k >= 0.0),
             "env.kp / env.kd",
             "PD gains must be non-negative",
         )?;
         self.motor.validate()?;
         self.contact.validate()?;
-        check(
-            self.default_joint_angles.iter().all(|q| q.is_finite()),
-            "env.default_joint_angles",
-            "must be 12 finite angles in rad",
-        )?;
         self.reset.validate()?;
-        self.randomization.validate()
+        self.randomization.validate()?;
+        self.robot().map(|_| ())
     }
 }
 
@@ -153,8 +238,9 @@ impl ContactConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ResetConfig {
-    /// Trunk height at the start of an episode in m (legged_gym: 0.42, a short drop).
-    pub base_height: f64,
+    /// Trunk height at the start of an episode in m (robot file's `start_height`; A1: 0.42, a
+    /// short drop as legged_gym's).
+    pub base_height: Option<f64>,
     /// Joint angles start at q_default + U(−n, n) rad (clipped to the joint range).
     pub joint_angle_noise: f64,
     /// Base linear velocity starts at U(−n, n) m/s on each axis.
@@ -166,7 +252,7 @@ pub struct ResetConfig {
 impl Default for ResetConfig {
     fn default() -> Self {
         Self {
-            base_height: 0.42,
+            base_height: None,
             joint_angle_noise: 0.1,
             base_lin_vel_noise: 0.2,
             base_ang_vel_noise: 0.2,
@@ -176,7 +262,11 @@ impl Default for ResetConfig {
 
 impl ResetConfig {
     fn validate(&self) -> Result<(), ConfigError> {
-        check(self.base_height > 0.0, "env.reset.base_height", "must be positive (m)")?;
+        check(
+            self.base_height.is_none_or(|h| h > 0.0),
+            "env.reset.base_height",
+            "must be positive (m)",
+        )?;
         for (value, field) in [
             (self.joint_angle_noise, "env.reset.joint_angle_noise"),
             (self.base_lin_vel_noise, "env.reset.base_lin_vel_noise"),
@@ -228,7 +318,7 @@ impl Default for RegularizationConfig {
 }
 
 impl RegularizationConfig {
-    /// The weights in the column order of `A1Env::REWARD_TERMS`.
+    /// The weights in the column order of `RobotEnv::REWARD_TERMS`.
     pub fn weights(&self) -> [f64; 6] {
         [
             self.lin_vel_z,

@@ -33,16 +33,21 @@ impl ObsLayout {
         Self { slices }
     }
 
-    /// The paper's motion observation o^m (Eq. 1), 33 values:
+    /// The paper's motion observation o^m (Eq. 1) of a legged robot with `joints` joints:
     /// [v (body frame), ω (body frame), g (projected gravity), θ − θ_default, θ̇].
-    pub fn a1_motion() -> Self {
+    pub fn legged(joints: usize) -> Self {
         Self::from_lengths(&[
             ("lin_vel", 3),
             ("ang_vel", 3),
             ("gravity", 3),
-            ("joint_pos", 12),
-            ("joint_vel", 12),
+            ("joint_pos", joints),
+            ("joint_vel", joints),
         ])
+    }
+
+    /// o^m of the 12-joint A1 (and Go2): 33 values.
+    pub fn a1_motion() -> Self {
+        Self::legged(12)
     }
 
     pub fn len(&self) -> usize {

@@ -1,30 +1,32 @@
-//! Environments: the `VecEnv` interface, the MuJoCo A1 (and its MJCF model), and a 2-D point
-//! mass for fast algorithm tests.
+//! Environments: the `VecEnv` interface, a legged robot in MuJoCo (any robot of a robot file and
+//! its MJCF: the built-in A1 and Go2), and a 2-D point mass for fast algorithm tests.
 
-mod a1_env;
-mod a1_model;
-mod a1_vec;
 mod check;
 mod config;
 mod layout;
 mod motor;
 mod point_mass;
 mod randomization;
+mod robot;
+mod robot_env;
+mod robot_model;
+mod robot_vec;
 mod vec_env;
 
-pub use a1_env::{
-    regularization_terms, rotate_into_body, A1Context, A1Env, A1EnvSnapshot, BaseState, GroundContacts, PhysicsSample,
-    RegularizationInputs, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS,
-};
-pub use a1_model::{joint_names, A1Model, GeomRole, ModelError, A1_MJCF, LEGS};
-pub use a1_vec::{A1EnvError, A1VecEnv};
 pub use check::{check_env, CheckReport};
 pub use config::{
-    A1Config, ContactConfig, FrictionCone, PointMassConfig, PushConfig, RandomizationConfig, Randomized,
+    ContactConfig, EnvConfig, FrictionCone, PointMassConfig, PushConfig, RandomizationConfig, Randomized,
     RegularizationConfig, ResetConfig,
 };
 pub use layout::{ObsLayout, ObsSlice};
-pub use motor::{MotorConfig, MotorKind, MotorOutput};
+pub use motor::{Motor, MotorConfig, MotorKind, MotorOutput};
 pub use point_mass::PointMassVecEnv;
 pub use randomization::{EpisodeParams, MAX_ACTION_DELAY};
+pub use robot::{built_in_mjcf, built_in_robots, Leg, Mjcf, PerJoint, Robot, RobotFile, RobotSource};
+pub use robot_env::{
+    regularization_terms, rotate_into_body, BaseState, GroundContacts, PhysicsSample, RegularizationInputs,
+    RobotContext, RobotEnv, RobotEnvSnapshot, REWARD_TERMS,
+};
+pub use robot_model::{GeomRole, ModelError, RobotModel};
+pub use robot_vec::{RobotEnvError, RobotVecEnv};
 pub use vec_env::{EnvError, StepBuffers, StepRow, VecEnv};

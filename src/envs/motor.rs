@@ -1,5 +1,5 @@
-//! The A1's motors as the paper's stack models them (Isaac Lab's Unitree A1: a DC motor behind
-//! the PD law), or an ideal torque source for comparison (`[env.motor]`).
+//! The robot's motors as the paper's stack models them (Isaac Lab's Unitree A1: a DC motor behind
+//! the PD law), or an ideal torque source for comparison (`[env.motor]`), one per joint.
 //!
 //! DC motor: the torque available in each direction falls linearly with the joint's speed,
 //!   τ_max(q̇) = clip(τ_sat (1 − q̇/v_max), 0, τ_lim),
@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::robot::PerJoint;
 use crate::validate::{check, ConfigError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,20 +21,21 @@ pub enum MotorKind {
     Ideal,
 }
 
-/// `[env.motor]`: defaults are Isaac Lab's Unitree A1 actuator (`UNITREE_A1_CFG`, legs:
+/// `[env.motor]`: the motor model, and overrides of the robot file's motor limits (each given
+/// once for every joint or once per joint; the A1's are Isaac Lab's `UNITREE_A1_CFG` legs:
 /// `DCMotorCfg(effort_limit=33.5, saturation_effort=33.5, velocity_limit=21.0, friction=0.0)`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotorConfig {
     pub kind: MotorKind,
-    /// τ_lim: the largest torque the motor gives at any speed, in N·m (A1: 33.5).
-    pub effort_limit: f64,
-    /// τ_sat: the stall torque of the torque–speed line, in N·m (A1: 33.5). Domain
+    /// τ_lim: the largest torque the motor gives at any speed, in N·m (robot file; A1: 33.5).
+    pub effort_limit: Option<PerJoint>,
+    /// τ_sat: the stall torque of the torque–speed line, in N·m (robot file; A1: 33.5). Domain
     /// randomization's motor strength scales it (and, for an ideal motor, the effort limit).
-    pub saturation_effort: f64,
-    /// v_max: the joint speed at which a DC motor has no torque left, in rad/s (A1: 21).
-    pub velocity_limit: f64,
-    /// Passive joint damping in N·m·s/rad, written into MuJoCo's model for the 12 leg joints
+    pub saturation_effort: Option<PerJoint>,
+    /// v_max: the joint speed at which a DC motor has no torque left, in rad/s (robot file; A1: 21).
+    pub velocity_limit: Option<PerJoint>,
+    /// Passive joint damping in N·m·s/rad, written into MuJoCo's model for the robot's joints
     /// (integrated implicitly by the solver). Unset: the model file's own value (the built-in
     /// A1: 0, as Isaac Lab's A1, whose only damping is the PD's Kd).
     pub joint_damping: Option<f64>,
@@ -46,39 +48,34 @@ impl Default for MotorConfig {
     fn default() -> Self {
         Self {
             kind: MotorKind::Dc,
-            effort_limit: 33.5,
-            saturation_effort: 33.5,
-            velocity_limit: 21.0,
+            effort_limit: None,
+            saturation_effort: None,
+            velocity_limit: None,
             joint_damping: None,
             joint_frictionloss: None,
         }
     }
 }
 
-/// What the motor made of one PD torque.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MotorOutput {
-    /// The torque applied to the joint.
-    pub torque: f64,
-    /// The PD law asked for more than the motor had at this speed.
-    pub saturated: bool,
-}
-
 impl MotorConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let positive = |v: f64| v > 0.0 && v.is_finite();
+        let positive = |v: &Option<PerJoint>| match v {
+            None => true,
+            Some(PerJoint::All(v)) => *v > 0.0 && v.is_finite(),
+            Some(PerJoint::Each(values)) => values.iter().all(|v| *v > 0.0 && v.is_finite()),
+        };
         check(
-            positive(self.effort_limit),
+            positive(&self.effort_limit),
             "env.motor.effort_limit",
             "must be a positive torque (N·m)",
         )?;
         check(
-            positive(self.saturation_effort),
+            positive(&self.saturation_effort),
             "env.motor.saturation_effort",
             "must be a positive torque (N·m)",
         )?;
         check(
-            positive(self.velocity_limit),
+            positive(&self.velocity_limit),
             "env.motor.velocity_limit",
             "must be a positive joint speed (rad/s)",
         )?;
@@ -94,7 +91,30 @@ impl MotorConfig {
         }
         Ok(())
     }
+}
 
+/// One joint's motor: the model and its limits, resolved from the robot file and `[env.motor]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motor {
+    pub kind: MotorKind,
+    /// τ_lim (N·m).
+    pub effort_limit: f64,
+    /// τ_sat (N·m).
+    pub saturation_effort: f64,
+    /// v_max (rad/s).
+    pub velocity_limit: f64,
+}
+
+/// What the motor made of one PD torque.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorOutput {
+    /// The torque applied to the joint.
+    pub torque: f64,
+    /// The PD law asked for more than the motor had at this speed.
+    pub saturated: bool,
+}
+
+impl Motor {
     /// The range [τ_min, τ_max] of torques the motor can give at joint speed `qd`, with its
     /// strength scaled by `strength` (1 nominal).
     pub fn torque_range(&self, qd: f64, strength: f64) -> [f64; 2] {
@@ -132,8 +152,13 @@ impl MotorConfig {
 mod tests {
     use super::*;
 
-    fn a1() -> MotorConfig {
-        MotorConfig::default()
+    fn a1() -> Motor {
+        Motor {
+            kind: MotorKind::Dc,
+            effort_limit: 33.5,
+            saturation_effort: 33.5,
+            velocity_limit: 21.0,
+        }
     }
 
     #[test]
@@ -200,7 +225,7 @@ mod tests {
 
     #[test]
     fn ideal_motor_ignores_speed() {
-        let ideal = MotorConfig {
+        let ideal = Motor {
             kind: MotorKind::Ideal,
             ..a1()
         };
@@ -211,8 +236,8 @@ mod tests {
     #[test]
     fn bad_figures_are_refused_by_field() {
         let bad = MotorConfig {
-            velocity_limit: 0.0,
-            ..a1()
+            velocity_limit: Some(PerJoint::All(0.0)),
+            ..MotorConfig::default()
         };
         assert!(bad
             .validate()
@@ -221,7 +246,7 @@ mod tests {
             .contains("env.motor.velocity_limit"));
         let bad = MotorConfig {
             joint_damping: Some(-1.0),
-            ..a1()
+            ..MotorConfig::default()
         };
         assert!(bad
             .validate()

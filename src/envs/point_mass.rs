@@ -1,4 +1,4 @@
-//! A 2-D point mass behind the same `VecEnv` trait: seconds of compute where the A1 needs
+//! A 2-D point mass behind the same `VecEnv` trait: seconds of compute where a robot needs
 //! minutes, for testing the algorithms (PPO on a goal task, skills that separate).
 //!
 //! State p, v ∈ R²; action F ∈ [−F_max, F_max]²; v ← v + dt (F − c v)/m, p ← p + dt v, with walls

@@ -4,26 +4,27 @@ use mujoco_rs::prelude::*;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::a1_model::A1Model;
 use super::config::{RandomizationConfig, Randomized};
+use super::robot_model::RobotModel;
 
 /// The longest action delay, in policy steps, that the action queue holds.
 pub const MAX_ACTION_DELAY: usize = 10;
 
 /// The per-episode draws that live outside MuJoCo's model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeParams {
     /// The action applied at step t is the one the policy chose at step t − action_delay.
     pub action_delay: usize,
-    /// Scale of each motor's torque.
-    pub motor_strength: [f64; 12],
+    /// Scale of each motor's torque, per joint.
+    pub motor_strength: Vec<f64>,
 }
 
-impl Default for EpisodeParams {
-    fn default() -> Self {
+impl EpisodeParams {
+    /// No delay and nominal motors, for `joints` joints.
+    pub fn nominal(joints: usize) -> Self {
         Self {
             action_delay: 0,
-            motor_strength: [1.0; 12],
+            motor_strength: vec![1.0; joints],
         }
     }
 }
@@ -38,14 +39,14 @@ fn draw(term: &Randomized, rng: &mut impl Rng) -> Option<f64> {
 }
 
 /// Draws this episode's parameters. Model-level terms are written into `model` (this env's own
-/// copy), always relative to the nominal values of `a1.model`, so nothing drifts across resets.
+/// copy), always relative to the nominal values of `robot.model`, so nothing drifts across resets.
 pub fn sample_episode(
     config: &RandomizationConfig,
-    a1: &A1Model,
+    robot: &RobotModel,
     model: &mut MjModel,
     rng: &mut impl Rng,
 ) -> EpisodeParams {
-    let nominal = &a1.model;
+    let nominal = &robot.model;
     if let Some(mu) = draw(&config.friction, rng) {
         for friction in model.geom_friction_mut() {
             friction[0] = mu;
@@ -57,10 +58,10 @@ pub fn sample_episode(
         }
     }
     if let Some(added) = draw(&config.added_base_mass, rng) {
-        model.body_mass_mut()[a1.trunk_body] = nominal.body_mass()[a1.trunk_body] + added;
+        model.body_mass_mut()[robot.trunk_body] = nominal.body_mass()[robot.trunk_body] + added;
     }
     if config.link_mass_scale.enabled {
-        for &b in &a1.leg_bodies {
+        for &b in &robot.leg_bodies {
             let scale = uniform(rng, config.link_mass_scale.range[0], config.link_mass_scale.range[1]);
             model.body_mass_mut()[b] = nominal.body_mass()[b] * scale;
             model.body_inertia_mut()[b] = nominal.body_inertia()[b].map(|i| i * scale);
@@ -74,9 +75,12 @@ pub fn sample_episode(
         }
         None => 0,
     };
+    let joints = robot.joint_dof_adr.len();
     let motor_strength = match config.motor_strength.enabled {
-        true => std::array::from_fn(|_| uniform(rng, config.motor_strength.range[0], config.motor_strength.range[1])),
-        false => [1.0; 12],
+        true => (0..joints)
+            .map(|_| uniform(rng, config.motor_strength.range[0], config.motor_strength.range[1]))
+            .collect(),
+        false => vec![1.0; joints],
     };
     EpisodeParams {
         action_delay,

@@ -16,13 +16,12 @@ use super::report::{bounds_description, read_log_columns, CoverageRow};
 use super::rollout::{EvalError, TrainedPolicy};
 use super::skills::{write_file, EvaluatedSkills};
 use super::stats::SeedStats;
-use crate::a1_training::{train_a1, A1TrainError};
 use crate::algo::{RunDir, TrainingLock};
 use crate::bench::{machine_description, today};
 use crate::config::Config;
-use crate::envs::{ObsLayout, NUM_JOINTS, POLICY_OBS};
 use crate::models::{params_markdown, PolicyArch, PRESETS};
 use crate::render::{self, RenderError};
+use crate::robot_training::{train_robot, RobotTrainError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Ablation {
@@ -200,12 +199,12 @@ fn saved_config(dir: &Path) -> Option<Config> {
 }
 
 /// Trains every cell of the plan that is not finished (resuming interrupted ones).
-pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1TrainError> {
+pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), RobotTrainError> {
     for (variant, seed) in plan.cells() {
         let config = plan
             .ablation
             .configure(&plan.base, variant, seed)
-            .map_err(|e| A1TrainError::Other(e.to_string()))?;
+            .map_err(|e| RobotTrainError::Other(e.to_string()))?;
         // --retrain trains the cell in its own folder, never deleting the other ablation's run.
         let dir = if plan.retrain {
             plan.run_dir(variant, seed)
@@ -221,15 +220,15 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1Train
         }
         if plan.retrain && dir.exists() {
             // Not from under a process still training there.
-            let lock = TrainingLock::acquire(&RunDir::new(&dir)).map_err(A1TrainError::Other)?;
+            let lock = TrainingLock::acquire(&RunDir::new(&dir)).map_err(RobotTrainError::Other)?;
             std::fs::remove_dir_all(&dir)
-                .map_err(|e| A1TrainError::Other(format!("cannot delete {}: {e}", dir.display())))?;
+                .map_err(|e| RobotTrainError::Other(format!("cannot delete {}: {e}", dir.display())))?;
             drop(lock);
         }
         if let Some(saved) = saved_config(&dir) {
             let differences = training_differences(&saved, &config);
             if !differences.is_empty() {
-                return Err(A1TrainError::Other(format!(
+                return Err(RobotTrainError::Other(format!(
                     "{} holds a run of another config than this cell's ({}): train this config into another \
                      folder (--results DIR), or replace that run (--retrain)",
                     dir.display(),
@@ -244,7 +243,7 @@ pub fn train_cells(plan: &AblationPlan, stop: &AtomicBool) -> Result<(), A1Train
             );
             continue;
         }
-        train_a1(
+        train_robot(
             &config,
             &dir,
             stop,
@@ -696,7 +695,10 @@ impl<'a> AblationReport<'a> {
     /// params.md of the policy ablation: MLP, MoE and OMoE side by side.
     fn parameter_counts(&self) -> String {
         let base = &self.plan.base;
-        let model = base.policy.model(POLICY_OBS, base.skills.count, NUM_JOINTS);
+        let robot = base.env.robot().expect("the plan's config was validated");
+        let model = base
+            .policy
+            .model(robot.policy_obs_size(), base.skills.count, robot.num_joints());
         let mut params = format!(
             "# Parameter counts (policy ablation)\n\n- command: `{}`\n- config: {}\n\n",
             self.plan.command(),
@@ -704,7 +706,7 @@ impl<'a> AblationReport<'a> {
         );
         params.push_str(&params_markdown(
             &model,
-            &ObsLayout::a1_motion(),
+            &robot.motion_layout(),
             &base.discriminator.hidden,
         ));
         params

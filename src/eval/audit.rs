@@ -1,4 +1,4 @@
-//! The physics audit of a skill: is what it does possible for a real A1? Computed from MuJoCo's
+//! The physics audit of a skill: is what it does possible for the real robot? Computed from MuJoCo's
 //! own state at the physics rate (every 5 ms step), not from finite differences of the
 //! 50 Hz trajectory: joint speeds against the motor's velocity limit, time at the torque limit,
 //! mechanical power and cost of transport, stepping frequency, airborne time, and where the
@@ -8,7 +8,6 @@
 use std::fmt::Write as _;
 
 use super::rollout::SkillTrajectory;
-use crate::envs::LEGS;
 
 const GRAVITY: f64 = 9.81;
 
@@ -17,10 +16,12 @@ const GRAVITY: f64 = 9.81;
 pub const MIN_SWING_S: f64 = 0.02;
 
 /// What the audit measures against.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AuditLimits {
-    /// The motors' velocity limit v_max (rad/s).
-    pub velocity_limit: f64,
+    /// Each joint's motor velocity limit v_max (rad/s), in policy order.
+    pub velocity_limit: Vec<f64>,
+    /// The legs' names, in the order of the feet (the robot file's).
+    pub legs: Vec<String>,
     /// The robot's total mass (kg), for the cost of transport.
     pub mass: f64,
     /// Seconds per physics step.
@@ -33,10 +34,10 @@ pub struct AuditLimits {
     pub saturated_fraction: f64,
 }
 
-/// Why a skill is not a skill a real A1 could perform.
+/// Why a skill is not a skill the real robot could perform.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AuditFlag {
-    /// The 95th percentile of |q̇| over joints and physics steps is above v_max.
+    /// The 95th percentile of |q̇_j| / v_max,j over joints and physics steps is above 1.
     OverSpeed,
     /// The joints are at the motors' torque limit most of the time.
     TorqueBound,
@@ -64,11 +65,11 @@ pub struct SkillAudit {
     pub mean_power: f64,
     /// mean power / (m g · net world speed); None for a skill that does not move.
     pub cost_of_transport: Option<f64>,
-    /// Steps per second of each foot (FR, FL, RR, RL): touchdowns after a swing of at least
-    /// `MIN_SWING_S`.
-    pub step_frequency: [f64; 4],
+    /// Steps per second of each foot (the robot file's leg order): touchdowns after a swing of
+    /// at least `MIN_SWING_S`.
+    pub step_frequency: Vec<f64>,
     /// Changes of ground contact per second of each foot, however brief (chatter included).
-    pub contact_changes: [f64; 4],
+    pub contact_changes: Vec<f64>,
     /// Fraction of physics steps with no foot on the ground.
     pub airborne_fraction: f64,
     pub mean_height: f64,
@@ -123,11 +124,25 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
     let samples = &t.physics;
     let steps = samples.len().max(1) as f64;
     let seconds = samples.len() as f64 * limits.physics_dt;
-    let mut speeds: Vec<f64> = samples.iter().flat_map(|s| s.joint_vel.map(f64::abs)).collect();
+    let joints = limits.velocity_limit.len() as f64;
+    let mut speeds: Vec<f64> = samples
+        .iter()
+        .flat_map(|s| s.joint_vel.iter().map(|v| v.abs()))
+        .collect();
+    let mut speed_over_limit: Vec<f64> = samples
+        .iter()
+        .flat_map(|s| {
+            s.joint_vel
+                .iter()
+                .zip(&limits.velocity_limit)
+                .map(|(v, max)| v.abs() / max)
+        })
+        .collect();
     let joint_speed_peak = speeds.iter().copied().fold(0.0, f64::max);
     let joint_speed_p95 = quantile(&mut speeds, 0.95);
-    let saturated = samples.iter().flat_map(|s| s.saturated).filter(|&b| b).count();
-    let saturated_fraction = saturated as f64 / (steps * 12.0);
+    let over_speed = quantile(&mut speed_over_limit, 0.95) > 1.0;
+    let saturated = samples.iter().flat_map(|s| &s.saturated).filter(|&&b| b).count();
+    let saturated_fraction = saturated as f64 / (steps * joints);
     let mean_power = samples
         .iter()
         .map(|s| {
@@ -141,21 +156,34 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         / steps;
     let per_second = |count: usize| if seconds > 0.0 { count as f64 / seconds } else { 0.0 };
     let min_swing = (MIN_SWING_S / limits.physics_dt).round() as usize;
-    let step_frequency = std::array::from_fn(|leg| {
-        let (mut steps, mut in_air) = (0, 0);
-        for s in samples {
-            if s.feet[leg] {
-                steps += (in_air >= min_swing) as usize;
-                in_air = 0;
-            } else {
-                in_air += 1;
+    let foot = |s: &crate::envs::PhysicsSample, leg: usize| s.feet & (1 << leg) != 0;
+    let legs = 0..limits.legs.len();
+    let step_frequency = legs
+        .clone()
+        .map(|leg| {
+            let (mut steps, mut in_air) = (0, 0);
+            for s in samples {
+                if foot(s, leg) {
+                    steps += (in_air >= min_swing) as usize;
+                    in_air = 0;
+                } else {
+                    in_air += 1;
+                }
             }
-        }
-        per_second(steps)
-    });
-    let contact_changes =
-        std::array::from_fn(|leg| per_second(samples.windows(2).filter(|w| w[0].feet[leg] != w[1].feet[leg]).count()));
-    let airborne_fraction = samples.iter().filter(|s| s.feet.iter().all(|&f| !f)).count() as f64 / steps;
+            per_second(steps)
+        })
+        .collect();
+    let contact_changes = legs
+        .map(|leg| {
+            per_second(
+                samples
+                    .windows(2)
+                    .filter(|w| foot(&w[0], leg) != foot(&w[1], leg))
+                    .count(),
+            )
+        })
+        .collect();
+    let airborne_fraction = samples.iter().filter(|s| s.feet == 0).count() as f64 / steps;
 
     let n = t.motion.len().max(1) as f64;
     let mean_height = t.base_position.iter().map(|p| p[2]).sum::<f64>() / n;
@@ -172,7 +200,7 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
     let cost_of_transport = moves.then(|| mean_power / (limits.mass * GRAVITY * mean_speed));
 
     let mut flags = Vec::new();
-    if joint_speed_p95 > limits.velocity_limit {
+    if over_speed {
         flags.push(AuditFlag::OverSpeed);
     }
     if saturated_fraction > limits.saturated_fraction {
@@ -215,14 +243,14 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
     let _ = writeln!(
         md,
         "Physics audit, from MuJoCo's state at every {} ms physics step. Flags: **over-speed** when the 95th \
-         percentile of |q̇| exceeds the motors' velocity limit ({} rad/s), **torque-bound** when the joints are at \
+         percentile of |q̇_j| / v_max,j exceeds 1 (the motors' velocity limits v_max: {} rad/s), **torque-bound** when the joints are at \
          the motor's torque limit in more than {:.0} % of (joint, step) pairs. A skill moves when it stays up \
          and its mean world speed (the length of its trunk's horizontal track, sampled every {} s, / time) exceeds {} \
          m/s, and travels when its net world speed (start-to-end displacement / time) does; cost of transport = mean \
          Σ|τ q̇| / (m g v), v the mean world speed, m = {:.2} kg. A step is a touchdown after at least {} ms in the air; contact changes count every \
          make or break of contact (chatter included).\n",
         limits.physics_dt * 1e3,
-        limits.velocity_limit,
+        per_joint_text(&limits.velocity_limit),
         100.0 * limits.saturated_fraction,
         TRACK_SAMPLE_S,
         limits.moving_speed,
@@ -269,16 +297,24 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
     md
 }
 
-/// The audit as CSV, one row per skill, every figure in SI units.
-pub fn audit_csv(audits: &[SkillAudit]) -> String {
+/// One figure when every joint has the same, else the list in joint order.
+pub fn per_joint_text(values: &[f64]) -> String {
+    match values.first() {
+        Some(first) if values.iter().all(|v| v == first) => first.to_string(),
+        _ => format!("[{}]", values.iter().map(f64::to_string).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+/// The audit as CSV, one row per skill, every figure in SI units; `legs` name the per-foot columns.
+pub fn audit_csv(audits: &[SkillAudit], legs: &[String]) -> String {
     let mut csv = String::from(
         "skill,seconds,displacement_m,net_speed_m_s,mean_speed_m_s,body_v_x,body_v_y,body_w_z,joint_speed_p95,joint_speed_peak,\
          saturated_fraction,mean_power_w,cost_of_transport",
     );
-    for leg in LEGS {
+    for leg in legs {
         let _ = write!(csv, ",steps_per_s_{leg}");
     }
-    for leg in LEGS {
+    for leg in legs {
         let _ = write!(csv, ",contact_changes_per_s_{leg}");
     }
     csv.push_str(",airborne_fraction,mean_height_m,moves,travels,over_speed,torque_bound\n");
@@ -324,7 +360,8 @@ mod tests {
 
     fn limits() -> AuditLimits {
         AuditLimits {
-            velocity_limit: 21.0,
+            velocity_limit: vec![21.0; 12],
+            legs: ["FR", "FL", "RR", "RL"].map(String::from).to_vec(),
             mass: 12.0,
             physics_dt: 0.005,
             moving_speed: 0.1,
@@ -340,10 +377,10 @@ mod tests {
                 let period = 200 / touchdowns.max(1);
                 let down = touchdowns > 0 && i % period >= period / 2;
                 PhysicsSample {
-                    joint_vel: [speed; 12],
-                    torque: [torque; 12],
-                    saturated: [saturated; 12],
-                    feet: [down, true, true, true],
+                    joint_vel: vec![speed; 12],
+                    torque: vec![torque; 12],
+                    saturated: vec![saturated; 12],
+                    feet: down as u8 | 0b1110,
                 }
             })
             .collect();
@@ -352,9 +389,9 @@ mod tests {
             motion: vec![[1.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, -1.0]; 50],
             base_position: (1..=50).map(|i| [i as f64 * 0.04, 0.0, 0.3]).collect(),
             start_position: [0.0, 0.0, 0.3],
-            joint_pos: vec![[0.0; 12]; 50],
+            joint_pos: vec![vec![0.0; 12]; 50],
             qpos: vec![vec![0.0; 19]; 50],
-            feet: vec![[true; 4]; 50],
+            feet: vec![0b1111; 50],
             fell_at: None,
             dt: 0.02,
             physics,
@@ -391,11 +428,28 @@ mod tests {
     }
 
     #[test]
+    fn over_speed_is_measured_against_each_joints_own_limit() {
+        // 20 rad/s on every joint: under the A1's 21 rad/s, but over a Go2 calf's 15.7 (4 of 12
+        // joints, so more than 5 % of (joint, step) pairs), while its hips and thighs (30.1) are not.
+        let t = trajectory(20.0, 1.0, false, 2);
+        assert!(audit_skill(&t, &limits()).flags.is_empty());
+        let go2 = AuditLimits {
+            velocity_limit: [30.1, 30.1, 15.7].repeat(4),
+            ..limits()
+        };
+        let a = audit_skill(&t, &go2);
+        assert_eq!(a.flags, vec![AuditFlag::OverSpeed]);
+        assert_eq!(a.joint_speed_p95, 20.0);
+        assert_eq!(per_joint_text(&go2.velocity_limit[..3]), "[30.1, 30.1, 15.7]");
+        assert_eq!(per_joint_text(&limits().velocity_limit), "21");
+    }
+
+    #[test]
     fn contact_chatter_is_not_stepping() {
         // The FR foot breaks contact for one 5 ms step in every ten: 20 breaks, no swing.
         let mut t = trajectory(5.0, 1.0, false, 0);
         for (i, s) in t.physics.iter_mut().enumerate() {
-            s.feet[0] = i % 10 != 5;
+            s.feet = (s.feet & !1) | (i % 10 != 5) as u8;
         }
         let a = audit_skill(&t, &limits());
         assert_eq!(a.step_frequency[0], 0.0);

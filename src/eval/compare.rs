@@ -309,10 +309,20 @@ pub fn compare_runs(
     });
     line(
         &format!("mean steps/s per foot (after a swing of ≥ {} ms)", MIN_SWING_S * 1e3),
-        &|r| format!("{:.1}", mean_of(r, |a| a.step_frequency.iter().sum::<f64>() / 4.0)),
+        &|r| {
+            format!(
+                "{:.1}",
+                mean_of(r, |a| a.step_frequency.iter().sum::<f64>()
+                    / a.step_frequency.len() as f64)
+            )
+        },
     );
     line("mean contact changes/s per foot", &|r| {
-        format!("{:.1}", mean_of(r, |a| a.contact_changes.iter().sum::<f64>() / 4.0))
+        format!(
+            "{:.1}",
+            mean_of(r, |a| a.contact_changes.iter().sum::<f64>()
+                / a.contact_changes.len() as f64)
+        )
     });
     line("fastest net world speed (m/s)", &|r| {
         format!("{:.2}", max_of(r, |a| a.net_speed))

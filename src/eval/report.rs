@@ -9,7 +9,7 @@ use super::config::{CoverageBounds, EvalConfig};
 use super::coverage::{coverage, joint_coverage, marginal_coverage, Bounds};
 use super::rollout::{EvalError, SkillTrajectory};
 use super::skills::write_file;
-use crate::envs::LEGS;
+use crate::envs::Robot;
 
 /// A run's coverage figures (fractions in [0, 1]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -173,19 +173,20 @@ pub fn coverage_row(
 
 /// Per-skill behaviour: mean forward, lateral and yaw velocity, base height, tilt, and the
 /// fraction of time each foot is on the ground.
-pub fn skill_summary(trajectories: &[SkillTrajectory]) -> String {
+pub fn skill_summary(trajectories: &[SkillTrajectory], legs: &[String]) -> String {
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "| skill | v_x (m/s) | v_y (m/s) | ω_z (rad/s) | height (m) | tilt (°) | feet on ground FR/FL/RR/RL | fell at (s) |"
+        "| skill | v_x (m/s) | v_y (m/s) | ω_z (rad/s) | height (m) | tilt (°) | feet on ground {} | fell at (s) |",
+        legs.join("/")
     );
     let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|---|---:|");
     for t in trajectories {
         let n = t.motion.len().max(1) as f64;
         let mean = |f: &dyn Fn(usize) -> f64| (0..t.motion.len()).map(f).sum::<f64>() / n;
         let tilt = mean(&|s| (-t.motion[s][8]).clamp(-1.0, 1.0).acos().to_degrees());
-        let feet: Vec<String> = (0..LEGS.len())
-            .map(|leg| format!("{:.2}", mean(&|s| t.feet[s][leg] as u8 as f64)))
+        let feet: Vec<String> = (0..legs.len())
+            .map(|leg| format!("{:.2}", mean(&|s| (t.feet[s] >> leg & 1) as f64)))
             .collect();
         let _ = writeln!(
             md,
@@ -251,19 +252,18 @@ pub fn write_qpos_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError>
     write_file(path, &out)
 }
 
-/// One skill's trajectory: time, base position, v, ω, g, joint angles, foot contacts.
-pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), EvalError> {
+/// One skill's trajectory: time, base position, v, ω, g, joint angles, foot contacts; the
+/// columns named by the robot's joints (without a `_joint` suffix) and legs.
+pub fn write_trajectory_csv(t: &SkillTrajectory, robot: &Robot, path: &Path) -> Result<(), EvalError> {
     let io = |source| EvalError::Io {
         path: path.to_path_buf(),
         source,
     };
     let mut out = String::from("time_s,x,y,z,v_x,v_y,v_z,w_x,w_y,w_z,g_x,g_y,g_z");
-    for leg in LEGS {
-        for joint in ["hip", "thigh", "calf"] {
-            let _ = write!(out, ",{leg}_{joint}");
-        }
+    for joint in &robot.joints {
+        let _ = write!(out, ",{}", joint.strip_suffix("_joint").unwrap_or(joint));
     }
-    for leg in LEGS {
+    for leg in robot.leg_names() {
         let _ = write!(out, ",{leg}_contact");
     }
     out.push('\n');
@@ -272,8 +272,8 @@ pub fn write_trajectory_csv(t: &SkillTrajectory, path: &Path) -> Result<(), Eval
         for v in t.base_position[s].iter().chain(&t.motion[s]).chain(&t.joint_pos[s]) {
             let _ = write!(out, ",{v:.5}");
         }
-        for c in t.feet[s] {
-            let _ = write!(out, ",{}", c as u8);
+        for leg in 0..robot.legs.len() {
+            let _ = write!(out, ",{}", t.feet[s] >> leg & 1);
         }
         out.push('\n');
     }

@@ -12,8 +12,8 @@ use super::config::EvalConfig;
 use crate::algo::{CheckpointError, PolicyInput, PolicySnapshot, RunDir};
 use crate::config::{Config, ConfigError};
 use crate::envs::{
-    A1Config, A1EnvError, A1Model, A1VecEnv, EnvError, PhysicsSample, RandomizationConfig, ResetConfig, VecEnv,
-    NUM_JOINTS,
+    EnvConfig, EnvError, PhysicsSample, RandomizationConfig, ResetConfig, Robot, RobotEnvError, RobotModel,
+    RobotVecEnv, VecEnv,
 };
 use crate::models::ActorCritic;
 
@@ -24,7 +24,7 @@ pub enum EvalError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error(transparent)]
-    A1(#[from] A1EnvError),
+    Robot(#[from] RobotEnvError),
     #[error(transparent)]
     Env(#[from] EnvError),
     #[error("{path}: {message}")]
@@ -38,6 +38,8 @@ pub enum EvalError {
 /// A trained run's policy, ready to act.
 pub struct TrainedPolicy {
     pub config: Config,
+    /// The robot it was trained on, with the config's overrides.
+    pub robot: Robot,
     pub model: ActorCritic,
     /// [normalize(o^p), one_hot(k)] as the policy was trained on it.
     pub input: PolicyInput,
@@ -66,9 +68,10 @@ impl TrainedPolicy {
         let config = Config::from_toml(&snapshot.config, &path)?;
         // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.
         let device = Device::flex();
+        let robot = config.env.robot()?;
         let model_config = config
             .policy
-            .model(snapshot.obs_norm.dims(), config.skills.count, NUM_JOINTS);
+            .model(snapshot.obs_norm.dims(), config.skills.count, robot.num_joints());
         let bad = |message: String| EvalError::Policy {
             path: path.clone(),
             message,
@@ -86,6 +89,7 @@ impl TrainedPolicy {
         );
         Ok(Self {
             config,
+            robot,
             model,
             input,
             iteration: snapshot.iteration,
@@ -115,11 +119,12 @@ pub struct SkillTrajectory {
     pub base_position: Vec<[f64; 3]>,
     /// Where the base was when the rollout began (after settling).
     pub start_position: [f64; 3],
-    pub joint_pos: Vec<[f64; 12]>,
+    /// Joint angles in policy order.
+    pub joint_pos: Vec<Vec<f64>>,
     /// MuJoCo's qpos at every policy step, for replaying the rollout in MuJoCo's own viewer.
     pub qpos: Vec<Vec<f64>>,
-    /// Ground contact of the FR, FL, RR, RL feet.
-    pub feet: Vec<[bool; 4]>,
+    /// Ground contact of the feet (bit l: leg l of the robot file).
+    pub feet: Vec<u8>,
     /// Seconds into the rollout at which the trunk touched the ground.
     pub fell_at: Option<f64>,
     pub dt: f64,
@@ -137,8 +142,8 @@ impl SkillTrajectory {
 
 /// The env evaluation runs in: one env per skill, nominal physics, no reset noise, and an
 /// episode long enough for settling and the whole rollout.
-pub fn evaluation_env(config: &A1Config, skills: usize, eval: &EvalConfig) -> A1Config {
-    A1Config {
+pub fn evaluation_env(config: &EnvConfig, skills: usize, eval: &EvalConfig) -> EnvConfig {
+    EnvConfig {
         num_envs: skills,
         randomization: RandomizationConfig::default(),
         reset: ResetConfig {
@@ -152,12 +157,13 @@ pub fn evaluation_env(config: &A1Config, skills: usize, eval: &EvalConfig) -> A1
     }
 }
 
-/// What the physics audit of rollouts in `env` (whose model is `a1`) measures against: its
-/// motors and its model's mass.
-pub fn audit_limits(env: &A1Config, a1: &A1Model, eval: &EvalConfig) -> AuditLimits {
+/// What the physics audit of rollouts of `robot` in `env` (its model `model`) measures against:
+/// its motors, its legs and its model's mass.
+pub fn audit_limits(env: &EnvConfig, robot: &Robot, model: &RobotModel, eval: &EvalConfig) -> AuditLimits {
     AuditLimits {
-        velocity_limit: env.motor.velocity_limit,
-        mass: a1.model.body_mass().iter().sum(),
+        velocity_limit: robot.motors.iter().map(|m| m.velocity_limit).collect(),
+        legs: robot.leg_names().into_iter().map(String::from).collect(),
+        mass: model.total_mass(),
         physics_dt: env.sim_dt,
         moving_speed: eval.moving_speed,
         saturated_fraction: eval.saturated_fraction,
@@ -178,7 +184,7 @@ pub fn rollout_skills(
 /// than the policy was trained with: sim-to-sim), with evaluation's nominal conditions.
 pub fn rollout_skills_in(
     policy: &TrainedPolicy,
-    env: &A1Config,
+    env: &EnvConfig,
     skills: &[usize],
     eval: &EvalConfig,
 ) -> Result<Vec<SkillTrajectory>, EvalError> {
@@ -191,9 +197,9 @@ pub fn rollout_skills_in(
         )));
     }
     let config = evaluation_env(env, skills.len(), eval);
-    let mut env = A1VecEnv::new(&config, policy.config.seed)?;
+    let mut env = RobotVecEnv::new(&config, policy.config.seed)?;
     let dt = env.step_dt();
-    let zeros = vec![0.0; skills.len() * NUM_JOINTS];
+    let zeros = vec![0.0; skills.len() * env.action_size()];
     for _ in 0..(eval.settle_s / dt).round() as usize {
         env.step(&zeros)?;
     }
@@ -205,7 +211,7 @@ pub fn rollout_skills_in(
         .map(|(i, &skill)| SkillTrajectory {
             skill,
             dt,
-            start_position: env.env(i).base_state(&env.context().a1).position,
+            start_position: env.env(i).base_state(&env.context().model).position,
             ..Default::default()
         })
         .collect();
@@ -224,13 +230,13 @@ pub fn rollout_skills_in(
                 traj.fell_at = Some((t + 1) as f64 * dt);
                 continue;
             }
-            let a1 = &env.context().a1;
+            let model = &env.context().model;
             let e = env.env(i);
             traj.motion.push(std::array::from_fn(|d| motion[i * d_m + d] as f64));
-            traj.base_position.push(e.base_state(a1).position);
-            traj.joint_pos.push(e.joint_pos(a1));
+            traj.base_position.push(e.base_state(model).position);
+            traj.joint_pos.push(e.joint_pos(model));
             traj.qpos.push(e.qpos().to_vec());
-            traj.feet.push(e.ground_contacts(a1).feet);
+            traj.feet.push(e.ground_contacts(model).feet);
             traj.physics.extend(physics);
         }
     }

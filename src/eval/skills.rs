@@ -4,20 +4,21 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::audit::{audit_csv, audit_markdown, audit_skill, flags_text, AuditLimits, SkillAudit};
+use super::audit::{audit_csv, audit_markdown, audit_skill, flags_text, per_joint_text, AuditLimits, SkillAudit};
 use super::config::EvalConfig;
 use super::coverage::Bounds;
 use super::report::{coverage_row, skill_summary, table_bounds, CoverageRow};
 use super::rollout::{audit_limits, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
-use crate::envs::{A1Config, A1EnvError, A1Model, ContactConfig, FrictionCone};
+use crate::envs::{ContactConfig, EnvConfig, FrictionCone, Robot, RobotEnvError, RobotModel};
 use mujoco_rs::mujoco_c::mjtCone;
 
 /// Every skill of a run rolled out in one env, with its physics audit.
 pub struct EvaluatedSkills {
     /// Which physics the skills ran in, for headers ("the training model", a file, …).
     pub physics: String,
-    /// The env the skills ran in.
-    pub env: A1Config,
+    /// The env the skills ran in, and its robot.
+    pub env: EnvConfig,
+    pub robot: Robot,
     pub trajectories: Vec<SkillTrajectory>,
     pub audits: Vec<SkillAudit>,
     pub limits: AuditLimits,
@@ -25,7 +26,7 @@ pub struct EvaluatedSkills {
 
 impl EvaluatedSkills {
     /// Rolls out every skill of `policy` in `env` and audits each.
-    pub fn new(policy: &TrainedPolicy, env: &A1Config, eval: &EvalConfig) -> Result<Self, EvalError> {
+    pub fn new(policy: &TrainedPolicy, env: &EnvConfig, eval: &EvalConfig) -> Result<Self, EvalError> {
         let count = policy.config.skills.count;
         if eval.skills > count {
             return Err(EvalError::Usage(format!(
@@ -36,12 +37,14 @@ impl EvaluatedSkills {
         let evaluated = if eval.skills == 0 { count } else { eval.skills };
         let skills: Vec<usize> = (0..evaluated).collect();
         let trajectories = rollout_skills_in(policy, env, &skills, eval)?;
-        let a1 = A1Model::for_config(env).map_err(A1EnvError::from)?;
-        let limits = audit_limits(env, &a1, eval);
+        let robot = env.robot()?;
+        let model = RobotModel::for_config(&robot, env).map_err(RobotEnvError::from)?;
+        let limits = audit_limits(env, &robot, &model, eval);
         let audits = trajectories.iter().map(|t| audit_skill(t, &limits)).collect();
         Ok(Self {
-            physics: physics_description(env, &a1),
+            physics: physics_description(env, &robot, &model),
             env: env.clone(),
+            robot,
             trajectories,
             audits,
             limits,
@@ -66,7 +69,7 @@ impl EvaluatedSkills {
             eval.seconds,
             eval.start(),
             self.physics,
-            skill_summary(&self.trajectories),
+            skill_summary(&self.trajectories, &self.limits.legs),
             audit_markdown(&self.audits, &self.limits)
         )
     }
@@ -78,7 +81,7 @@ impl EvaluatedSkills {
             source,
         })?;
         write_file(&dir.join("skills.md"), &self.markdown(title, eval))?;
-        write_file(&dir.join("audit.csv"), &audit_csv(&self.audits))
+        write_file(&dir.join("audit.csv"), &audit_csv(&self.audits, &self.limits.legs))
     }
 }
 
@@ -90,10 +93,11 @@ pub fn write_file(path: &Path, text: &str) -> Result<(), EvalError> {
 }
 
 /// The physics a rollout ran in, as the model was actually simulated.
-fn physics_description(env: &A1Config, a1: &A1Model) -> String {
-    let model = a1.origin.clone();
-    let m = &a1.model;
-    let mean = |values: &[f64]| a1.joint_dof_adr.iter().map(|&d| values[d]).sum::<f64>() / 12.0;
+fn physics_description(env: &EnvConfig, robot: &Robot, loaded: &RobotModel) -> String {
+    let model = loaded.origin.clone();
+    let m = &loaded.model;
+    let dofs = &loaded.joint_dof_adr;
+    let mean = |values: &[f64]| dofs.iter().map(|&d| values[d]).sum::<f64>() / dofs.len() as f64;
     let cone = if m.opt().cone == mjtCone::mjCONE_ELLIPTIC as i32 {
         "elliptic"
     } else {
@@ -103,12 +107,16 @@ fn physics_description(env: &A1Config, a1: &A1Model) -> String {
         "{model}, {:?} motors (v_max {} rad/s, τ_sat {} N·m), joint damping {:.2} N·m·s/rad and frictionloss {:.2} N·m \
          (leg mean), {cone} cone, impratio {}",
         env.motor.kind,
-        env.motor.velocity_limit,
-        env.motor.saturation_effort,
+        per_joint_text(&robot.motors.iter().map(|m| m.velocity_limit).collect::<Vec<_>>()),
+        per_joint_text(&robot.motors.iter().map(|m| m.saturation_effort).collect::<Vec<_>>()),
         mean(m.dof_damping()),
         mean(m.dof_frictionloss()),
         m.opt().impratio
     )
+}
+
+fn per_foot_mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len().max(1) as f64
 }
 
 /// Physics other than the training run's, for a sim-to-sim evaluation: another MJCF (with its
@@ -128,7 +136,7 @@ impl OtherPhysics {
     /// The training env with this physics swapped in. A model file brings its own passive
     /// joint damping, friction loss and contact settings: the training config's overrides of
     /// those are dropped, so the other model is simulated as its file says.
-    pub fn env(&self, trained: &A1Config) -> A1Config {
+    pub fn env(&self, trained: &EnvConfig) -> EnvConfig {
         let mut env = trained.clone();
         if let Some(model) = &self.model {
             env.model = Some(model.clone());
@@ -198,8 +206,8 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
             fell(u),
             a.joint_speed_p95,
             b.joint_speed_p95,
-            a.step_frequency.iter().sum::<f64>() / 4.0,
-            b.step_frequency.iter().sum::<f64>() / 4.0,
+            per_foot_mean(&a.step_frequency),
+            per_foot_mean(&b.step_frequency),
             flags_text(a),
             flags_text(b)
         );

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 pub use encode::{ffmpeg_available, write_gif, write_mp4, write_png};
 pub use frame::{tile, Frame};
 
-use crate::envs::{A1EnvError, A1Model};
+use crate::envs::{RobotEnvError, RobotModel};
 use crate::eval::{EvalError, EvaluatedSkills, SkillAudit, SkillTrajectory};
 
 /// The Debian/Ubuntu packages that give EGL with an OpenGL driver (Mesa's software one where
@@ -174,7 +174,7 @@ struct Renderer;
 
 #[cfg(not(feature = "render"))]
 impl Renderer {
-    fn new(_: &A1Model, _: usize, _: usize) -> Result<Self, RenderError> {
+    fn new(_: &RobotModel, _: usize, _: usize) -> Result<Self, RenderError> {
         Err(RenderError::NotBuilt)
     }
 
@@ -183,8 +183,9 @@ impl Renderer {
     }
 }
 
-fn model(skills: &EvaluatedSkills) -> Result<A1Model, RenderError> {
-    A1Model::for_config(&skills.env).map_err(|e| RenderError::Eval(EvalError::A1(A1EnvError::from(e))))
+fn model(skills: &EvaluatedSkills) -> Result<RobotModel, RenderError> {
+    RobotModel::for_config(&skills.robot, &skills.env)
+        .map_err(|e| RenderError::Eval(EvalError::Robot(RobotEnvError::from(e))))
 }
 
 fn create_dir(dir: &Path) -> Result<(), RenderError> {

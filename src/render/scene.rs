@@ -6,7 +6,7 @@ use mujoco_rs::renderer::MjRenderer;
 
 use super::frame::Frame;
 use super::RenderError;
-use crate::envs::A1Model;
+use crate::envs::RobotModel;
 
 /// Where the camera looks from: behind the robot's left shoulder, slightly above.
 const CAMERA_DISTANCE_M: f64 = 1.3;
@@ -25,7 +25,7 @@ pub struct SceneRenderer {
 }
 
 impl SceneRenderer {
-    pub fn new(a1: &A1Model, width: usize, height: usize) -> Result<Self, RenderError> {
+    pub fn new(a1: &RobotModel, width: usize, height: usize) -> Result<Self, RenderError> {
         let global = &a1.model.vis().global;
         let (max_w, max_h) = (global.offwidth as usize, global.offheight as usize);
         if width > max_w || height > max_h {

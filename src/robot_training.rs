@@ -1,4 +1,4 @@
-//! Training the A1: the env, its reward weights and the trainer, put together for the CLI
+//! Training a robot: the env, its reward weights and the trainer, put together for the CLI
 //! and the ablations.
 
 use indicatif::{ProgressBar, ProgressStyle};
@@ -7,20 +7,20 @@ use std::sync::atomic::AtomicBool;
 
 use crate::algo::{train_resumably, IterationStats, RunDir, TrainError, Trainer};
 use crate::config::Config;
-use crate::envs::{A1EnvError, A1VecEnv};
+use crate::envs::{RobotEnvError, RobotVecEnv};
 
 #[derive(Debug, thiserror::Error)]
-pub enum A1TrainError {
+pub enum RobotTrainError {
     #[error(transparent)]
-    Env(#[from] A1EnvError),
+    Env(#[from] RobotEnvError),
     #[error(transparent)]
     Train(#[from] TrainError),
     #[error("{0}")]
     Other(String),
 }
 
-/// ω_j of Table I for each A1 reward term, times the policy dt when `scale_by_dt`.
-pub fn a1_term_weights(config: &Config) -> Vec<f64> {
+/// ω_j of Table I for each reward term, times the policy dt when `scale_by_dt`.
+pub fn term_weights(config: &Config) -> Vec<f64> {
     let rewards = &config.env.rewards;
     let scale = if rewards.scale_by_dt {
         config.env.policy_dt()
@@ -30,9 +30,9 @@ pub fn a1_term_weights(config: &Config) -> Vec<f64> {
     rewards.weights().iter().map(|w| w * scale).collect()
 }
 
-pub fn a1_trainer(config: &Config) -> Result<Trainer<A1VecEnv>, A1TrainError> {
-    let env = A1VecEnv::new(&config.env, config.seed)?;
-    Ok(Trainer::new(config, env, a1_term_weights(config))?)
+pub fn robot_trainer(config: &Config) -> Result<Trainer<RobotVecEnv>, RobotTrainError> {
+    let env = RobotVecEnv::new(&config.env, config.seed)?;
+    Ok(Trainer::new(config, env, term_weights(config))?)
 }
 
 /// One line of headline numbers.
@@ -51,16 +51,16 @@ pub fn headline(s: &IterationStats) -> String {
     )
 }
 
-/// Trains (or resumes) an A1 run in `dir` with a progress bar. A resumed run whose checkpoint
+/// Trains (or resumes) a robot run in `dir` with a progress bar. A resumed run whose checkpoint
 /// was trained with other config values is refused unless `accept_config_changes`.
-pub fn train_a1(
+pub fn train_robot(
     config: &Config,
     dir: &Path,
     stop: &AtomicBool,
     label: &str,
     accept_config_changes: bool,
-) -> Result<(), A1TrainError> {
-    let mut trainer = a1_trainer(config)?;
+) -> Result<(), RobotTrainError> {
+    let mut trainer = robot_trainer(config)?;
     if accept_config_changes {
         trainer.accept_config_changes();
     }
@@ -89,11 +89,11 @@ mod tests {
     #[test]
     fn table_one_weights_are_scaled_by_the_policy_dt() {
         let config = Config::default();
-        let w = a1_term_weights(&config);
+        let w = term_weights(&config);
         assert!((w[0] - (-2.0 * 0.02)).abs() < 1e-12);
         assert!((w[5] + 0.02).abs() < 1e-12);
         let mut raw = Config::default();
         raw.env.rewards.scale_by_dt = false;
-        assert_eq!(a1_term_weights(&raw)[4], -0.01);
+        assert_eq!(term_weights(&raw)[4], -0.01);
     }
 }

@@ -1,16 +1,16 @@
-//! N A1 envs stepped in parallel (rayon), one MjData (and one model copy) each.
+//! N robot envs stepped in parallel (rayon), one MjData (and one model copy) each.
 
 use rayon::prelude::*;
 
-use super::a1_env::{A1Context, A1Env, A1EnvSnapshot, MOTION_OBS, NUM_JOINTS, POLICY_OBS, REWARD_TERMS};
-use super::a1_model::{A1Model, ModelError};
-use super::config::A1Config;
+use super::config::EnvConfig;
 use super::layout::ObsLayout;
+use super::robot_env::{RobotContext, RobotEnv, RobotEnvSnapshot, REWARD_TERMS};
+use super::robot_model::{ModelError, RobotModel};
 use super::vec_env::{EnvError, StepBuffers, VecEnv};
 use crate::validate::ConfigError;
 
 #[derive(Debug, thiserror::Error)]
-pub enum A1EnvError {
+pub enum RobotEnvError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     #[error(transparent)]
@@ -19,9 +19,9 @@ pub enum A1EnvError {
     Threads { threads: usize, message: String },
 }
 
-pub struct A1VecEnv {
-    ctx: A1Context,
-    envs: Vec<A1Env>,
+pub struct RobotVecEnv {
+    ctx: RobotContext,
+    envs: Vec<RobotEnv>,
     buffers: StepBuffers,
     layout: ObsLayout,
     pool: Workers,
@@ -36,7 +36,7 @@ enum Workers {
 }
 
 impl Workers {
-    fn new(threads: usize) -> Result<Self, A1EnvError> {
+    fn new(threads: usize) -> Result<Self, RobotEnvError> {
         if threads == 0 || threads == rayon::current_num_threads() {
             return Ok(Self::Global);
         }
@@ -44,7 +44,7 @@ impl Workers {
             .num_threads(threads)
             .build()
             .map(Self::Own)
-            .map_err(|e| A1EnvError::Threads {
+            .map_err(|e| RobotEnvError::Threads {
                 threads,
                 message: e.to_string(),
             })
@@ -65,44 +65,52 @@ impl Workers {
     }
 }
 
-impl A1VecEnv {
-    pub fn new(config: &A1Config, seed: u64) -> Result<Self, A1EnvError> {
+impl RobotVecEnv {
+    pub fn new(config: &EnvConfig, seed: u64) -> Result<Self, RobotEnvError> {
         config.validate()?;
-        let a1 = A1Model::for_config(config)?;
-        let ctx = A1Context {
-            a1,
+        let robot = config.robot()?;
+        let model = RobotModel::for_config(&robot, config)?;
+        let ctx = RobotContext {
+            model,
+            robot,
             config: config.clone(),
         };
         let pool = Workers::new(config.num_threads)?;
         let envs = pool.install(|| {
             (0..config.num_envs as u64)
                 .into_par_iter()
-                .map(|i| A1Env::new(&ctx, seed, i))
+                .map(|i| RobotEnv::new(&ctx, seed, i))
                 .collect()
         });
-        let buffers = StepBuffers::new(config.num_envs, POLICY_OBS, MOTION_OBS, REWARD_TERMS.len());
+        let buffers = StepBuffers::new(
+            config.num_envs,
+            ctx.policy_obs_size(),
+            ctx.motion_obs_size(),
+            REWARD_TERMS.len(),
+        );
+        let layout = ctx.robot.motion_layout();
         let mut env = Self {
             ctx,
             envs,
             buffers,
-            layout: ObsLayout::a1_motion(),
+            layout,
             pool,
         };
         env.write_current_obs();
         Ok(env)
     }
 
-    pub fn context(&self) -> &A1Context {
+    pub fn context(&self) -> &RobotContext {
         &self.ctx
     }
 
-    pub fn env(&self, i: usize) -> &A1Env {
+    pub fn env(&self, i: usize) -> &RobotEnv {
         &self.envs[i]
     }
 
     /// Mutable access to one env and the shared context, e.g. to craft a state in a test
-    /// (`A1Env::set_base`); call `refresh_obs` afterwards.
-    pub fn env_mut(&mut self, i: usize) -> (&mut A1Env, &A1Context) {
+    /// (`RobotEnv::set_base`); call `refresh_obs` afterwards.
+    pub fn env_mut(&mut self, i: usize) -> (&mut RobotEnv, &RobotContext) {
         (&mut self.envs[i], &self.ctx)
     }
 
@@ -113,7 +121,7 @@ impl A1VecEnv {
     }
 
     /// Runs `f(i, env_i, context)` on every env, in parallel on the env's thread pool.
-    pub fn par_for_each_env(&mut self, f: impl Fn(usize, &mut A1Env, &A1Context) + Sync) {
+    pub fn par_for_each_env(&mut self, f: impl Fn(usize, &mut RobotEnv, &RobotContext) + Sync) {
         let ctx = &self.ctx;
         let envs = &mut self.envs;
         self.pool
@@ -121,7 +129,7 @@ impl A1VecEnv {
     }
 
     /// Runs `f(i, env_i, context)` on every env, one after the other on this thread.
-    pub fn for_each_env(&mut self, mut f: impl FnMut(usize, &mut A1Env, &A1Context)) {
+    pub fn for_each_env(&mut self, mut f: impl FnMut(usize, &mut RobotEnv, &RobotContext)) {
         for (i, e) in self.envs.iter_mut().enumerate() {
             f(i, e, &self.ctx);
         }
@@ -134,11 +142,9 @@ impl A1VecEnv {
     fn write_current_obs(&mut self) {
         let ctx = &self.ctx;
         let b = &mut self.buffers;
+        let (np, nm) = (ctx.policy_obs_size(), ctx.motion_obs_size());
         for (i, env) in self.envs.iter().enumerate() {
-            let (p, m) = (
-                i * POLICY_OBS..(i + 1) * POLICY_OBS,
-                i * MOTION_OBS..(i + 1) * MOTION_OBS,
-            );
+            let (p, m) = (i * np..(i + 1) * np, i * nm..(i + 1) * nm);
             env.observe(ctx, &mut b.obs_policy[p.clone()], &mut b.obs_motion[m.clone()]);
             b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
             b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
@@ -146,7 +152,7 @@ impl A1VecEnv {
     }
 }
 
-impl VecEnv for A1VecEnv {
+impl VecEnv for RobotVecEnv {
     fn num_envs(&self) -> usize {
         self.envs.len()
     }
@@ -156,11 +162,11 @@ impl VecEnv for A1VecEnv {
     }
 
     fn policy_obs_size(&self) -> usize {
-        POLICY_OBS
+        self.ctx.policy_obs_size()
     }
 
     fn action_size(&self) -> usize {
-        NUM_JOINTS
+        self.ctx.num_joints()
     }
 
     fn reward_terms(&self) -> &[&'static str] {
@@ -188,7 +194,7 @@ impl VecEnv for A1VecEnv {
         let ctx = &self.ctx;
         let rows = self.buffers.par_rows_mut();
         self.pool.install(|| {
-            (self.envs.par_iter_mut(), actions.par_chunks(NUM_JOINTS), rows)
+            (self.envs.par_iter_mut(), actions.par_chunks(ctx.num_joints()), rows)
                 .into_par_iter()
                 .for_each(|(env, action, row)| env.step(ctx, action, row))
         });
@@ -196,17 +202,21 @@ impl VecEnv for A1VecEnv {
     }
 
     fn divergence_resets(&self) -> u64 {
-        self.envs.iter().map(A1Env::divergences).sum()
+        self.envs.iter().map(RobotEnv::divergences).sum()
     }
 
     fn snapshot(&self) -> Vec<u8> {
-        let snapshots: Vec<A1EnvSnapshot> = self.envs.iter().map(A1Env::snapshot).collect();
+        let snapshots: Vec<RobotEnvSnapshot> = self.envs.iter().map(RobotEnv::snapshot).collect();
         bincode::serialize(&snapshots).expect("env snapshots serialize")
     }
 
     fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
-        let snapshots: Vec<A1EnvSnapshot> =
-            bincode::deserialize(snapshot).map_err(|e| EnvError::Snapshot(format!("unreadable A1 snapshot: {e}")))?;
+        let snapshots: Vec<RobotEnvSnapshot> = bincode::deserialize(snapshot).map_err(|e| {
+            EnvError::Snapshot(format!(
+                "unreadable robot env snapshot ({e}); a checkpoint of a modskill older than robot files \
+                 (its envs' state held 12-joint arrays) cannot be resumed, only retrained"
+            ))
+        })?;
         if snapshots.len() != self.envs.len() {
             return Err(EnvError::Snapshot(format!(
                 "the snapshot holds {} envs, this env has {}",

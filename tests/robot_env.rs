@@ -1,35 +1,47 @@
-//! The MuJoCo A1 environment: it stands, it falls, it observes what the paper says, it is
-//! deterministic, and bad numbers never leave it.
+//! The MuJoCo robot environment (the A1 unless a test says otherwise): it stands, it falls, it
+//! observes what the paper says, it is deterministic, and bad numbers never leave it.
 
 use modskill::envs::{
-    A1Config, A1VecEnv, MotorConfig, MotorKind, ResetConfig, VecEnv, A1_MJCF, MOTION_OBS, POLICY_OBS, REWARD_TERMS,
+    built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotVecEnv, VecEnv, REWARD_TERMS,
 };
 
-fn quiet_config(num_envs: usize) -> A1Config {
-    A1Config {
+const MOTION_OBS: usize = 33;
+const POLICY_OBS: usize = 45;
+
+fn quiet_robot(robot: &str, num_envs: usize) -> EnvConfig {
+    let config = EnvConfig::for_robot(robot).unwrap();
+    EnvConfig {
         num_envs,
         num_threads: 2,
         reset: ResetConfig {
             joint_angle_noise: 0.0,
             base_lin_vel_noise: 0.0,
             base_ang_vel_noise: 0.0,
-            ..Default::default()
+            ..config.reset.clone()
         },
-        ..Default::default()
+        ..config
     }
 }
 
-fn steps_for(env: &A1VecEnv, seconds: f64) -> usize {
+fn quiet_config(num_envs: usize) -> EnvConfig {
+    quiet_robot("a1", num_envs)
+}
+
+fn a1_mjcf() -> &'static str {
+    built_in_mjcf("a1").unwrap()
+}
+
+fn steps_for(env: &RobotVecEnv, seconds: f64) -> usize {
     (seconds / env.step_dt()).round() as usize
 }
 
-fn assert_stands_for_5s(env: &mut A1VecEnv) {
+fn assert_stands_for_5s(env: &mut RobotVecEnv) {
     let zeros = vec![0.0; env.num_envs() * env.action_size()];
     for t in 0..steps_for(env, 5.0) {
         let step = env.step(&zeros).unwrap();
         assert!(!step.terminated.iter().any(|&d| d), "fell at step {t}");
         for i in 0..env.num_envs() {
-            let base = env.env(i).base_state(&env.context().a1);
+            let base = env.env(i).base_state(&env.context().model);
             assert!(
                 base.position[2] > 0.2,
                 "env {i} trunk at {:.3} m at step {t}",
@@ -46,24 +58,51 @@ fn assert_stands_for_5s(env: &mut A1VecEnv) {
 
 #[test]
 fn zero_action_stands_for_five_seconds() {
-    let mut env = A1VecEnv::new(&quiet_config(2), 1).unwrap();
-    assert_stands_for_5s(&mut env);
-    let base = env.env(0).base_state(&env.context().a1);
-    assert!(
-        base.position[2] > 0.22 && base.position[2] < 0.34,
-        "standing height {:.3} m",
-        base.position[2]
+    for robot in ["a1", "go2"] {
+        let mut env = RobotVecEnv::new(&quiet_robot(robot, 2), 1).unwrap();
+        assert_stands_for_5s(&mut env);
+        let base = env.env(0).base_state(&env.context().model);
+        assert!(
+            base.position[2] > 0.22 && base.position[2] < 0.34,
+            "{robot}: standing height {:.3} m",
+            base.position[2]
+        );
+    }
+}
+
+#[test]
+fn the_go2_observes_and_acts_with_its_own_figures() {
+    let mut env = RobotVecEnv::new(&quiet_robot("go2", 1), 1).unwrap();
+    assert_eq!(
+        (env.motion_obs_size(), env.policy_obs_size(), env.action_size()),
+        (33, 45, 12)
     );
+    let robot = &env.context().robot;
+    assert_eq!(robot.trunk, "base");
+    assert_eq!(robot.motors[2].effort_limit, 45.43, "a calf");
+    assert_eq!(robot.motors[0].velocity_limit, 30.1, "a hip");
+    assert_eq!(robot.motors[11].velocity_limit, 15.7, "a calf");
+    // A calf swinging at 16 rad/s has no forward torque left (DC motor, v_max 15.7); a hip has.
+    let calf = robot.motors[2].torque_range(16.0, 1.0);
+    let hip = robot.motors[0].torque_range(16.0, 1.0);
+    assert_eq!(calf[1], 0.0);
+    assert!(hip[1] > 10.0, "{hip:?}");
+    for _ in 0..steps_for(&env, 1.0) {
+        assert!(!env.step(&[0.0; 12]).unwrap().terminated[0]);
+    }
+    let contacts = env.env(0).ground_contacts(&env.context().model);
+    assert_eq!(contacts.feet, 0b1111, "all four feet down a second after the drop");
+    assert_eq!(contacts.collisions(), 0, "on its feet, nothing else touches the ground");
 }
 
 #[test]
 fn zero_torque_collapses_and_terminates() {
-    let config = A1Config {
-        kp: 0.0,
-        kd: 0.0,
+    let config = EnvConfig {
+        kp: Some(0.0),
+        kd: Some(0.0),
         ..quiet_config(1)
     };
-    let mut env = A1VecEnv::new(&config, 1).unwrap();
+    let mut env = RobotVecEnv::new(&config, 1).unwrap();
     let zeros = vec![0.0; 12];
     let fell_at = (0..steps_for(&env, 5.0)).find(|_| env.step(&zeros).unwrap().terminated[0]);
     assert!(fell_at.is_some(), "a limp robot must end on its trunk");
@@ -75,7 +114,7 @@ fn zero_torque_collapses_and_terminates() {
 
 #[test]
 fn observation_slices_hold_what_they_claim() {
-    let mut env = A1VecEnv::new(&quiet_config(1), 1).unwrap();
+    let mut env = RobotVecEnv::new(&quiet_config(1), 1).unwrap();
     assert_eq!(env.motion_obs_size(), 33);
     assert_eq!(env.policy_obs_size(), 45);
     let layout = env.motion_layout().clone();
@@ -84,7 +123,7 @@ fn observation_slices_hold_what_they_claim() {
     let h = std::f64::consts::FRAC_1_SQRT_2;
     let (e, ctx) = env.env_mut(0);
     e.set_base(
-        &ctx.a1,
+        &ctx.model,
         [0.0, 0.0, 0.4],
         [h, 0.0, 0.0, h],
         [1.5, 0.0, 0.0],
@@ -117,7 +156,7 @@ fn observation_slices_hold_what_they_claim() {
     // Pitched nose-down by 30°: gravity tips toward the body's +x.
     let (s, c) = (15f64.to_radians().sin(), 15f64.to_radians().cos());
     let (e, ctx) = env.env_mut(0);
-    e.set_base(&ctx.a1, [0.0, 0.0, 0.4], [c, 0.0, s, 0.0], [0.0; 3], [0.0; 3]);
+    e.set_base(&ctx.model, [0.0, 0.0, 0.4], [c, 0.0, s, 0.0], [0.0; 3], [0.0; 3]);
     let obs = env.refresh_obs().obs_motion.clone();
     let g = &obs[layout.range("gravity").unwrap()];
     assert!(
@@ -132,9 +171,9 @@ fn observation_slices_hold_what_they_claim() {
     let step = env.step(&action).unwrap().clone();
     assert_eq!(&step.obs_policy[MOTION_OBS..POLICY_OBS], &action[..]);
     assert_eq!(&step.obs_policy[..MOTION_OBS], &step.obs_motion[..]);
-    let q = env.env(0).joint_pos(&env.context().a1);
-    let qd = env.env(0).joint_vel(&env.context().a1);
-    let defaults = env.context().config.default_joint_angles;
+    let q = env.env(0).joint_pos(&env.context().model);
+    let qd = env.env(0).joint_vel(&env.context().model);
+    let defaults = env.context().robot.default_joint_angles.clone();
     for j in 0..12 {
         assert!((step.obs_motion[9 + j] as f64 - (q[j] - defaults[j])).abs() < 1e-5);
         assert!((step.obs_motion[21 + j] as f64 - qd[j]).abs() < 1e-4);
@@ -143,7 +182,7 @@ fn observation_slices_hold_what_they_claim() {
 
 #[test]
 fn reward_terms_follow_the_observation_on_a_real_step() {
-    let mut env = A1VecEnv::new(&quiet_config(1), 3).unwrap();
+    let mut env = RobotVecEnv::new(&quiet_config(1), 3).unwrap();
     let action = vec![0.3f32; 12];
     let step = env.step(&action).unwrap();
     let (r, o) = (&step.reward_terms, &step.final_obs_motion);
@@ -162,14 +201,14 @@ fn reward_terms_follow_the_observation_on_a_real_step() {
 
 #[test]
 fn a_robot_on_its_back_collides_and_terminates() {
-    let mut env = A1VecEnv::new(&quiet_config(1), 1).unwrap();
+    let mut env = RobotVecEnv::new(&quiet_config(1), 1).unwrap();
     let (e, ctx) = env.env_mut(0);
     // Upside down (180° about x), trunk resting on the floor.
-    e.set_base(&ctx.a1, [0.0, 0.0, 0.05], [0.0, 1.0, 0.0, 0.0], [0.0; 3], [0.0; 3]);
-    let contacts = env.env(0).ground_contacts(&env.context().a1);
+    e.set_base(&ctx.model, [0.0, 0.0, 0.05], [0.0, 1.0, 0.0, 0.0], [0.0; 3], [0.0; 3]);
+    let contacts = env.env(0).ground_contacts(&env.context().model);
     assert!(contacts.trunk(), "the trunk touches the floor");
     assert!(contacts.collisions() >= 1);
-    assert_eq!(contacts.feet, [false; 4], "feet point at the sky");
+    assert_eq!(contacts.feet, 0, "feet point at the sky");
     let step = env.step(&[0.0; 12]).unwrap();
     assert!(step.terminated[0] && !step.truncated[0]);
     let collision = step.reward_terms[REWARD_TERMS.iter().position(|n| *n == "collision").unwrap()];
@@ -178,22 +217,22 @@ fn a_robot_on_its_back_collides_and_terminates() {
 
 #[test]
 fn a_robot_on_its_side_has_fallen() {
-    let mut env = A1VecEnv::new(&quiet_config(1), 1).unwrap();
+    let mut env = RobotVecEnv::new(&quiet_config(1), 1).unwrap();
     let (e, ctx) = env.env_mut(0);
     // Rolled 90° about x, resting on its left hips: the narrow trunk box stays in the air.
     let h = std::f64::consts::FRAC_1_SQRT_2;
-    e.set_base(&ctx.a1, [0.0, 0.0, 0.1], [h, h, 0.0, 0.0], [0.0; 3], [0.0; 3]);
+    e.set_base(&ctx.model, [0.0, 0.0, 0.1], [h, h, 0.0, 0.0], [0.0; 3], [0.0; 3]);
     let step = env.step(&[0.0; 12]).unwrap();
     assert!(step.terminated[0], "lying on its side ends the episode");
 }
 
 #[test]
 fn episodes_truncate_at_the_time_limit() {
-    let config = A1Config {
+    let config = EnvConfig {
         episode_length_s: 0.5,
         ..quiet_config(1)
     };
-    let mut env = A1VecEnv::new(&config, 1).unwrap();
+    let mut env = RobotVecEnv::new(&config, 1).unwrap();
     for t in 1..=25 {
         let step = env.step(&[0.0; 12]).unwrap();
         assert_eq!(step.truncated[0], t == 25, "step {t}");
@@ -207,8 +246,8 @@ fn episodes_truncate_at_the_time_limit() {
     }
 }
 
-fn trajectory(config: &A1Config, seed: u64, steps: usize) -> Vec<f32> {
-    let mut env = A1VecEnv::new(config, seed).unwrap();
+fn trajectory(config: &EnvConfig, seed: u64, steps: usize) -> Vec<f32> {
+    let mut env = RobotVecEnv::new(config, seed).unwrap();
     let mut out = Vec::new();
     for t in 0..steps {
         let actions: Vec<f32> = (0..env.num_envs() * 12)
@@ -223,7 +262,7 @@ fn trajectory(config: &A1Config, seed: u64, steps: usize) -> Vec<f32> {
 
 #[test]
 fn same_seed_same_trajectory_whatever_the_thread_count() {
-    let mut config = A1Config {
+    let mut config = EnvConfig {
         num_envs: 6,
         ..Default::default()
     };
@@ -240,11 +279,11 @@ fn same_seed_same_trajectory_whatever_the_thread_count() {
 
 #[test]
 fn a_nan_action_resets_only_that_env() {
-    let mut env = A1VecEnv::new(&quiet_config(3), 1).unwrap();
+    let mut env = RobotVecEnv::new(&quiet_config(3), 1).unwrap();
     for _ in 0..10 {
         env.step(&[0.2; 36]).unwrap();
     }
-    let before = env.env(2).base_state(&env.context().a1);
+    let before = env.env(2).base_state(&env.context().model);
     let mut actions = vec![0.2f32; 36];
     actions[12 + 4] = f32::NAN;
     let step = env.step(&actions).unwrap();
@@ -253,17 +292,17 @@ fn a_nan_action_resets_only_that_env() {
     assert!(step.obs_policy.iter().chain(&step.reward_terms).all(|v| v.is_finite()));
     assert!(step.reward_terms[6..12].iter().all(|&r| r == 0.0));
     assert_eq!(env.divergence_resets(), 1);
-    let after = env.env(2).base_state(&env.context().a1);
+    let after = env.env(2).base_state(&env.context().model);
     assert_ne!(before.position, after.position, "env 2 kept simulating");
     assert_stands_for_5s(&mut env);
 }
 
 #[test]
 fn exploding_physics_is_reset_and_counted() {
-    let mut env = A1VecEnv::new(&quiet_config(2), 1).unwrap();
+    let mut env = RobotVecEnv::new(&quiet_config(2), 1).unwrap();
     let (e, ctx) = env.env_mut(1);
     e.set_base(
-        &ctx.a1,
+        &ctx.model,
         [0.0, 0.0, 0.4],
         [1.0, 0.0, 0.0, 0.0],
         [1e12, 0.0, 0.0],
@@ -287,9 +326,9 @@ fn randomization_draws_stay_in_range_and_differ_across_envs() {
         enabled: true,
         range: [0.0, 1.0],
     };
-    let env = A1VecEnv::new(&config, 9).unwrap();
-    let nominal = &env.context().a1.model;
-    let trunk = env.context().a1.trunk_body;
+    let env = RobotVecEnv::new(&config, 9).unwrap();
+    let nominal = &env.context().model.model;
+    let trunk = env.context().model.trunk_body;
     let mut trunk_masses = Vec::new();
     let mut delays = std::collections::BTreeSet::new();
     for i in 0..8 {
@@ -315,8 +354,8 @@ fn a_one_step_action_delay_applies_the_previous_action() {
         enabled: true,
         range: [1.0, 1.0],
     };
-    let mut env = A1VecEnv::new(&delayed, 1).unwrap();
-    let mut reference = A1VecEnv::new(&quiet_config(1), 1).unwrap();
+    let mut env = RobotVecEnv::new(&delayed, 1).unwrap();
+    let mut reference = RobotVecEnv::new(&quiet_config(1), 1).unwrap();
     let a = [0.5f32; 12];
     let first = env.step(&a).unwrap().obs_motion.clone();
     let zero_first = reference.step(&[0.0; 12]).unwrap().obs_motion.clone();
@@ -331,12 +370,12 @@ fn a_position_servo_model_with_the_same_names_is_driven_by_our_pd() {
     let dir = std::env::temp_dir().join("modskill-servo-model");
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("a1_position_servos.xml");
-    std::fs::write(&path, A1_MJCF.replace("<motor ", "<position kp=\"100\" ")).unwrap();
-    let config = A1Config {
+    std::fs::write(&path, a1_mjcf().replace("<motor ", "<position kp=\"100\" ")).unwrap();
+    let config = EnvConfig {
         model: Some(path),
         ..quiet_config(1)
     };
-    let mut env = A1VecEnv::new(&config, 1).unwrap();
+    let mut env = RobotVecEnv::new(&config, 1).unwrap();
     assert_stands_for_5s(&mut env);
 }
 
@@ -345,7 +384,7 @@ fn floating_model(dir: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(dir);
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("a1_floating.xml");
-    let xml = A1_MJCF
+    let xml = a1_mjcf()
         .replace("integrator=\"Euler\"", "integrator=\"Euler\" gravity=\"0 0 0\"")
         .replace(
             "<body name=\"trunk\" pos=\"0 0 0.42\">",
@@ -364,16 +403,16 @@ const SWUNG: usize = 1;
 /// drive each other through the floating trunk past v_max even at zero motor torque: the DC
 /// model, like Isaac Lab's, gives no torque forward at v_max but does not brake there.)
 fn peak_joint_speed_swinging(motor: MotorConfig) -> f64 {
-    let config = A1Config {
+    let config = EnvConfig {
         model: Some(floating_model("modskill-swing-test")),
         motor,
         reset: ResetConfig {
-            base_height: 1.5,
+            base_height: Some(1.5),
             ..quiet_config(1).reset
         },
         ..quiet_config(1)
     };
-    let mut env = A1VecEnv::new(&config, 1).unwrap();
+    let mut env = RobotVecEnv::new(&config, 1).unwrap();
     env.env_mut(0).0.record_physics(true);
     let mut peak: f64 = 0.0;
     for t in 0..100 {
@@ -413,8 +452,8 @@ fn dc_motors_keep_a_free_swinging_leg_at_the_velocity_limit() {
 
 #[test]
 fn motor_and_contact_overrides_reach_mujoco() {
-    use modskill::envs::{A1Model, ContactConfig, FrictionCone};
-    let config = A1Config {
+    use modskill::envs::{ContactConfig, FrictionCone, RobotModel};
+    let config = EnvConfig {
         motor: MotorConfig {
             joint_damping: Some(1.5),
             joint_frictionloss: Some(0.2),
@@ -426,7 +465,7 @@ fn motor_and_contact_overrides_reach_mujoco() {
         },
         ..quiet_config(1)
     };
-    let a1 = A1Model::for_config(&config).unwrap();
+    let a1 = RobotModel::for_config(&config.robot().unwrap(), &config).unwrap();
     for &d in &a1.joint_dof_adr {
         assert_eq!(a1.model.dof_damping()[d], 1.5);
         assert_eq!(a1.model.dof_frictionloss()[d], 0.2);
@@ -436,10 +475,11 @@ fn motor_and_contact_overrides_reach_mujoco() {
     assert_eq!(a1.model.opt().cone, 1, "elliptic");
     assert_eq!(a1.model.opt().impratio, 100.0);
     // Unset: the model file's own values (built-in: none, pyramidal).
-    let a1 = A1Model::for_config(&quiet_config(1)).unwrap();
+    let quiet = quiet_config(1);
+    let a1 = RobotModel::for_config(&quiet.robot().unwrap(), &quiet).unwrap();
     assert!(a1.joint_dof_adr.iter().all(|&d| a1.model.dof_damping()[d] == 0.0));
     assert_eq!(a1.model.opt().cone, 0, "pyramidal");
     // The damped, elliptic A1 still stands.
-    let mut env = A1VecEnv::new(&config, 1).unwrap();
+    let mut env = RobotVecEnv::new(&config, 1).unwrap();
     assert_stands_for_5s(&mut env);
 }

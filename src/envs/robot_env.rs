@@ -1,5 +1,5 @@
-//! One simulated A1: PD control at every physics substep, the paper's observations (Eqs. 1–2)
-//! and the regularization terms of Table I. `A1VecEnv` runs many of these in parallel.
+//! One simulated robot: PD control at every physics substep, the paper's observations (Eqs. 1–2)
+//! and the regularization terms of Table I. `RobotVecEnv` runs many of these in parallel.
 
 use mujoco_rs::mujoco_c::mjtWarning;
 use mujoco_rs::prelude::*;
@@ -7,14 +7,11 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::a1_model::{A1Model, GeomRole, TRUNK_BIT};
-use super::config::A1Config;
+use super::config::EnvConfig;
 use super::randomization::{sample_episode, uniform, EpisodeParams, MAX_ACTION_DELAY};
+use super::robot::Robot;
+use super::robot_model::{GeomRole, RobotModel, TRUNK_BIT};
 use super::vec_env::StepRow;
-
-pub const NUM_JOINTS: usize = 12;
-pub const MOTION_OBS: usize = 33;
-pub const POLICY_OBS: usize = MOTION_OBS + NUM_JOINTS;
 
 /// Columns of the reward-term buffer, unweighted (paper Table I).
 pub const REWARD_TERMS: [&str; 6] = [
@@ -26,20 +23,37 @@ pub const REWARD_TERMS: [&str; 6] = [
     "collision",
 ];
 
-/// What the environments share: the model with its addresses, and the settings.
+/// What the environments share: the robot, its model with the addresses, and the settings.
 #[derive(Debug)]
-pub struct A1Context {
-    pub a1: A1Model,
-    pub config: A1Config,
+pub struct RobotContext {
+    pub model: RobotModel,
+    pub robot: Robot,
+    pub config: EnvConfig,
+}
+
+impl RobotContext {
+    pub fn num_joints(&self) -> usize {
+        self.robot.num_joints()
+    }
+
+    /// The length of o^m: 9 + 2 n.
+    pub fn motion_obs_size(&self) -> usize {
+        9 + 2 * self.num_joints()
+    }
+
+    /// The length of o^p: o^m and the previous action.
+    pub fn policy_obs_size(&self) -> usize {
+        self.motion_obs_size() + self.num_joints()
+    }
 }
 
 /// Contacts between the robot and the ground at one instant.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct GroundContacts {
-    /// Bit b set: penalized body b (trunk 0, thighs 1–4, calves 5–8) touches the ground.
+    /// Bit b set: penalized body b (trunk 0, thighs 1..=L, calves L+1..=2L) touches the ground.
     pub penalized_bodies: u16,
-    /// Which feet (FR, FL, RR, RL) touch the ground.
-    pub feet: [bool; 4],
+    /// Bit l set: the foot of leg l (the robot file's order) touches the ground.
+    pub feet: u8,
     /// A hip touches the ground.
     pub hip: bool,
 }
@@ -57,6 +71,11 @@ impl GroundContacts {
     /// n_collision of Table I.
     pub fn collisions(&self) -> u32 {
         self.penalized_bodies.count_ones()
+    }
+
+    /// The foot of leg `leg` touches the ground.
+    pub fn foot(&self, leg: usize) -> bool {
+        self.feet & (1 << leg) != 0
     }
 }
 
@@ -77,11 +96,11 @@ pub struct BaseState {
 /// The inputs of the regularization terms for one policy step.
 pub struct RegularizationInputs<'a> {
     pub base: &'a BaseState,
-    pub torque: &'a [f64; 12],
-    pub joint_vel: &'a [f64; 12],
-    pub prev_joint_vel: &'a [f64; 12],
-    pub action: &'a [f32; 12],
-    pub prev_action: &'a [f32; 12],
+    pub torque: &'a [f64],
+    pub joint_vel: &'a [f64],
+    pub prev_joint_vel: &'a [f64],
+    pub action: &'a [f32],
+    pub prev_action: &'a [f32],
     pub collisions: u32,
     pub dt: f64,
 }
@@ -121,16 +140,16 @@ pub fn rotate_into_body(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
 }
 
 /// One physics step as the motors and the feet saw it: what the physics audit is made of.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct PhysicsSample {
-    /// q̇ at which the motors computed their torque (rad/s).
-    pub joint_vel: [f64; 12],
+    /// q̇ at which the motors computed their torque (rad/s), per joint.
+    pub joint_vel: Vec<f64>,
     /// The torque applied (N·m).
-    pub torque: [f64; 12],
+    pub torque: Vec<f64>,
     /// The PD law asked for more than the motor had at that speed.
-    pub saturated: [bool; 12],
-    /// Ground contact of the FR, FL, RR, RL feet after the step.
-    pub feet: [bool; 4],
+    pub saturated: Vec<bool>,
+    /// Ground contact of each foot after the step (bit l: leg l).
+    pub feet: u8,
 }
 
 /// Warnings after which MuJoCo's state can no longer be trusted.
@@ -144,7 +163,7 @@ const DIVERGENCE_WARNINGS: [mjtWarning; 4] = [
 /// Everything that makes an env continue exactly where it was: MuJoCo's integration state,
 /// this episode's randomized model values, and the env's own bookkeeping.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct A1EnvSnapshot {
+pub struct RobotEnvSnapshot {
     physics: Vec<f64>,
     geom_friction: Vec<[f64; 3]>,
     geom_solref: Vec<[f64; 2]>,
@@ -152,10 +171,10 @@ pub struct A1EnvSnapshot {
     body_inertia: Vec<[f64; 3]>,
     rng: ChaCha8Rng,
     episode: EpisodeParams,
-    action_queue: Vec<[f32; 12]>,
+    action_queue: Vec<f32>,
     queue_head: usize,
-    prev_joint_vel: [f64; 12],
-    last_torque: [f64; 12],
+    prev_joint_vel: Vec<f64>,
+    last_torque: Vec<f64>,
     steps: usize,
     divergences: u64,
 }
@@ -163,15 +182,21 @@ pub struct A1EnvSnapshot {
 /// MuJoCo's full integration state (qpos, qvel, act, warm start, controls, applied forces, time).
 const PHYSICS_STATE: u32 = mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32;
 
-pub struct A1Env {
+pub struct RobotEnv {
     data: MjData<Box<MjModel>>,
     rng: ChaCha8Rng,
     episode: EpisodeParams,
-    /// The last MAX_ACTION_DELAY + 1 actions, newest at `queue_head`: that one is a_{t−1} of o^p.
-    action_queue: [[f32; 12]; MAX_ACTION_DELAY + 1],
+    /// The last MAX_ACTION_DELAY + 1 actions, one row of n joints each, newest at `queue_head`:
+    /// that one is a_{t−1} of o^p.
+    action_queue: Vec<f32>,
     queue_head: usize,
-    prev_joint_vel: [f64; 12],
-    last_torque: [f64; 12],
+    prev_joint_vel: Vec<f64>,
+    last_torque: Vec<f64>,
+    /// This policy step's PD targets q*, and the joints' state at the current physics step.
+    target: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    saturated: Vec<bool>,
     steps: usize,
     divergence_warnings: i32,
     divergences: u64,
@@ -179,20 +204,25 @@ pub struct A1Env {
     physics_samples: Option<Vec<PhysicsSample>>,
 }
 
-impl A1Env {
+impl RobotEnv {
     /// Env `index` of a run seeded with `seed`: its own random stream, whatever the thread count.
-    pub fn new(ctx: &A1Context, seed: u64, index: u64) -> Self {
+    pub fn new(ctx: &RobotContext, seed: u64, index: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(index);
-        let data = MjData::new(Box::new(ctx.a1.model.clone()));
+        let data = MjData::new(Box::new(ctx.model.model.clone()));
+        let n = ctx.num_joints();
         let mut env = Self {
             data,
             rng,
-            episode: EpisodeParams::default(),
-            action_queue: [[0.0; 12]; MAX_ACTION_DELAY + 1],
+            episode: EpisodeParams::nominal(n),
+            action_queue: vec![0.0; (MAX_ACTION_DELAY + 1) * n],
             queue_head: 0,
-            prev_joint_vel: [0.0; 12],
-            last_torque: [0.0; 12],
+            prev_joint_vel: vec![0.0; n],
+            last_torque: vec![0.0; n],
+            target: vec![0.0; n],
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            saturated: vec![false; n],
             steps: 0,
             divergence_warnings: 0,
             divergences: 0,
@@ -202,27 +232,27 @@ impl A1Env {
         env
     }
 
-    pub fn snapshot(&self) -> A1EnvSnapshot {
+    pub fn snapshot(&self) -> RobotEnvSnapshot {
         let model = self.data.model();
-        A1EnvSnapshot {
+        RobotEnvSnapshot {
             physics: self.data.state(PHYSICS_STATE).into_vec(),
             geom_friction: model.geom_friction().to_vec(),
             geom_solref: model.geom_solref().to_vec(),
             body_mass: model.body_mass().to_vec(),
             body_inertia: model.body_inertia().to_vec(),
             rng: self.rng.clone(),
-            episode: self.episode,
-            action_queue: self.action_queue.to_vec(),
+            episode: self.episode.clone(),
+            action_queue: self.action_queue.clone(),
             queue_head: self.queue_head,
-            prev_joint_vel: self.prev_joint_vel,
-            last_torque: self.last_torque,
+            prev_joint_vel: self.prev_joint_vel.clone(),
+            last_torque: self.last_torque.clone(),
             steps: self.steps,
             divergences: self.divergences,
         }
     }
 
     /// Puts the env back into the state `snapshot` was taken in (from an env of the same model).
-    pub fn restore(&mut self, snapshot: &A1EnvSnapshot) -> Result<(), String> {
+    pub fn restore(&mut self, snapshot: &RobotEnvSnapshot) -> Result<(), String> {
         {
             // SAFETY: only values of existing entries change, from a snapshot of the same model.
             let model = unsafe { self.data.model_mut() };
@@ -231,6 +261,9 @@ impl A1Env {
                 || snapshot.geom_solref.len() != sizes.0
                 || snapshot.body_inertia.len() != sizes.1
                 || snapshot.action_queue.len() != self.action_queue.len()
+                || snapshot.prev_joint_vel.len() != self.prev_joint_vel.len()
+                || snapshot.last_torque.len() != self.last_torque.len()
+                || snapshot.episode.motor_strength.len() != self.episode.motor_strength.len()
             {
                 return Err("the snapshot comes from a different model".into());
             }
@@ -244,11 +277,11 @@ impl A1Env {
             .map_err(|e| format!("MuJoCo state: {e}"))?;
         self.data.forward();
         self.rng = snapshot.rng.clone();
-        self.episode = snapshot.episode;
+        self.episode = snapshot.episode.clone();
         self.action_queue.copy_from_slice(&snapshot.action_queue);
         self.queue_head = snapshot.queue_head;
-        self.prev_joint_vel = snapshot.prev_joint_vel;
-        self.last_torque = snapshot.last_torque;
+        self.prev_joint_vel.copy_from_slice(&snapshot.prev_joint_vel);
+        self.last_torque.copy_from_slice(&snapshot.last_torque);
         self.steps = snapshot.steps;
         self.divergences = snapshot.divergences;
         // MuJoCo's warning counters are not state: count from where this data's stand.
@@ -279,12 +312,12 @@ impl A1Env {
     }
 
     /// Starts a new episode: randomization draws, then the nominal pose with reset noise.
-    pub fn reset(&mut self, ctx: &A1Context) {
-        let (a1, config) = (&ctx.a1, &ctx.config);
+    pub fn reset(&mut self, ctx: &RobotContext) {
+        let (robot_model, config) = (&ctx.model, &ctx.config);
         self.data.reset();
         // SAFETY: randomization writes values of existing model entries; no size changes.
         let model = unsafe { self.data.model_mut() };
-        self.episode = sample_episode(&config.randomization, a1, model, &mut self.rng);
+        self.episode = sample_episode(&config.randomization, robot_model, model, &mut self.rng);
         if config.randomization.changes_model() {
             // Masses changed: recompute the derived constants (subtree masses, inverse weights).
             self.data.set_const();
@@ -293,15 +326,15 @@ impl A1Env {
         let reset = &config.reset;
         let rng = &mut self.rng;
         let qpos = self.data.qpos_mut();
-        let base = a1.free_qpos_adr;
-        qpos[base..base + 7].copy_from_slice(&[0.0, 0.0, reset.base_height, 1.0, 0.0, 0.0, 0.0]);
-        for j in 0..NUM_JOINTS {
+        let base = robot_model.free_qpos_adr;
+        qpos[base..base + 7].copy_from_slice(&[0.0, 0.0, ctx.robot.start_height, 1.0, 0.0, 0.0, 0.0]);
+        for j in 0..ctx.num_joints() {
             let noise = uniform(rng, -reset.joint_angle_noise, reset.joint_angle_noise);
-            let [lo, hi] = a1.joint_range[j];
-            qpos[a1.joint_qpos_adr[j]] = (config.default_joint_angles[j] + noise).clamp(lo, hi);
+            let [lo, hi] = robot_model.joint_range[j];
+            qpos[robot_model.joint_qpos_adr[j]] = (ctx.robot.default_joint_angles[j] + noise).clamp(lo, hi);
         }
         let qvel = self.data.qvel_mut();
-        let base = a1.free_dof_adr;
+        let base = robot_model.free_dof_adr;
         for i in 0..6 {
             let n = if i < 3 {
                 reset.base_lin_vel_noise
@@ -312,9 +345,12 @@ impl A1Env {
         }
         self.data.forward();
 
-        self.action_queue = [[0.0; 12]; MAX_ACTION_DELAY + 1];
-        self.prev_joint_vel = self.joint_vel(a1);
-        self.last_torque = [0.0; 12];
+        self.action_queue.fill(0.0);
+        let qvel = self.data.qvel();
+        for (v, &i) in self.prev_joint_vel.iter_mut().zip(&robot_model.joint_dof_adr) {
+            *v = qvel[i];
+        }
+        self.last_torque.fill(0.0);
         self.steps = 0;
         self.divergence_warnings = self.divergence_warning_count();
     }
@@ -323,13 +359,13 @@ impl A1Env {
     /// velocity, as MuJoCo's free joint stores them) and recomputes the derived quantities.
     pub fn set_base(
         &mut self,
-        a1: &A1Model,
+        robot: &RobotModel,
         position: [f64; 3],
         orientation: [f64; 4],
         lin_vel_world: [f64; 3],
         ang_vel_body: [f64; 3],
     ) {
-        let (p, v) = (a1.free_qpos_adr, a1.free_dof_adr);
+        let (p, v) = (robot.free_qpos_adr, robot.free_dof_adr);
         self.data.qpos_mut()[p..p + 3].copy_from_slice(&position);
         self.data.qpos_mut()[p + 3..p + 7].copy_from_slice(&orientation);
         self.data.qvel_mut()[v..v + 3].copy_from_slice(&lin_vel_world);
@@ -337,9 +373,9 @@ impl A1Env {
         self.data.forward();
     }
 
-    pub fn base_state(&self, a1: &A1Model) -> BaseState {
+    pub fn base_state(&self, robot: &RobotModel) -> BaseState {
         let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
-        let (p, v) = (a1.free_qpos_adr, a1.free_dof_adr);
+        let (p, v) = (robot.free_qpos_adr, robot.free_dof_adr);
         let position = [qpos[p], qpos[p + 1], qpos[p + 2]];
         let orientation = [qpos[p + 3], qpos[p + 4], qpos[p + 5], qpos[p + 6]];
         BaseState {
@@ -352,30 +388,51 @@ impl A1Env {
     }
 
     /// MuJoCo's generalized positions: the free joint (x, y, z, quaternion w x y z), then the
-    /// 12 leg joints in the model's order.
+    /// leg joints in the model's order.
     pub fn qpos(&self) -> &[f64] {
         self.data.qpos()
     }
 
-    pub fn joint_pos(&self, a1: &A1Model) -> [f64; 12] {
-        a1.joint_qpos_adr.map(|i| self.data.qpos()[i])
+    /// Joint angles in policy order.
+    pub fn joint_pos(&self, robot: &RobotModel) -> Vec<f64> {
+        robot.joint_qpos_adr.iter().map(|&i| self.data.qpos()[i]).collect()
     }
 
-    pub fn joint_vel(&self, a1: &A1Model) -> [f64; 12] {
-        a1.joint_dof_adr.map(|i| self.data.qvel()[i])
+    /// Joint speeds in policy order.
+    pub fn joint_vel(&self, robot: &RobotModel) -> Vec<f64> {
+        robot.joint_dof_adr.iter().map(|&i| self.data.qvel()[i]).collect()
     }
 
-    pub fn ground_contacts(&self, a1: &A1Model) -> GroundContacts {
+    /// The joints' angles and speeds into `self.q` and `self.qd`.
+    fn read_joints(&mut self, robot: &RobotModel) {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        for j in 0..self.q.len() {
+            self.q[j] = qpos[robot.joint_qpos_adr[j]];
+            self.qd[j] = qvel[robot.joint_dof_adr[j]];
+        }
+    }
+
+    /// The action row `slot` of the queue.
+    fn queued(&self, slot: usize) -> &[f32] {
+        let n = self.q.len();
+        &self.action_queue[slot * n..(slot + 1) * n]
+    }
+
+    fn queue_len(&self) -> usize {
+        MAX_ACTION_DELAY + 1
+    }
+
+    pub fn ground_contacts(&self, robot: &RobotModel) -> GroundContacts {
         let mut contacts = GroundContacts::default();
         for c in self.data.contact() {
-            let roles = [a1.geom_role[c.geom1 as usize], a1.geom_role[c.geom2 as usize]];
+            let roles = [robot.geom_role[c.geom1 as usize], robot.geom_role[c.geom2 as usize]];
             let robot = match roles {
                 [GeomRole::Ground, other] | [other, GeomRole::Ground] => other,
                 _ => continue,
             };
             match robot {
                 GeomRole::Penalized { body_bit } => contacts.penalized_bodies |= 1 << body_bit,
-                GeomRole::Foot { leg } => contacts.feet[leg as usize] = true,
+                GeomRole::Foot { leg } => contacts.feet |= 1 << leg,
                 GeomRole::Hip => contacts.hip = true,
                 GeomRole::Ground | GeomRole::Other => {}
             }
@@ -383,30 +440,36 @@ impl A1Env {
         contacts
     }
 
-    /// o^m (Eq. 1) into `out` (33 values): v, ω, g (body frame), θ − θ_default, θ̇.
-    pub fn write_motion_obs(&self, ctx: &A1Context, out: &mut [f32]) {
-        let base = self.base_state(&ctx.a1);
-        let (q, qd) = (self.joint_pos(&ctx.a1), self.joint_vel(&ctx.a1));
+    /// o^m (Eq. 1) into `out` (9 + 2 n values): v, ω, g (body frame), θ − θ_default, θ̇.
+    pub fn write_motion_obs(&self, ctx: &RobotContext, out: &mut [f32]) {
+        let base = self.base_state(&ctx.model);
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
         let values = base.lin_vel.iter().chain(&base.ang_vel).chain(&base.gravity).copied();
-        let joints = q.iter().zip(&ctx.config.default_joint_angles).map(|(q, q0)| q - q0);
-        for (o, v) in out.iter_mut().zip(values.chain(joints).chain(qd.iter().copied())) {
+        let joints = ctx
+            .model
+            .joint_qpos_adr
+            .iter()
+            .zip(&ctx.robot.default_joint_angles)
+            .map(|(&i, q0)| qpos[i] - q0);
+        let speeds = ctx.model.joint_dof_adr.iter().map(|&i| qvel[i]);
+        for (o, v) in out.iter_mut().zip(values.chain(joints).chain(speeds)) {
             *o = v as f32;
         }
     }
 
     /// o^p (Eq. 2): o^m followed by the previous action.
     fn write_policy_obs(&self, motion: &[f32], out: &mut [f32]) {
-        out[..MOTION_OBS].copy_from_slice(motion);
-        out[MOTION_OBS..].copy_from_slice(&self.action_queue[self.queue_head]);
+        out[..motion.len()].copy_from_slice(motion);
+        out[motion.len()..].copy_from_slice(self.queued(self.queue_head));
     }
 
-    fn write_reset_obs(&mut self, ctx: &A1Context, row: &mut StepRow) {
+    fn write_reset_obs(&mut self, ctx: &RobotContext, row: &mut StepRow) {
         self.write_motion_obs(ctx, row.obs_motion);
         self.write_policy_obs(row.obs_motion, row.obs_policy);
     }
 
     /// Writes the first observation of the current episode into the `obs_*` rows.
-    pub fn observe(&self, ctx: &A1Context, obs_policy: &mut [f32], obs_motion: &mut [f32]) {
+    pub fn observe(&self, ctx: &RobotContext, obs_policy: &mut [f32], obs_motion: &mut [f32]) {
         self.write_motion_obs(ctx, obs_motion);
         self.write_policy_obs(obs_motion, obs_policy);
     }
@@ -422,18 +485,21 @@ impl A1Env {
 
     /// One policy step: `decimation` physics steps under the PD law, then observations,
     /// reward terms, termination, and the automatic reset of a finished episode.
-    pub fn step(&mut self, ctx: &A1Context, action: &[f32], mut row: StepRow) {
-        let (a1, config) = (&ctx.a1, &ctx.config);
+    pub fn step(&mut self, ctx: &RobotContext, action: &[f32], mut row: StepRow) {
+        let (robot_model, config) = (&ctx.model, &ctx.config);
         if !action.iter().all(|a| a.is_finite()) {
             return self.recover_from_divergence(ctx, &mut row);
         }
+        let (n, slots) = (ctx.num_joints(), self.queue_len());
         let clip = config.action_clip as f32;
-        let action: [f32; 12] = std::array::from_fn(|j| action[j].clamp(-clip, clip));
-        self.queue_head = (self.queue_head + 1) % self.action_queue.len();
-        self.action_queue[self.queue_head] = action;
-        let delayed = (self.queue_head + self.action_queue.len() - self.episode.action_delay) % self.action_queue.len();
-        let applied = self.action_queue[delayed];
-        self.simulate(ctx, &applied);
+        self.queue_head = (self.queue_head + 1) % slots;
+        let newest = &mut self.action_queue[self.queue_head * n..(self.queue_head + 1) * n];
+        for (slot, a) in newest.iter_mut().zip(action) {
+            *slot = a.clamp(-clip, clip);
+        }
+        let delayed = (self.queue_head + slots - self.episode.action_delay) % slots;
+        self.set_targets(ctx, delayed);
+        self.run_physics(ctx);
         self.steps += 1;
         self.push_if_due(ctx);
 
@@ -443,21 +509,21 @@ impl A1Env {
 
         self.write_motion_obs(ctx, row.final_obs_motion);
         self.write_policy_obs(row.final_obs_motion, row.final_obs_policy);
-        let base = self.base_state(a1);
-        let joint_vel = self.joint_vel(a1);
-        let contacts = self.ground_contacts(a1);
+        let base = self.base_state(robot_model);
+        self.read_joints(robot_model);
+        let contacts = self.ground_contacts(robot_model);
         let terms = regularization_terms(&RegularizationInputs {
             base: &base,
             torque: &self.last_torque,
-            joint_vel: &joint_vel,
+            joint_vel: &self.qd,
             prev_joint_vel: &self.prev_joint_vel,
-            action: &action,
-            prev_action: &self.action_queue[(self.queue_head + self.action_queue.len() - 1) % self.action_queue.len()],
+            action: self.queued(self.queue_head),
+            prev_action: self.queued((self.queue_head + slots - 1) % slots),
             collisions: contacts.collisions(),
             dt: config.policy_dt(),
         });
         row.reward_terms.copy_from_slice(&terms);
-        self.prev_joint_vel = joint_vel;
+        self.prev_joint_vel.copy_from_slice(&self.qd);
 
         *row.terminated = contacts.fallen();
         *row.truncated = !*row.terminated && self.steps >= config.max_episode_steps();
@@ -474,29 +540,44 @@ impl A1Env {
     /// The physics of one policy step: `decimation` MuJoCo steps, each under the PD law toward
     /// q* = q_default + action_scale · a behind the motor model. This alone is what
     /// `bench physics` calls the floor.
-    pub fn simulate(&mut self, ctx: &A1Context, action: &[f32; 12]) {
-        let (a1, config) = (&ctx.a1, &ctx.config);
-        let target: [f64; 12] =
-            std::array::from_fn(|j| config.default_joint_angles[j] + config.action_scale * action[j] as f64);
-        for _ in 0..config.decimation {
-            let (q, qd) = (self.joint_pos(a1), self.joint_vel(a1));
-            let mut saturated = [false; 12];
+    pub fn simulate(&mut self, ctx: &RobotContext, action: &[f32]) {
+        let robot = &ctx.robot;
+        for (j, target) in self.target.iter_mut().enumerate() {
+            *target = robot.default_joint_angles[j] + robot.action_scale * action[j] as f64;
+        }
+        self.run_physics(ctx);
+    }
+
+    /// q* = q_default + action_scale · a for the queued action `slot`.
+    fn set_targets(&mut self, ctx: &RobotContext, slot: usize) {
+        let (robot, n) = (&ctx.robot, self.target.len());
+        let action = &self.action_queue[slot * n..(slot + 1) * n];
+        for (j, target) in self.target.iter_mut().enumerate() {
+            *target = robot.default_joint_angles[j] + robot.action_scale * action[j] as f64;
+        }
+    }
+
+    /// `decimation` MuJoCo steps under the PD law toward `self.target`.
+    fn run_physics(&mut self, ctx: &RobotContext) {
+        let (robot_model, robot) = (&ctx.model, &ctx.robot);
+        for _ in 0..ctx.config.decimation {
+            self.read_joints(robot_model);
             let ctrl = self.data.ctrl_mut();
-            for j in 0..NUM_JOINTS {
+            for j in 0..self.target.len() {
                 // τ = Kp (q* − q) − Kd q̇, then what the motor can give at q̇.
-                let tau_pd = config.kp * (target[j] - q[j]) - config.kd * qd[j];
-                let out = config.motor.apply(tau_pd, qd[j], self.episode.motor_strength[j]);
-                ctrl[a1.joint_ctrl_adr[j]] = out.torque;
+                let tau_pd = robot.kp * (self.target[j] - self.q[j]) - robot.kd * self.qd[j];
+                let out = robot.motors[j].apply(tau_pd, self.qd[j], self.episode.motor_strength[j]);
+                ctrl[robot_model.joint_ctrl_adr[j]] = out.torque;
                 self.last_torque[j] = out.torque;
-                saturated[j] = out.saturated;
+                self.saturated[j] = out.saturated;
             }
             self.data.step();
             if self.physics_samples.is_some() {
                 let sample = PhysicsSample {
-                    joint_vel: qd,
-                    torque: self.last_torque,
-                    saturated,
-                    feet: self.ground_contacts(a1).feet,
+                    joint_vel: self.qd.clone(),
+                    torque: self.last_torque.clone(),
+                    saturated: self.saturated.clone(),
+                    feet: self.ground_contacts(robot_model).feet,
                 };
                 if let Some(samples) = &mut self.physics_samples {
                     samples.push(sample);
@@ -506,11 +587,11 @@ impl A1Env {
     }
 
     /// Random pushes (legged_gym): every interval, the base's horizontal velocity is redrawn.
-    fn push_if_due(&mut self, ctx: &A1Context) {
+    fn push_if_due(&mut self, ctx: &RobotContext) {
         let push = &ctx.config.randomization.push;
         let interval = (push.interval_s / ctx.config.policy_dt()).round().max(1.0) as usize;
         if push.enabled && self.steps.is_multiple_of(interval) {
-            let v = ctx.a1.free_dof_adr;
+            let v = ctx.model.free_dof_adr;
             for axis in 0..2 {
                 self.data.qvel_mut()[v + axis] = uniform(&mut self.rng, -push.max_velocity, push.max_velocity);
             }
@@ -519,7 +600,7 @@ impl A1Env {
 
     /// A non-finite state or action: reset, report a terminated and diverged step with zero
     /// rewards, and give the new episode's observation as both the final and the next one.
-    fn recover_from_divergence(&mut self, ctx: &A1Context, row: &mut StepRow) {
+    fn recover_from_divergence(&mut self, ctx: &RobotContext, row: &mut StepRow) {
         self.divergences += 1;
         self.reset(ctx);
         self.write_reset_obs(ctx, row);
