@@ -10,6 +10,17 @@ use crate::eval::EvalConfig;
 use crate::models::DiscriminatorSpec;
 pub use crate::validate::{check, ConfigError};
 
+/// Config fields that change neither what a run learns nor its numbers: how often it saves and
+/// keeps snapshots, how many threads step the envs (a seed gives the same trajectories on any
+/// number), how it is evaluated. The one list both resuming a run and matching an ablation's
+/// cell to a trained folder read.
+pub const NOT_TRAINING: [&str; 4] = [
+    "train.checkpoint_every:",
+    "train.eval_every:",
+    "env.num_threads:",
+    "eval.",
+];
+
 /// A whole run's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -41,12 +41,17 @@ pub fn headline(s: &IterationStats) -> String {
         .episode
         .as_ref()
         .map_or("–".to_string(), |(m, _)| format!("{:.2}", m[0]));
-    let acc: Vec<String> = s.discriminators.accuracy.iter().map(|a| format!("{a:.2}")).collect();
+    let accuracies: Vec<String> = s
+        .objective
+        .iter()
+        .filter(|(name, _)| name.ends_with("_accuracy"))
+        .map(|(_, a)| format!("{a:.2}"))
+        .collect();
+    let std = s.value("action_std").map_or("–".to_string(), |v| format!("{v:.2}"));
     format!(
-        "return {ret} | r^S/step {:.2} | disc acc {} | std {:.2} | {:.0} steps/s",
+        "return {ret} | r^S/step {:.2} | disc acc {} | std {std} | {:.0} steps/s",
         s.skill_reward,
-        acc.join("/"),
-        s.action_std,
+        accuracies.join("/"),
         s.total_steps_per_s
     )
 }

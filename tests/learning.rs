@@ -2,7 +2,10 @@
 //! reward, DIAYN's discriminator separates 4 skills and the skills end in different places;
 //! a run interrupted and resumed continues exactly.
 
-use modskill::algo::{train_resumably, Checkpoint, IterationStats, RunDir, TrainError, Trainer};
+use modskill::algo::{
+    train_resumably, Checkpoint, CheckpointError, IterationStats, NamedValues, RunDir, SkillObjective, TrainError,
+    Trainer, Transitions,
+};
 use modskill::config::Config;
 use modskill::envs::{PointMassConfig, PointMassVecEnv, RobotVecEnv, VecEnv};
 use modskill::models::{DiscriminatorSpec, Precision};
@@ -111,7 +114,7 @@ fn four_skills_become_distinguishable_and_end_apart_in(precision: Precision) {
     let mut config = point_mass_config(false, 4);
     config.train.precision = precision;
     let (trainer, stats) = train(&config, 60);
-    let accuracy = stats.last().unwrap().discriminators.accuracy[0];
+    let accuracy = stats.last().unwrap().value("disc0_accuracy").unwrap();
     assert!(accuracy > 0.8, "discriminator accuracy {accuracy}");
 
     // Roll each skill out deterministically from the start and compare where they end.
@@ -506,4 +509,98 @@ fn a_resumed_run_rewrites_a_policy_left_behind_its_checkpoint() {
     assert!(!run_dir.finished(2));
     train_point_mass_in(&dir, &config).unwrap();
     assert_eq!(run_dir.policy_iteration(), Some(2));
+}
+
+/// An objective of one's own, outside the crate's registry: r^S = (p_{t+1} − p_t) · u_k, the
+/// progress along skill k's direction u_k = (cos 2πk/K, sin 2πk/K). It has no networks; it
+/// counts its `train` calls as its state.
+struct Directional {
+    skills: usize,
+    trained: u64,
+}
+
+impl SkillObjective for Directional {
+    fn reward(&mut self, t: &Transitions, _device: &burn::prelude::Device) -> (Vec<f32>, NamedValues) {
+        let d = t.d_motion;
+        let r: Vec<f32> = (0..t.skills.len())
+            .map(|i| {
+                let angle = std::f32::consts::TAU * t.skills[i] as f32 / self.skills as f32;
+                let (before, after) = (&t.before[i * d..i * d + 2], &t.after[i * d..i * d + 2]);
+                (after[0] - before[0]) * angle.cos() + (after[1] - before[1]) * angle.sin()
+            })
+            .collect();
+        let progress = r.iter().map(|&x| x as f64).sum::<f64>() / r.len() as f64;
+        (r, vec![("progress".into(), progress)])
+    }
+
+    fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &mut rand_chacha::ChaCha8Rng) {
+        self.trained += 1;
+    }
+
+    fn stat_names(&self) -> Vec<String> {
+        vec!["progress".into()]
+    }
+
+    fn state(&self) -> Vec<u8> {
+        self.trained.to_le_bytes().to_vec()
+    }
+
+    fn restore(&mut self, state: &[u8], origin: &std::path::Path) -> Result<(), CheckpointError> {
+        let bytes: [u8; 8] = state.try_into().map_err(|_| CheckpointError::Format {
+            path: origin.to_path_buf(),
+            message: "Directional's state is 8 bytes".into(),
+        })?;
+        self.trained = u64::from_le_bytes(bytes);
+        Ok(())
+    }
+
+    fn non_finite_parameters(&self) -> Option<String> {
+        None
+    }
+
+    fn num_params(&self) -> usize {
+        0
+    }
+}
+
+#[test]
+fn an_objective_of_ones_own_plugs_into_the_trainer_and_its_skills_follow_it() {
+    let config = point_mass_config(false, 4);
+    let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+    let weights = vec![1.0; env.reward_terms().len()];
+    let mut trainer = Trainer::with_objective(&config, env, weights, |_, _, _| {
+        Ok(Box::new(Directional { skills: 4, trained: 0 }))
+    })
+    .unwrap();
+    let stats: Vec<IterationStats> = (0..40).map(|_| trainer.train_iteration().unwrap()).collect();
+    // Its statistic is a log column, and the policy learned to make progress along each skill's
+    // direction: from ~0 for the untrained policy to most of the 2 m / 50 steps = 0.04 m per step
+    // that the arena's walls leave an episode.
+    let (first, last) = (
+        stats[0].value("progress").unwrap(),
+        stats[39].value("progress").unwrap(),
+    );
+    assert!(first.abs() < 0.01 && last > 0.025, "progress per step {first} → {last}");
+    // No more than the walls allow: the transitions' o^m_t is the step's start, not a stale or
+    // zeroed row (which would count the whole position as progress).
+    assert!(
+        last < 0.045,
+        "progress per step {last} exceeds what 2 m in 50 steps allows"
+    );
+    assert!(
+        (last - stats[39].skill_reward).abs() < 1e-9,
+        "r^S is the objective's reward"
+    );
+    let ends = final_positions(&trainer, &config, 4);
+    for (k, (end, _)) in ends.iter().enumerate() {
+        let angle = std::f64::consts::TAU * k as f64 / 4.0;
+        let along = end[0] * angle.cos() + end[1] * angle.sin();
+        assert!(
+            along > 0.5,
+            "skill {k} ends at {end:?}, {along:.2} m along its direction"
+        );
+    }
+    // Its state goes through a checkpoint: the 40 training calls come back.
+    let checkpoint = trainer.checkpoint();
+    assert_eq!(checkpoint.objective, 40u64.to_le_bytes().to_vec());
 }

@@ -30,12 +30,10 @@ fn assert_close(what: &str, cpu: f64, gpu: f64) {
 fn one_smoke_iteration_on_wgpu_matches_flex() {
     let (cpu, gpu) = (one_iteration(DeviceKind::Flex), one_iteration(DeviceKind::Wgpu));
     assert_close("skill reward", cpu.skill_reward, gpu.skill_reward);
-    assert_close("policy loss", cpu.ppo.policy_loss, gpu.ppo.policy_loss);
-    assert_close("value loss", cpu.ppo.value_loss, gpu.ppo.value_loss);
-    assert_close("entropy", cpu.ppo.entropy, gpu.ppo.entropy);
-    assert_close("kl", cpu.ppo.kl, gpu.ppo.kl);
-    for (i, (c, g)) in cpu.discriminators.loss.iter().zip(&gpu.discriminators.loss).enumerate() {
-        assert_close(&format!("discriminator {i} loss"), *c, *g);
+    for name in ["policy_loss", "value_loss", "entropy", "kl", "disc0_loss"] {
+        let (c, g) = (cpu.value(name), gpu.value(name));
+        assert!(c.is_some() && g.is_some(), "{name} is logged");
+        assert_close(name, c.unwrap(), g.unwrap());
     }
     assert_eq!(cpu.falls, gpu.falls, "the same actions were taken");
 }

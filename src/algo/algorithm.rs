@@ -1,43 +1,17 @@
 //! rsl_rl's algorithm contract: what the trainer (rsl_rl's runner) calls, whichever on-policy
-//! algorithm learns. Another algorithm is one new file implementing this trait and one variant
-//! of `[train] algorithm`.
+//! algorithm learns. Another algorithm is one new file implementing this trait, one variant of
+//! `[train] algorithm` (`AlgorithmKind`) and its line in `registry.rs`.
 
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use super::checkpoint::CheckpointError;
-use super::ppo::{Ppo, PpoStats};
 use super::storage::Rollout;
-use crate::config::Config;
 use crate::models::ActorCritic;
 
-/// `[train] algorithm`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AlgorithmKind {
-    /// PPO as rsl_rl runs it (`[ppo]`).
-    #[default]
-    Ppo,
-}
-
-impl AlgorithmKind {
-    pub fn build(&self, config: &Config) -> Box<dyn OnPolicyAlgorithm> {
-        match self {
-            AlgorithmKind::Ppo => Box::new(Ppo::new(&config.ppo)),
-        }
-    }
-}
-
-/// What an algorithm keeps beyond the networks, for checkpoints.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AlgorithmState {
-    /// The optimizer's state (Adam's moments), serialized.
-    pub optimizer: Vec<u8>,
-    /// The learning rate after its schedule's adaptations.
-    pub learning_rate: f64,
-}
+/// Statistics of one iteration by name, in the order of their log columns.
+pub type NamedValues = Vec<(String, f64)>;
 
 pub trait OnPolicyAlgorithm {
     /// For step `t` of every env: sample actions for the policy inputs, store what the update
@@ -61,17 +35,22 @@ pub trait OnPolicyAlgorithm {
     /// Once the rewards are in the rollout: the returns and advantages the update learns from.
     fn compute_returns(&self, rollout: &mut Rollout);
 
-    /// The update of the policy and value function on the rollout.
+    /// The update of the policy and value function on the rollout, and its statistics by name
+    /// (the names of `stat_names`, in that order).
     fn update(
         &mut self,
         model: ActorCritic,
         rollout: &Rollout,
         device: &Device,
         rng: &mut ChaCha8Rng,
-    ) -> (ActorCritic, PpoStats);
+    ) -> (ActorCritic, NamedValues);
 
-    fn state(&self) -> AlgorithmState;
+    /// The names of `update`'s statistics: the algorithm's log columns.
+    fn stat_names(&self) -> Vec<String>;
+
+    /// What the algorithm keeps beyond the networks (its optimizer, its schedule), as bytes.
+    fn state(&self) -> Vec<u8>;
 
     /// Continues from `state`, read from the checkpoint `origin`.
-    fn restore(&mut self, state: AlgorithmState, origin: &Path) -> Result<(), CheckpointError>;
+    fn restore(&mut self, state: &[u8], origin: &Path) -> Result<(), CheckpointError>;
 }

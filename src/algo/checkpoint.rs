@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use super::episodes::EpisodeTracker;
 use super::normalizer::RunningNorm;
 use super::skills::Skills;
-use crate::config::Config;
+use crate::config::{Config, NOT_TRAINING};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -33,14 +33,13 @@ pub struct Checkpoint {
     pub wall_time_s: f64,
     /// The resolved config the run was trained with (TOML).
     pub config: String,
-    /// burn records of the actor-critic and the discriminators, and the optimizers' state.
+    /// The burn record of the actor-critic.
     pub model: Vec<u8>,
-    pub discriminators: Vec<u8>,
-    pub ppo_optimizer: Vec<u8>,
-    pub discriminator_optimizer: Vec<u8>,
-    pub learning_rate: f64,
+    /// `OnPolicyAlgorithm::state`: its optimizer and schedule.
+    pub algorithm: Vec<u8>,
+    /// `SkillObjective::state`: its networks, optimizers and normalizers.
+    pub objective: Vec<u8>,
     pub obs_norm: RunningNorm,
-    pub motion_norm: RunningNorm,
     pub rng: ChaCha8Rng,
     pub skills: Skills,
     pub episodes: EpisodeTracker,
@@ -62,29 +61,25 @@ pub struct PolicySnapshot {
 
 impl PolicySnapshot {
     pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
-        write_atomically(path, &bincode::serialize(self).expect("a policy serializes"))
+        write_atomically(
+            path,
+            POLICY_MAGIC,
+            &bincode::serialize(self).expect("a policy serializes"),
+        )
     }
 
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
-        read(path)
+        read(path, POLICY_MAGIC)
     }
 }
 
-/// Config fields a run may change when it is resumed: how long it trains, how often it saves,
-/// where and in which precision its numbers are computed, how it is evaluated. Any other change
-/// is refused by name.
-const RESUMABLE_CHANGES: [&str; 7] = [
-    "train.iterations:",
-    "train.checkpoint_every:",
-    "train.eval_every:",
-    "train.device:",
-    "train.precision:",
-    "env.num_threads:",
-    "eval.",
-];
+/// Config fields a run may change when it is resumed besides those that do not change training
+/// (`NOT_TRAINING`): how long it trains, where and in which precision its numbers are computed.
+/// Any other change is refused by name.
+const RESUMABLE_CHANGES: [&str; 3] = ["train.iterations:", "train.device:", "train.precision:"];
 
 /// Whether a run trained with `saved` may continue under `now`: the networks' shapes and the
-/// skill count must agree, and any other change beyond `RESUMABLE_CHANGES` needs `accept_changes`.
+/// skill count must agree, and any other change beyond `NOT_TRAINING` and `RESUMABLE_CHANGES` needs `accept_changes`.
 /// The error names the fields.
 pub fn check_resumable(saved: &Config, now: &Config, accept_changes: bool, origin: &Path) -> Result<(), String> {
     let mismatch = |what: &str, saved: String, now: String| {
@@ -120,7 +115,12 @@ pub fn check_resumable(saved: &Config, now: &Config, accept_changes: bool, origi
     let changed: Vec<String> = saved
         .changed_fields(now)
         .into_iter()
-        .filter(|f| !RESUMABLE_CHANGES.iter().any(|free| f.starts_with(free)))
+        .filter(|f| {
+            !NOT_TRAINING
+                .iter()
+                .chain(&RESUMABLE_CHANGES)
+                .any(|free| f.starts_with(free))
+        })
         .collect();
     if !changed.is_empty() && !accept_changes {
         return Err(format!(
@@ -175,10 +175,14 @@ pub fn load_optimizer(
         })
 }
 
-/// The file's first bytes: what it is and its format's version.
-const MAGIC: &[u8; 12] = b"modskill\0ck\x02";
-/// MAGIC, then the payload's length (u64) and its FNV-1a hash (u64), little-endian.
-const HEADER: usize = MAGIC.len() + 16;
+/// A file's first bytes: what it is and its format's version. Policies (policy.bin and the
+/// snapshots) keep the format they have had since the checksummed header; checkpoints took their
+/// third when the algorithm and the objective began to keep their own state.
+type Magic = [u8; 12];
+const POLICY_MAGIC: &Magic = b"modskill\0ck\x02";
+const CHECKPOINT_MAGIC: &Magic = b"modskill\0ck\x03";
+/// The magic, then the payload's length (u64) and its FNV-1a hash (u64), little-endian.
+const HEADER: usize = POLICY_MAGIC.len() + 16;
 
 /// FNV-1a, 64 bits: enough to tell a damaged file from a good one (not an adversarial one).
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -187,14 +191,14 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-fn write_atomically(path: &Path, payload: &[u8]) -> Result<(), CheckpointError> {
+fn write_atomically(path: &Path, magic: &Magic, payload: &[u8]) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     };
     let tmp = path.with_extension("tmp");
     let mut file = std::fs::File::create(&tmp).map_err(io)?;
-    file.write_all(MAGIC).map_err(io)?;
+    file.write_all(magic).map_err(io)?;
     file.write_all(&(payload.len() as u64).to_le_bytes()).map_err(io)?;
     file.write_all(&fnv1a(payload).to_le_bytes()).map_err(io)?;
     file.write_all(payload).map_err(io)?;
@@ -202,7 +206,7 @@ fn write_atomically(path: &Path, payload: &[u8]) -> Result<(), CheckpointError> 
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-fn read<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CheckpointError> {
+fn read<T: serde::de::DeserializeOwned>(path: &Path, magic: &Magic) -> Result<T, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
@@ -211,16 +215,23 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CheckpointErro
         path: path.to_path_buf(),
         message,
     };
-    if bytes.len() < HEADER || &bytes[..MAGIC.len()] != MAGIC {
+    if bytes.len() < HEADER || &bytes[..magic.len()] != magic {
+        let older = bytes.len() >= HEADER && magic == CHECKPOINT_MAGIC && &bytes[..magic.len()] == POLICY_MAGIC;
         return Err(CheckpointError::Format {
             path: path.to_path_buf(),
-            message: "it does not start with a modskill header (a damaged file, or one written by another \
-                      program or an older modskill)"
-                .into(),
+            message: if older {
+                "it is a checkpoint of an older modskill (whose discriminators and PPO state it held field by \
+                 field): it cannot be resumed by this one, only its policy.bin evaluated"
+                    .into()
+            } else {
+                "it does not start with a modskill header (a damaged file, or one written by another \
+                 program or an older modskill)"
+                    .into()
+            },
         });
     }
     let word = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
-    let (length, hash) = (word(MAGIC.len()), word(MAGIC.len() + 8));
+    let (length, hash) = (word(magic.len()), word(magic.len() + 8));
     let payload = &bytes[HEADER..];
     if payload.len() as u64 != length {
         return Err(damaged(format!(
@@ -241,11 +252,15 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CheckpointErro
 
 impl Checkpoint {
     pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
-        write_atomically(path, &bincode::serialize(self).expect("a checkpoint serializes"))
+        write_atomically(
+            path,
+            CHECKPOINT_MAGIC,
+            &bincode::serialize(self).expect("a checkpoint serializes"),
+        )
     }
 
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
-        read(path)
+        read(path, CHECKPOINT_MAGIC)
     }
 }
 

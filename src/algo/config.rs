@@ -3,11 +3,28 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::algorithm::AlgorithmKind;
 pub use super::device::DeviceKind;
 use super::device::BUILD_WITH_WGPU;
 use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch, Precision};
 use crate::validate::{check, ConfigError};
+
+/// `[train] algorithm`: the on-policy algorithm (built in `registry.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlgorithmKind {
+    /// PPO as rsl_rl runs it (`[ppo]`).
+    #[default]
+    Ppo,
+}
+
+/// `[skills] objective`: the skill-discovery objective that gives r^S (built in `registry.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectiveKind {
+    /// DIAYN with the discriminator set of `[discriminator]`: the paper's SD1–SD3 and MD (Eq. 6).
+    #[default]
+    Diayn,
+}
 
 /// The outer loop (`[train]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -245,6 +262,8 @@ impl PolicyConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SkillsConfig {
+    /// The objective whose reward r^S the skills are discovered by: `diayn` (the paper's).
+    pub objective: ObjectiveKind,
     /// N_k, the number of discrete skills (paper: 100).
     pub count: usize,
     /// Draw a new skill every this many policy steps as well as at each episode start
@@ -271,6 +290,7 @@ pub struct SkillsConfig {
 impl Default for SkillsConfig {
     fn default() -> Self {
         Self {
+            objective: ObjectiveKind::Diayn,
             count: 100,
             resample_every: 0,
             skill_weight: 1.0,

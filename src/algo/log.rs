@@ -1,8 +1,113 @@
-//! The per-iteration metrics log: one CSV row per iteration, appended as training goes.
+//! The per-iteration metrics log: what one iteration measured, its columns, and the CSV file they
+//! are appended to as training goes.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
+
+use super::algorithm::NamedValues;
+
+/// What one iteration measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationStats {
+    pub iteration: usize,
+    pub env_steps: u64,
+    pub wall_time_s: f64,
+    /// Means over recent finished episodes: total return, skill-reward sum, each weighted
+    /// regularization term's sum, length in steps. None until an episode has finished.
+    pub episode: Option<(Vec<f64>, f64)>,
+    /// Mean r^S per step of this rollout.
+    pub skill_reward: f64,
+    /// The skill objective's statistics (a discriminator's accuracy and loss, …).
+    pub objective: NamedValues,
+    /// The algorithm's statistics (PPO's losses, KL, learning rate, action std, …).
+    pub algorithm: NamedValues,
+    pub falls: usize,
+    pub timeouts: usize,
+    pub divergence_resets: u64,
+    pub rollout_steps_per_s: f64,
+    pub update_steps_per_s: f64,
+    pub total_steps_per_s: f64,
+}
+
+impl IterationStats {
+    /// The objective's or the algorithm's statistic `name`.
+    pub fn value(&self, name: &str) -> Option<f64> {
+        self.objective
+            .iter()
+            .chain(&self.algorithm)
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| *v)
+    }
+
+    /// The first quantity of this iteration that is NaN or infinite, by its column's name.
+    pub fn first_non_finite(&self) -> Option<String> {
+        let skill = ("skill_reward_per_step".to_string(), self.skill_reward);
+        self.algorithm
+            .iter()
+            .chain(std::iter::once(&skill))
+            .chain(&self.objective)
+            .find(|(_, v)| !v.is_finite())
+            .map(|(name, v)| format!("{name} ({v})"))
+    }
+}
+
+/// One log row: every column's name beside its value (None where there is none yet, e.g. the
+/// episode means before the first episode has ended).
+pub fn log_fields(s: &IterationStats, reward_terms: &[&str]) -> Vec<(String, Option<f64>)> {
+    let mut fields: Vec<(String, Option<f64>)> = vec![
+        ("iteration".into(), Some(s.iteration as f64)),
+        ("env_steps".into(), Some(s.env_steps as f64)),
+        ("wall_time_s".into(), Some(s.wall_time_s)),
+    ];
+    let episode = |i: usize| s.episode.as_ref().map(|(means, _)| means[i]);
+    fields.push(("episode_return".into(), episode(0)));
+    fields.push(("episode_skill_reward".into(), episode(1)));
+    for (t, term) in reward_terms.iter().enumerate() {
+        fields.push((format!("episode_{term}"), episode(2 + t)));
+    }
+    fields.push(("episode_length".into(), s.episode.as_ref().map(|(_, length)| *length)));
+    fields.push(("skill_reward_per_step".into(), Some(s.skill_reward)));
+    for (name, value) in s.objective.iter().chain(&s.algorithm) {
+        fields.push((name.clone(), Some(*value)));
+    }
+    for (name, value) in [
+        ("falls", s.falls as f64),
+        ("timeouts", s.timeouts as f64),
+        ("divergence_resets", s.divergence_resets as f64),
+        ("rollout_steps_per_s", s.rollout_steps_per_s),
+        ("update_steps_per_s", s.update_steps_per_s),
+        ("total_steps_per_s", s.total_steps_per_s),
+    ] {
+        fields.push((name.into(), Some(value)));
+    }
+    fields
+}
+
+/// The names of the log's columns for an env with these reward terms, an objective and an
+/// algorithm with these statistics: those of `log_fields`.
+pub fn log_columns(reward_terms: &[&str], objective: &[String], algorithm: &[String]) -> Vec<String> {
+    let zeros = |names: &[String]| names.iter().map(|n| (n.clone(), 0.0)).collect();
+    let template = IterationStats {
+        iteration: 0,
+        env_steps: 0,
+        wall_time_s: 0.0,
+        episode: None,
+        skill_reward: 0.0,
+        objective: zeros(objective),
+        algorithm: zeros(algorithm),
+        falls: 0,
+        timeouts: 0,
+        divergence_resets: 0,
+        rollout_steps_per_s: 0.0,
+        update_steps_per_s: 0.0,
+        total_steps_per_s: 0.0,
+    };
+    log_fields(&template, reward_terms)
+        .into_iter()
+        .map(|(name, _)| name)
+        .collect()
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {

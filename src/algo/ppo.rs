@@ -7,13 +7,15 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-use super::algorithm::{AlgorithmState, OnPolicyAlgorithm};
+use super::algorithm::{NamedValues, OnPolicyAlgorithm};
 use super::checkpoint::{load_optimizer, optimizer_bytes, CheckpointError};
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
 use super::storage::Rollout;
+use super::tensors::{gather_rows, tensor1, tensor2, to_vec};
 use crate::models::{gaussian_kl, gaussian_log_prob_cpu, sample_gaussian, ActorCritic};
 
 /// Means over the minibatches of one update.
@@ -26,34 +28,49 @@ pub struct PpoStats {
     pub grad_norm: f64,
     /// The learning rate after the update's adaptations.
     pub learning_rate: f64,
+    /// The policy's action std during the rollout, averaged over the actions.
+    pub action_std: f64,
+}
+
+impl PpoStats {
+    /// The log's columns, in order.
+    const NAMES: [&'static str; 7] = [
+        "policy_loss",
+        "value_loss",
+        "entropy",
+        "kl",
+        "learning_rate",
+        "action_std",
+        "grad_norm",
+    ];
+
+    fn named(&self) -> NamedValues {
+        let values = [
+            self.policy_loss,
+            self.value_loss,
+            self.entropy,
+            self.kl,
+            self.learning_rate,
+            self.action_std,
+            self.grad_norm,
+        ];
+        Self::NAMES.iter().map(|n| n.to_string()).zip(values).collect()
+    }
+}
+
+/// What PPO keeps in a checkpoint besides the networks.
+#[derive(Serialize, Deserialize)]
+struct PpoState {
+    /// Adam's moments, serialized by burn.
+    optimizer: Vec<u8>,
+    /// The learning rate after the adaptive schedule's steps.
+    learning_rate: f64,
 }
 
 pub struct Ppo {
     pub config: PpoConfig,
     pub optimizer: ModuleOptimizer,
     pub learning_rate: f64,
-}
-
-/// Rows `ids` of a row-major buffer of width `width`.
-pub fn gather_rows(data: &[f32], width: usize, ids: &[usize]) -> Vec<f32> {
-    let mut out = Vec::with_capacity(ids.len() * width);
-    for &i in ids {
-        out.extend_from_slice(&data[i * width..(i + 1) * width]);
-    }
-    out
-}
-
-pub fn tensor2(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
-}
-
-fn to_vec<const D: usize>(x: Tensor<D>) -> Vec<f32> {
-    x.into_data().try_into_vec::<f32>().expect("the policy computes in f32")
-}
-
-pub fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
-    let n = data.len();
-    Tensor::from_data(TensorData::new(data, [n]), device)
 }
 
 /// Normalizes the advantages to zero mean and unit std over the whole batch.
@@ -169,7 +186,7 @@ impl OnPolicyAlgorithm for Ppo {
         rollout: &Rollout,
         device: &Device,
         rng: &mut ChaCha8Rng,
-    ) -> (ActorCritic, PpoStats) {
+    ) -> (ActorCritic, NamedValues) {
         let c = self.config.clone();
         let n = rollout.len();
         let size = n / c.minibatches;
@@ -232,8 +249,13 @@ impl OnPolicyAlgorithm for Ppo {
             kl: sums.kl / count,
             grad_norm: sums.grad_norm / count,
             learning_rate: self.learning_rate,
+            action_std: rollout.std.iter().map(|&s| s as f64).sum::<f64>() / rollout.std.len() as f64,
         };
-        (model, stats)
+        (model, stats.named())
+    }
+
+    fn stat_names(&self) -> Vec<String> {
+        PpoStats::NAMES.iter().map(|n| n.to_string()).collect()
     }
 
     /// GAE(γ, λ), then the advantages normalized over the batch when so configured.
@@ -244,14 +266,19 @@ impl OnPolicyAlgorithm for Ppo {
         }
     }
 
-    fn state(&self) -> AlgorithmState {
-        AlgorithmState {
+    fn state(&self) -> Vec<u8> {
+        let state = PpoState {
             optimizer: optimizer_bytes(&self.optimizer),
             learning_rate: self.learning_rate,
-        }
+        };
+        bincode::serialize(&state).expect("PPO's state serializes")
     }
 
-    fn restore(&mut self, state: AlgorithmState, origin: &Path) -> Result<(), CheckpointError> {
+    fn restore(&mut self, state: &[u8], origin: &Path) -> Result<(), CheckpointError> {
+        let state: PpoState = bincode::deserialize(state).map_err(|e| CheckpointError::Format {
+            path: origin.to_path_buf(),
+            message: format!("PPO's state: {e}"),
+        })?;
         self.optimizer = load_optimizer(state.optimizer, self.config.adam_epsilon, "PPO optimizer", origin)?;
         self.learning_rate = state.learning_rate;
         Ok(())

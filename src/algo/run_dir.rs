@@ -1,8 +1,12 @@
-//! The files of a run folder: where training writes and evaluation reads.
+//! The files of a run folder, where training writes and evaluation reads, and the rules that
+//! keep them whole: the previous checkpoint kept beside the last, a missing last one resumed
+//! from the previous, a log without its checkpoint never overwritten, one trainer at a time.
 
 use std::fs::File;
 use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
+
+use super::checkpoint::{Checkpoint, CheckpointError};
 
 /// The files of a run folder.
 pub struct RunDir {
@@ -61,6 +65,79 @@ impl RunDir {
             .collect();
         found.sort();
         found
+    }
+}
+
+impl RunDir {
+    /// Keeps the last checkpoint as checkpoint.prev.bin before the next replaces it, while
+    /// checkpoint.bin itself never goes missing: a hard link (a copy where links are not to be
+    /// had), then the atomic replacement of checkpoint.bin.
+    pub fn keep_previous_checkpoint(&self) -> Result<(), CheckpointError> {
+        let (last, previous) = (self.checkpoint(), self.previous_checkpoint());
+        if !last.exists() {
+            return Ok(());
+        }
+        let io = |source| CheckpointError::Io {
+            path: previous.clone(),
+            source,
+        };
+        match std::fs::remove_file(&previous) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(e)),
+            _ => {}
+        }
+        if std::fs::hard_link(&last, &previous).is_err() {
+            std::fs::copy(&last, &previous).map_err(io)?;
+        }
+        Ok(())
+    }
+
+    /// The checkpoint a run continues from: its own or, when it is missing (a folder of an older
+    /// build, which moved it aside before writing the next), the previous one.
+    pub fn checkpoint_to_resume(&self) -> Option<PathBuf> {
+        if self.checkpoint().exists() {
+            return Some(self.checkpoint());
+        }
+        let previous = self.previous_checkpoint();
+        previous.exists().then(|| {
+            eprintln!(
+                "note: {} is missing: resuming from {}",
+                self.checkpoint().display(),
+                previous.display()
+            );
+            previous
+        })
+    }
+
+    /// What to tell about a checkpoint that cannot be read: the previous one offered when that
+    /// one is intact (Ok, the message), or the error itself.
+    pub fn offer_previous(&self, error: CheckpointError) -> Result<String, CheckpointError> {
+        match Checkpoint::load(&self.previous_checkpoint()) {
+            Ok(previous) => Ok(format!(
+                "{error}. The previous checkpoint {} is intact (iteration {}): move it over {} to resume from there",
+                self.previous_checkpoint().display(),
+                previous.iteration,
+                self.checkpoint().display()
+            )),
+            Err(_) => Err(error),
+        }
+    }
+
+    /// A log of trained iterations without the checkpoint to continue them (lost with an ignored
+    /// file, or never written before a hard kill) is not overwritten by a fresh start.
+    pub fn refuse_orphaned_log(&self) -> Result<(), String> {
+        let Ok(text) = std::fs::read_to_string(self.log()) else {
+            return Ok(());
+        };
+        let iterations = text.lines().skip(1).filter(|line| !line.trim().is_empty()).count();
+        if iterations == 0 {
+            return Ok(());
+        }
+        Err(format!(
+            "{} logs {iterations} trained iterations but has no {} to continue them from: move the folder \
+             aside (or delete it) to train this run again from scratch, or use --retrain in an ablation",
+            self.log().display(),
+            self.checkpoint().display()
+        ))
     }
 }
 

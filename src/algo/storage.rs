@@ -19,6 +19,8 @@ pub struct Rollout {
     pub std: Vec<f32>,
     pub log_probs: Vec<f32>,
     pub values: Vec<f32>,
+    /// o^m before each step, raw: T·N × d_motion.
+    pub motion_before: Vec<f32>,
     /// o^m that each action led to, raw (what the discriminators score): T·N × d_motion.
     pub motion: Vec<f32>,
     pub skills: Vec<usize>,
@@ -61,6 +63,7 @@ impl Rollout {
             std: vec![1.0; d_action],
             log_probs: vec![0.0; n],
             values: vec![0.0; n],
+            motion_before: vec![0.0; n * d_motion],
             motion: vec![0.0; n * d_motion],
             skills: vec![0; n],
             regularization: vec![0.0; n],
@@ -76,6 +79,12 @@ impl Rollout {
             advantages: vec![0.0; n],
             returns: vec![0.0; n],
         }
+    }
+
+    /// Every env's o^m before step `t`.
+    pub fn record_motion_before(&mut self, t: usize, motion: &[f32]) {
+        let (n, d_m) = (self.envs, self.d_motion);
+        self.motion_before[t * n * d_m..(t + 1) * n * d_m].copy_from_slice(motion);
     }
 
     /// The env's answer to step `t`: o^m reached, how each episode ended, and each reward term

@@ -1,14 +1,16 @@
-//! The MOD-Skill training loop, the paper's Algorithm 1, over any `VecEnv`:
+//! The MOD-Skill training loop, the paper's Algorithm 1, over any `VecEnv`, any skill objective
+//! and any on-policy algorithm; it only wires them:
 //!
 //! ```text
 //! for each iteration:
-//!     for T steps: a_t ~ π(o^p_t, k); step the envs; store (o^m_{t+1}, o^p_t, k)    (lines 5–11)
-//!     r^S = (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k);  r = ω^S r^S + ω^R r^R       (Eqs. 7, 3)
-//!     GAE; then for each minibatch: update the discriminators (cross-entropy)
-//!     and the policy and value function (PPO)                                      (lines 12–16)
+//!     for T steps: a_t ~ π(o^p_t, k); step the envs; store (o^m_t, o^m_{t+1}, o^p_t, k)   (lines 5–11)
+//!     r^S from the objective (DIAYN: (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k), Eq. 6);
+//!     r = ω^S r^S + ω^R r^R (Eq. 3)
+//!     GAE; the objective learns (DIAYN: each discriminator's cross-entropy), then the
+//!     policy and value function (PPO)                                              (lines 12–16)
 //! ```
 
-use burn::module::{Module, ModuleVisitor, Param};
+use burn::module::Module;
 use burn::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -17,22 +19,20 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use super::algorithm::{AlgorithmState, OnPolicyAlgorithm};
-use super::checkpoint::{
-    check_resumable, load_module, load_optimizer, module_bytes, optimizer_bytes, Checkpoint, CheckpointError,
-    PolicySnapshot,
-};
+use super::algorithm::{NamedValues, OnPolicyAlgorithm};
+use super::checkpoint::{check_resumable, load_module, module_bytes, Checkpoint, CheckpointError, PolicySnapshot};
 use super::episodes::EpisodeTracker;
-use super::log::{LogError, MetricsLog};
+use super::log::{log_columns, log_fields, IterationStats, LogError, MetricsLog};
 use super::normalizer::RunningNorm;
+use super::objective::{SkillObjective, Transitions};
 use super::policy_input::PolicyInput;
-use super::ppo::PpoStats;
 use super::run_dir::{RunDir, TrainingLock};
-use super::skills::{judge_batch, skill_reward, DiscriminatorStats, DiscriminatorTrainer, RewardMix, Skills};
+use super::skills::{RewardMix, Skills};
 use super::storage::Rollout;
+use super::tensors::first_non_finite;
 use crate::config::{Config, ConfigError};
-use crate::envs::{EnvError, VecEnv};
-use crate::models::{ActorCritic, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig};
+use crate::envs::{EnvError, ObsLayout, VecEnv};
+use crate::models::{ActorCritic, ActorCriticConfig};
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -63,56 +63,6 @@ pub enum TrainError {
     },
 }
 
-impl IterationStats {
-    /// The first quantity of this iteration that is NaN or infinite, by name.
-    pub fn first_non_finite(&self) -> Option<String> {
-        let p = &self.ppo;
-        let named = [
-            ("the policy loss", p.policy_loss),
-            ("the value loss", p.value_loss),
-            ("the entropy", p.entropy),
-            ("the KL divergence", p.kl),
-            ("the gradient norm", p.grad_norm),
-            ("the learning rate", p.learning_rate),
-            ("the action std", self.action_std),
-            ("the skill reward", self.skill_reward),
-        ];
-        let discriminators = self.discriminators.loss.iter().enumerate();
-        named
-            .iter()
-            .find(|(_, v)| !v.is_finite())
-            .map(|(name, v)| format!("{name} ({v})"))
-            .or_else(|| {
-                discriminators
-                    .clone()
-                    .find(|(_, v)| !v.is_finite())
-                    .map(|(i, v)| format!("discriminator {i}'s loss ({v})"))
-            })
-    }
-}
-
-/// What one iteration measured.
-#[derive(Debug, Clone, PartialEq)]
-pub struct IterationStats {
-    pub iteration: usize,
-    pub env_steps: u64,
-    pub wall_time_s: f64,
-    /// Means over recent finished episodes: total return, skill-reward sum, each weighted
-    /// regularization term's sum, length in steps. None until an episode has finished.
-    pub episode: Option<(Vec<f64>, f64)>,
-    pub discriminators: DiscriminatorStats,
-    pub ppo: PpoStats,
-    pub action_std: f64,
-    /// Mean r^S per step of this rollout.
-    pub skill_reward: f64,
-    pub falls: usize,
-    pub timeouts: usize,
-    pub divergence_resets: u64,
-    pub rollout_steps_per_s: f64,
-    pub update_steps_per_s: f64,
-    pub total_steps_per_s: f64,
-}
-
 pub struct Trainer<E: VecEnv> {
     config: Config,
     env: E,
@@ -120,23 +70,21 @@ pub struct Trainer<E: VecEnv> {
     term_weights: Vec<f64>,
     device: Device,
     model_config: ActorCriticConfig,
-    disc_config: DiscriminatorSetConfig,
     model: ActorCritic,
-    discriminators: DiscriminatorSet,
     /// PPO, or whichever on-policy algorithm `[train] algorithm` names.
     algorithm: Box<dyn OnPolicyAlgorithm>,
-    disc_trainer: DiscriminatorTrainer,
+    /// The paper's discriminators, or whichever objective `[skills] objective` names: r^S.
+    objective: Box<dyn SkillObjective>,
     /// [normalize(o^p), one_hot(k)], with the running normalizer of o^p.
     input: PolicyInput,
-    motion_norm: RunningNorm,
     rng: ChaCha8Rng,
     skills: Skills,
     episodes: EpisodeTracker,
     /// The current o^p of every env.
     obs: Vec<f32>,
+    /// The current o^m of every env: what the next transition starts from.
+    motion: Vec<f32>,
     rollout: Rollout,
-    /// The discriminators' view of the rollout's o^m (normalized or raw).
-    disc_input: Vec<f32>,
     iteration: usize,
     env_steps: u64,
     wall_time_s: f64,
@@ -145,7 +93,21 @@ pub struct Trainer<E: VecEnv> {
 
 impl<E: VecEnv> Trainer<E> {
     /// A fresh run. `term_weights` weighs the env's reward terms into r^R.
-    pub fn new(config: &Config, mut env: E, term_weights: Vec<f64>) -> Result<Self, TrainError> {
+    pub fn new(config: &Config, env: E, term_weights: Vec<f64>) -> Result<Self, TrainError> {
+        Self::with_objective(config, env, term_weights, |motion, draw, device| {
+            config.skills.objective.build(config, motion, draw, device)
+        })
+    }
+
+    /// A fresh run with the skill objective `make` builds (for the env's o^m layout, its networks
+    /// drawn on the first device, after the policy's, and trained on the second): an objective
+    /// of one's own, outside `[skills] objective`.
+    pub fn with_objective(
+        config: &Config,
+        mut env: E,
+        term_weights: Vec<f64>,
+        make: impl FnOnce(&ObsLayout, &Device, &Device) -> Result<Box<dyn SkillObjective>, ConfigError>,
+    ) -> Result<Self, TrainError> {
         config.validate()?;
         if term_weights.len() != env.reward_terms().len() {
             return Err(TrainError::Mismatch(format!(
@@ -163,38 +125,32 @@ impl<E: VecEnv> Trainer<E> {
             eprintln!("note: [train] precision = \"bf16\" needs AVX-512-BF16, which this CPU lacks: computing in f32");
         }
         let model_config = config.policy.model(d_obs, n_k, d_action).with_precision(precision);
-        let columns = config.discriminator.resolve(env.motion_layout())?;
-        let disc_config = DiscriminatorSetConfig::new(columns, n_k)
-            .with_hidden(config.discriminator.hidden.clone())
-            .with_activation(config.policy.activation)
-            .with_precision(precision);
-        let (model, discriminators) = {
+        let (model, objective) = {
             // burn draws parameters from one stream per backend, shared by the process, and
-            // lazily: seed it and draw everything now, in a fixed order, holding the stream.
-            // They are drawn on flex whatever the device, so a seed gives the same initial
-            // networks on every backend.
+            // lazily: seed it and draw everything now, in a fixed order (the policy's, then the
+            // objective's), holding the stream. They are drawn on flex whatever the device, so a
+            // seed gives the same initial networks on every backend.
             static PARAMETER_STREAM: Mutex<()> = Mutex::new(());
             let _held = PARAMETER_STREAM.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
             let draw = Device::flex().autodiff();
             draw.seed(config.seed);
             let model = model_config.init(&draw);
-            let discriminators = disc_config.init(&draw);
-            let _ = (model.clone().into_record(), discriminators.clone().into_record());
-            (model.fork(&device), discriminators.fork(&device))
+            let _ = model.clone().into_record();
+            let objective = make(env.motion_layout(), &draw, &device)?;
+            (model.fork(&device), objective)
         };
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(u64::MAX); // apart from the envs' streams
         let skills = Skills::new(n, n_k, config.skills.resample_every, &mut rng);
-        let obs = env.reset().obs_policy.clone();
+        let first = env.reset();
+        let (obs, motion) = (first.obs_policy.clone(), first.obs_motion.clone());
         let n_terms = env.reward_terms().len();
         Ok(Self {
             rollout: Rollout::new(config.train.steps_per_env, n, d_obs + n_k, d_action, d_motion, n_terms),
-            disc_input: Vec::new(),
             episodes: EpisodeTracker::new(n, 2 + n_terms),
             input: PolicyInput::new(RunningNorm::new(d_obs), config.policy.normalize_observations, n_k),
-            motion_norm: RunningNorm::new(d_motion),
             algorithm: config.train.algorithm.build(config),
-            disc_trainer: DiscriminatorTrainer::new(&config.discriminator, config.ppo.adam_epsilon),
+            objective,
             term_weights: term_weights
                 .iter()
                 .map(|w| w * config.skills.regularization_weight)
@@ -203,12 +159,11 @@ impl<E: VecEnv> Trainer<E> {
             env,
             device,
             model_config,
-            disc_config,
             model,
-            discriminators,
             rng,
             skills,
             obs,
+            motion,
             iteration: 0,
             env_steps: 0,
             wall_time_s: 0.0,
@@ -224,8 +179,8 @@ impl<E: VecEnv> Trainer<E> {
         &self.model
     }
 
-    pub fn discriminators(&self) -> &DiscriminatorSet {
-        &self.discriminators
+    pub fn objective(&self) -> &dyn SkillObjective {
+        self.objective.as_ref()
     }
 
     pub fn env(&self) -> &E {
@@ -236,10 +191,6 @@ impl<E: VecEnv> Trainer<E> {
         &self.input
     }
 
-    pub fn motion_norm(&self) -> &RunningNorm {
-        &self.motion_norm
-    }
-
     /// One iteration of Algorithm 1.
     pub fn train_iteration(&mut self) -> Result<IterationStats, TrainError> {
         let start = Instant::now();
@@ -247,10 +198,10 @@ impl<E: VecEnv> Trainer<E> {
         let rollout_time = start.elapsed().as_secs_f64();
 
         let update_start = Instant::now();
-        let discriminators = self.assign_rewards();
+        let objective = self.assign_rewards();
         self.algorithm.compute_returns(&mut self.rollout);
-        self.train_discriminators();
-        let ppo = self.update_policy();
+        self.train_objective();
+        let algorithm = self.update_policy();
         let update_time = update_start.elapsed().as_secs_f64();
 
         self.iteration += 1;
@@ -259,16 +210,14 @@ impl<E: VecEnv> Trainer<E> {
         let total_time = start.elapsed().as_secs_f64();
         self.wall_time_s += total_time;
         let skill_reward = self.rollout.skill_rewards.iter().map(|&r| r as f64).sum::<f64>() / samples as f64;
-        let action_std = self.rollout.std.iter().map(|&s| s as f64).sum::<f64>() / self.rollout.std.len() as f64;
         Ok(IterationStats {
             iteration: self.iteration,
             env_steps: self.env_steps,
             wall_time_s: self.wall_time_s,
             episode: self.episodes.means(),
-            discriminators,
-            ppo,
-            action_std,
             skill_reward,
+            objective,
+            algorithm,
             falls,
             timeouts,
             divergence_resets: self.env.divergence_resets(),
@@ -296,6 +245,7 @@ impl<E: VecEnv> Trainer<E> {
                 self.input.obs_norm.update(&self.obs, self.input.obs_dims());
             }
             let inputs = self.inputs_of(&self.obs, &all_envs);
+            self.rollout.record_motion_before(t, &self.motion);
             let actions = self.algorithm.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
             let step = self.env.step(actions)?;
             self.rollout.record_env_step(t, step, &self.term_weights);
@@ -309,6 +259,7 @@ impl<E: VecEnv> Trainer<E> {
             let cut: Vec<usize> = (0..n).filter(|&i| step.truncated[i] || switched[i]).collect();
             let cut_inputs = inputs_of(&self.input, &self.skills, &step.final_obs_policy, &cut);
             self.obs.copy_from_slice(&step.obs_policy);
+            self.motion.copy_from_slice(&step.obs_motion);
             self.rollout.switched[t * n..(t + 1) * n].copy_from_slice(&switched);
             self.algorithm
                 .process_step(&policy, t, &cut, cut_inputs, &mut self.rollout);
@@ -319,56 +270,36 @@ impl<E: VecEnv> Trainer<E> {
         Ok((falls, timeouts))
     }
 
-    /// Eq. 6 scored by the discriminators in one batched pass per discriminator, then Eq. 3.
-    fn assign_rewards(&mut self) -> DiscriminatorStats {
-        let d_m = self.rollout.d_motion;
-        self.disc_input = if self.config.discriminator.normalize_input {
-            self.motion_norm.update(&self.rollout.motion, d_m);
-            let mut out = vec![0.0; self.rollout.motion.len()];
-            for (row, x) in out.chunks_mut(d_m).zip(self.rollout.motion.chunks(d_m)) {
-                self.motion_norm.normalize_into(x, row);
-            }
-            out
-        } else {
-            self.rollout.motion.clone()
+    /// The objective's r^S of every transition (Eq. 6 for DIAYN), then Eq. 3.
+    fn assign_rewards(&mut self) -> NamedValues {
+        let r = &self.rollout;
+        let transitions = Transitions {
+            before: &r.motion_before,
+            after: &r.motion,
+            d_motion: r.d_motion,
+            skills: &r.skills,
         };
         let plain = self.device.clone().without_autodiff();
-        let (log_q, stats) = judge_batch(
-            &self.discriminators.valid(),
-            &self.disc_input,
-            d_m,
-            &self.rollout.skills,
-            &plain,
-        );
-        let r = &mut self.rollout;
-        r.skill_rewards = skill_reward(&log_q, self.skills.count());
-        let mix = RewardMix::new(&self.config.skills, self.env.step_dt());
-        let n_terms = self.term_weights.len();
-        for k in 0..r.len() {
-            if r.diverged[k] {
-                r.skill_rewards[k] = 0.0;
-            }
-            let skill = mix.skill_weight * r.skill_rewards[k] as f64;
-            let fell = r.terminated[k] && !r.diverged[k];
-            r.rewards[k] = mix.total(skill, r.regularization[k] as f64, fell) as f32;
-            let terms = r.terms[k * n_terms..(k + 1) * n_terms].iter().map(|&x| x as f64);
-            let values = [r.rewards[k] as f64, skill].into_iter().chain(terms);
-            self.episodes.add(k % r.envs, values, r.terminated[k] || r.truncated[k]);
-        }
+        let (skill_rewards, stats) = self.objective.reward(&transitions, &plain);
+        self.rollout.skill_rewards = skill_rewards;
+        RewardMix::new(&self.config.skills, self.env.step_dt()).apply(&mut self.rollout, &mut self.episodes);
         stats
     }
 
-    /// Algorithm 1, line 14: cross-entropy on this rollout's (o^m, k).
-    fn train_discriminators(&mut self) {
-        let set = self.discriminators.clone();
-        let (input, skills, d_m) = (&self.disc_input, &self.rollout.skills, self.rollout.d_motion);
-        self.discriminators = self
-            .disc_trainer
-            .train(set, input, d_m, skills, &self.device, &mut self.rng);
+    /// Algorithm 1, line 14: the objective learns from this rollout.
+    fn train_objective(&mut self) {
+        let r = &self.rollout;
+        let transitions = Transitions {
+            before: &r.motion_before,
+            after: &r.motion,
+            d_motion: r.d_motion,
+            skills: &r.skills,
+        };
+        self.objective.train(&transitions, &self.device, &mut self.rng);
     }
 
     /// Algorithm 1, line 15.
-    fn update_policy(&mut self) -> PpoStats {
+    fn update_policy(&mut self) -> NamedValues {
         let model = self.model.clone();
         let (model, stats) = self.algorithm.update(model, &self.rollout, &self.device, &mut self.rng);
         self.model = model;
@@ -377,19 +308,15 @@ impl<E: VecEnv> Trainer<E> {
 
     /// Everything needed to continue exactly from here.
     pub fn checkpoint(&self) -> Checkpoint {
-        let algorithm = self.algorithm.state();
         Checkpoint {
             iteration: self.iteration,
             env_steps: self.env_steps,
             wall_time_s: self.wall_time_s,
             config: self.config.to_toml(),
             model: module_bytes(&self.model),
-            discriminators: module_bytes(&self.discriminators),
-            ppo_optimizer: algorithm.optimizer,
-            discriminator_optimizer: optimizer_bytes(&self.disc_trainer.optimizer),
-            learning_rate: algorithm.learning_rate,
+            algorithm: self.algorithm.state(),
+            objective: self.objective.state(),
             obs_norm: self.input.obs_norm.clone(),
-            motion_norm: self.motion_norm.clone(),
             rng: self.rng.clone(),
             skills: self.skills.clone(),
             episodes: self.episodes.clone(),
@@ -410,7 +337,7 @@ impl<E: VecEnv> Trainer<E> {
 
     /// Continues from `checkpoint`, refusing one whose architecture differs from this run's.
     /// Let `restore` continue from a checkpoint trained with other config values than this
-    /// trainer's (beyond `RESUMABLE_CHANGES`), with this trainer's.
+    /// trainer's (beyond the resumable changes), with this trainer's.
     pub fn accept_config_changes(&mut self) {
         self.accept_config_changes = true;
     }
@@ -432,27 +359,10 @@ impl<E: VecEnv> Trainer<E> {
             "actor-critic",
             origin,
         )?;
-        self.discriminators = load_module(
-            self.disc_config.init(&self.device),
-            checkpoint.discriminators,
-            "discriminators",
-            origin,
-        )?;
-        let epsilon = self.config.ppo.adam_epsilon;
-        let algorithm = AlgorithmState {
-            optimizer: checkpoint.ppo_optimizer,
-            learning_rate: checkpoint.learning_rate,
-        };
-        self.algorithm.restore(algorithm, origin)?;
-        self.disc_trainer.optimizer = load_optimizer(
-            checkpoint.discriminator_optimizer,
-            epsilon,
-            "discriminator optimizer",
-            origin,
-        )?;
-        self.env.restore(&checkpoint.env)?;
+        self.algorithm.restore(&checkpoint.algorithm, origin)?;
+        self.objective.restore(&checkpoint.objective, origin)?;
+        self.motion = self.env.restore(&checkpoint.env)?.obs_motion.clone();
         self.input.obs_norm = checkpoint.obs_norm;
-        self.motion_norm = checkpoint.motion_norm;
         self.rng = checkpoint.rng;
         self.skills = checkpoint.skills;
         self.skills.set_resample_every(self.config.skills.resample_every);
@@ -470,113 +380,12 @@ fn inputs_of(input: &PolicyInput, skills: &Skills, obs: &[f32], envs: &[usize]) 
     input.rows(obs, envs.iter().map(|&i| (i, skills.current[i])))
 }
 
-/// Finds the first parameter tensor holding a NaN or an infinity.
-struct NonFinite {
-    found: Option<String>,
-}
-
-impl ModuleVisitor for NonFinite {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        if self.found.is_none() {
-            let value = param.val();
-            let bad = value.clone().is_nan().any().into_scalar() || value.is_inf().any().into_scalar();
-            if bad {
-                self.found = Some(format!("parameter {:?} of shape {:?}", param.id, param.shape()));
-            }
-        }
-    }
-}
-
 impl<E: VecEnv> Trainer<E> {
-    /// The first network parameter (of the actor-critic or a discriminator) that is not finite.
+    /// The first network parameter (of the actor-critic or the objective) that is not finite.
     pub fn non_finite_parameters(&self) -> Option<String> {
-        let mut visitor = NonFinite { found: None };
-        self.model.visit(&mut visitor);
-        let policy = visitor.found.take().map(|p| format!("the actor-critic's {p}"));
-        self.discriminators.visit(&mut visitor);
-        policy.or(visitor.found.map(|p| format!("a discriminator's {p}")))
-    }
-}
-
-/// One log row: every column's name beside its value (None where there is none yet, e.g. the
-/// episode means before the first episode has ended).
-pub fn log_fields(s: &IterationStats, reward_terms: &[&str]) -> Vec<(String, Option<f64>)> {
-    let mut fields: Vec<(String, Option<f64>)> = vec![
-        ("iteration".into(), Some(s.iteration as f64)),
-        ("env_steps".into(), Some(s.env_steps as f64)),
-        ("wall_time_s".into(), Some(s.wall_time_s)),
-    ];
-    let episode = |i: usize| s.episode.as_ref().map(|(means, _)| means[i]);
-    fields.push(("episode_return".into(), episode(0)));
-    fields.push(("episode_skill_reward".into(), episode(1)));
-    for (t, term) in reward_terms.iter().enumerate() {
-        fields.push((format!("episode_{term}"), episode(2 + t)));
-    }
-    fields.push(("episode_length".into(), s.episode.as_ref().map(|(_, length)| *length)));
-    fields.push(("skill_reward_per_step".into(), Some(s.skill_reward)));
-    for (i, (acc, loss)) in s.discriminators.accuracy.iter().zip(&s.discriminators.loss).enumerate() {
-        fields.push((format!("disc{i}_accuracy"), Some(*acc)));
-        fields.push((format!("disc{i}_loss"), Some(*loss)));
-    }
-    let p = &s.ppo;
-    for (name, value) in [
-        ("policy_loss", p.policy_loss),
-        ("value_loss", p.value_loss),
-        ("entropy", p.entropy),
-        ("kl", p.kl),
-        ("learning_rate", p.learning_rate),
-        ("action_std", s.action_std),
-        ("grad_norm", p.grad_norm),
-        ("falls", s.falls as f64),
-        ("timeouts", s.timeouts as f64),
-        ("divergence_resets", s.divergence_resets as f64),
-        ("rollout_steps_per_s", s.rollout_steps_per_s),
-        ("update_steps_per_s", s.update_steps_per_s),
-        ("total_steps_per_s", s.total_steps_per_s),
-    ] {
-        fields.push((name.into(), Some(value)));
-    }
-    fields
-}
-
-/// The names of the log's columns for an env with these reward terms and this many
-/// discriminators: those of `log_fields`.
-pub fn log_columns(reward_terms: &[&str], discriminators: usize) -> Vec<String> {
-    let template = IterationStats {
-        iteration: 0,
-        env_steps: 0,
-        wall_time_s: 0.0,
-        episode: None,
-        discriminators: DiscriminatorStats {
-            accuracy: vec![0.0; discriminators],
-            loss: vec![0.0; discriminators],
-        },
-        ppo: PpoStats::default(),
-        action_std: 0.0,
-        skill_reward: 0.0,
-        falls: 0,
-        timeouts: 0,
-        divergence_resets: 0,
-        rollout_steps_per_s: 0.0,
-        update_steps_per_s: 0.0,
-        total_steps_per_s: 0.0,
-    };
-    log_fields(&template, reward_terms)
-        .into_iter()
-        .map(|(name, _)| name)
-        .collect()
-}
-
-/// A checkpoint that cannot be read, with the previous one offered when that one is intact.
-fn offer_previous(error: CheckpointError, dir: &RunDir) -> TrainError {
-    match Checkpoint::load(&dir.previous_checkpoint()) {
-        Ok(previous) => TrainError::Mismatch(format!(
-            "{error}. The previous checkpoint {} is intact (iteration {}): move it over {} to resume from there",
-            dir.previous_checkpoint().display(),
-            previous.iteration,
-            dir.checkpoint().display()
-        )),
-        Err(_) => TrainError::Checkpoint(error),
+        first_non_finite(&self.model)
+            .map(|p| format!("the actor-critic's {p}"))
+            .or_else(|| self.objective.non_finite_parameters())
     }
 }
 
@@ -592,63 +401,6 @@ fn keep_snapshot<E: VecEnv>(trainer: &Trainer<E>, dir: &RunDir) -> Result<(), Tr
     })?;
     trainer.policy_snapshot().save(&path)?;
     Ok(())
-}
-
-/// Keeps the last checkpoint as checkpoint.prev.bin before the next replaces it, while
-/// checkpoint.bin itself never goes missing: a hard link (a copy where links are not to be
-/// had), then the atomic replacement of checkpoint.bin.
-fn keep_previous_checkpoint(dir: &RunDir) -> Result<(), TrainError> {
-    let (last, previous) = (dir.checkpoint(), dir.previous_checkpoint());
-    if !last.exists() {
-        return Ok(());
-    }
-    let io = |source| TrainError::Io {
-        path: previous.clone(),
-        source,
-    };
-    match std::fs::remove_file(&previous) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(e)),
-        _ => {}
-    }
-    if std::fs::hard_link(&last, &previous).is_err() {
-        std::fs::copy(&last, &previous).map_err(io)?;
-    }
-    Ok(())
-}
-
-/// The checkpoint a run continues from: its own or, when it is missing (a folder of an older
-/// build, which moved it aside before writing the next), the previous one.
-fn checkpoint_to_resume(dir: &RunDir) -> Option<PathBuf> {
-    if dir.checkpoint().exists() {
-        return Some(dir.checkpoint());
-    }
-    let previous = dir.previous_checkpoint();
-    previous.exists().then(|| {
-        eprintln!(
-            "note: {} is missing: resuming from {}",
-            dir.checkpoint().display(),
-            previous.display()
-        );
-        previous
-    })
-}
-
-/// A log of trained iterations without the checkpoint to continue them (lost with an ignored
-/// file, or never written before a hard kill) is not overwritten by a fresh start.
-fn refuse_orphaned_log(dir: &RunDir) -> Result<(), TrainError> {
-    let Ok(text) = std::fs::read_to_string(dir.log()) else {
-        return Ok(());
-    };
-    let iterations = text.lines().skip(1).filter(|line| !line.trim().is_empty()).count();
-    if iterations == 0 {
-        return Ok(());
-    }
-    Err(TrainError::Mismatch(format!(
-        "{} logs {iterations} trained iterations but has no {} to continue them from: move the folder \
-         aside (or delete it) to train this run again from scratch, or use --retrain in an ablation",
-        dir.log().display(),
-        dir.checkpoint().display()
-    )))
 }
 
 /// Trains to `config.train.iterations` in `dir`, resuming from its checkpoint when there is
@@ -667,9 +419,16 @@ pub fn train_resumably<E: VecEnv>(
     };
     std::fs::create_dir_all(&dir.root).map_err(io(&dir.root))?;
     let _lock = TrainingLock::acquire(dir).map_err(TrainError::Mismatch)?;
-    let columns = log_columns(trainer.env.reward_terms(), trainer.discriminators.len());
-    let mut log = if let Some(origin) = checkpoint_to_resume(dir) {
-        let checkpoint = Checkpoint::load(&origin).map_err(|e| offer_previous(e, dir))?;
+    let columns = log_columns(
+        trainer.env.reward_terms(),
+        &trainer.objective.stat_names(),
+        &trainer.algorithm.stat_names(),
+    );
+    let mut log = if let Some(origin) = dir.checkpoint_to_resume() {
+        let checkpoint = Checkpoint::load(&origin).map_err(|e| match dir.offer_previous(e) {
+            Ok(offer) => TrainError::Mismatch(offer),
+            Err(e) => TrainError::Checkpoint(e),
+        })?;
         trainer.restore(checkpoint, &origin)?;
         let (log, notes) = MetricsLog::resume(&dir.log(), &columns, trainer.iteration)?;
         notes.iter().for_each(|n| eprintln!("note: {n}"));
@@ -686,7 +445,7 @@ pub fn train_resumably<E: VecEnv>(
         );
         return Ok(());
     } else {
-        refuse_orphaned_log(dir)?;
+        dir.refuse_orphaned_log().map_err(TrainError::Mismatch)?;
         std::fs::write(dir.config(), trainer.config.to_toml()).map_err(io(&dir.config()))?;
         keep_snapshot(trainer, dir)?;
         MetricsLog::create(&dir.log(), &columns)?
@@ -716,7 +475,7 @@ pub fn train_resumably<E: VecEnv>(
         }
         let stopping = stop.load(Ordering::SeqCst);
         if trainer.iteration.is_multiple_of(every) || trainer.iteration == total || stopping {
-            keep_previous_checkpoint(dir)?;
+            dir.keep_previous_checkpoint()?;
             trainer.checkpoint().save(&dir.checkpoint())?;
             trainer.policy_snapshot().save(&dir.policy())?;
         }

@@ -281,7 +281,7 @@ pub fn training_loop(
     measured.sort_by(|a, b| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
     let s = &measured[LOOP_ITERATIONS / 2];
     let policy_weights = burn::module::Module::num_params(trainer.model()) as f64;
-    let disc_weights = burn::module::Module::num_params(trainer.discriminators()) as f64;
+    let disc_weights = trainer.objective().num_params() as f64;
     Ok(LoopRow {
         backend,
         precision,

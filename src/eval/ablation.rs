@@ -18,7 +18,7 @@ use super::skills::{write_file, EvaluatedSkills};
 use super::stats::SeedStats;
 use crate::algo::{RunDir, TrainingLock};
 use crate::bench::{machine_description, today};
-use crate::config::Config;
+use crate::config::{Config, NOT_TRAINING};
 use crate::models::{params_markdown, PolicyArch, PRESETS};
 use crate::render::{self, RenderError};
 use crate::robot_training::{train_robot, RobotTrainError};
@@ -176,9 +176,6 @@ impl AblationPlan {
         cells
     }
 }
-
-/// Config fields that change neither what a run learns nor its numbers.
-const NOT_TRAINING: [&str; 3] = ["train.checkpoint_every:", "train.eval_every:", "eval."];
 
 /// Where a run trained with `saved` differs from the cell `wanted`: every changed field but those
 /// of `NOT_TRAINING`. Empty when it is that cell. Its budget, precision and device count too: a

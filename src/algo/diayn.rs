@@ -1,0 +1,271 @@
+//! The paper's skill objective: DIAYN with a set of discriminators, each on its own slice of o^m
+//! (SD1–SD3: one; MD: several). r^S = (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k) (Eq. 6), scored on
+//! o^m_{t+1}, then each discriminator trained with cross-entropy on the same (o^m, k) (Algorithm 1,
+//! line 14).
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use super::algorithm::NamedValues;
+use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, CheckpointError};
+use super::normalizer::RunningNorm;
+use super::objective::{SkillObjective, Transitions};
+use super::tensors::{first_non_finite, gather_rows, skill_tensor, tensor2};
+use crate::config::{Config, ConfigError};
+use crate::envs::ObsLayout;
+use crate::models::{DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec};
+
+/// DIAYN over the discriminator set of `[discriminator]`.
+pub struct Diayn {
+    set_config: DiscriminatorSetConfig,
+    set: DiscriminatorSet,
+    trainer: DiscriminatorTrainer,
+    /// Running mean and std of o^m, when the discriminators see it normalized.
+    motion_norm: RunningNorm,
+    normalize_input: bool,
+    skills: usize,
+    /// What the discriminators saw of the last rollout `reward` scored: its o^m_{t+1}, normalized
+    /// or raw; `train` learns from the same.
+    input: Vec<f32>,
+    device: Device,
+}
+
+/// What DIAYN keeps in a checkpoint.
+#[derive(Serialize, Deserialize)]
+struct DiaynState {
+    set: Vec<u8>,
+    optimizer: Vec<u8>,
+    motion_norm: RunningNorm,
+}
+
+impl Diayn {
+    /// The discriminators drawn on `draw` (seeded by the caller), moved to `device`.
+    pub fn new(config: &Config, motion: &ObsLayout, draw: &Device, device: &Device) -> Result<Self, ConfigError> {
+        let spec = &config.discriminator;
+        let set_config = DiscriminatorSetConfig::new(spec.resolve(motion)?, config.skills.count)
+            .with_hidden(spec.hidden.clone())
+            .with_activation(config.policy.activation)
+            .with_precision(config.train.precision);
+        let set = set_config.init(draw);
+        let _ = set.clone().into_record(); // draw the parameters now, in the caller's order
+        Ok(Self {
+            set: set.fork(device),
+            set_config,
+            trainer: DiscriminatorTrainer::new(spec, config.ppo.adam_epsilon),
+            motion_norm: RunningNorm::new(motion.len()),
+            normalize_input: spec.normalize_input,
+            skills: config.skills.count,
+            input: Vec::new(),
+            device: device.clone(),
+        })
+    }
+
+    pub fn discriminators(&self) -> &DiscriminatorSet {
+        &self.set
+    }
+}
+
+impl SkillObjective for Diayn {
+    /// Eq. 6, scored by the discriminators in one batched pass per discriminator.
+    fn reward(&mut self, transitions: &Transitions, device: &Device) -> (Vec<f32>, NamedValues) {
+        let (motion, d_m) = (transitions.after, transitions.d_motion);
+        self.input = if self.normalize_input {
+            self.motion_norm.update(motion, d_m);
+            let mut out = vec![0.0; motion.len()];
+            for (row, x) in out.chunks_mut(d_m).zip(motion.chunks(d_m)) {
+                self.motion_norm.normalize_into(x, row);
+            }
+            out
+        } else {
+            motion.to_vec()
+        };
+        let (log_q, stats) = judge_batch(&self.set.valid(), &self.input, d_m, transitions.skills, device);
+        let named = stats
+            .accuracy
+            .iter()
+            .zip(&stats.loss)
+            .enumerate()
+            .flat_map(|(i, (acc, loss))| [(format!("disc{i}_accuracy"), *acc), (format!("disc{i}_loss"), *loss)])
+            .collect();
+        (skill_reward(&log_q, self.skills), named)
+    }
+
+    /// Algorithm 1, line 14: cross-entropy on the scored rollout's (o^m, k).
+    fn train(&mut self, transitions: &Transitions, device: &Device, rng: &mut ChaCha8Rng) {
+        let set = self.set.clone();
+        self.set = self
+            .trainer
+            .train(set, &self.input, transitions.d_motion, transitions.skills, device, rng);
+    }
+
+    fn stat_names(&self) -> Vec<String> {
+        (0..self.set.len())
+            .flat_map(|i| [format!("disc{i}_accuracy"), format!("disc{i}_loss")])
+            .collect()
+    }
+
+    fn state(&self) -> Vec<u8> {
+        let state = DiaynState {
+            set: module_bytes(&self.set),
+            optimizer: optimizer_bytes(&self.trainer.optimizer),
+            motion_norm: self.motion_norm.clone(),
+        };
+        bincode::serialize(&state).expect("DIAYN's state serializes")
+    }
+
+    fn restore(&mut self, state: &[u8], origin: &Path) -> Result<(), CheckpointError> {
+        let state: DiaynState = bincode::deserialize(state).map_err(|e| CheckpointError::Format {
+            path: origin.to_path_buf(),
+            message: format!("the discriminators' state: {e}"),
+        })?;
+        self.set = load_module(self.set_config.init(&self.device), state.set, "discriminators", origin)?;
+        self.trainer.optimizer = load_optimizer(
+            state.optimizer,
+            self.trainer.adam_epsilon,
+            "discriminator optimizer",
+            origin,
+        )?;
+        self.motion_norm = state.motion_norm;
+        Ok(())
+    }
+
+    fn non_finite_parameters(&self) -> Option<String> {
+        first_non_finite(&self.set).map(|p| format!("a discriminator's {p}"))
+    }
+
+    fn num_params(&self) -> usize {
+        self.set.num_params()
+    }
+}
+
+/// Paper Eq. 6: r^S = (1/N_d) Σ_i log q_i(k | o^{d_i}) − log p(k), with the uniform prior
+/// p(k) = 1/N_k. `log_q[i][s]` is discriminator i's log-probability of sample s's own skill.
+pub fn skill_reward(log_q: &[Vec<f32>], n_skills: usize) -> Vec<f32> {
+    let n_d = log_q.len() as f64;
+    let log_p = -(n_skills as f64).ln();
+    (0..log_q[0].len())
+        .map(|s| (log_q.iter().map(|q| q[s] as f64).sum::<f64>() / n_d - log_p) as f32)
+        .collect()
+}
+
+/// How each discriminator did on a rollout it had not been trained on.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DiscriminatorStats {
+    pub accuracy: Vec<f64>,
+    /// Cross-entropy −mean log q_i(k | o^{d_i}).
+    pub loss: Vec<f64>,
+}
+
+/// Scores a batch with every discriminator, in chunks to bound memory: log q_i of each
+/// sample's own skill, and each discriminator's accuracy and cross-entropy.
+pub fn judge_batch(
+    set: &DiscriminatorSet,
+    motion: &[f32],
+    d_motion: usize,
+    skills: &[usize],
+    device: &Device,
+) -> (Vec<Vec<f32>>, DiscriminatorStats) {
+    const CHUNK: usize = 16_384;
+    let n = skills.len();
+    let mut log_q = vec![Vec::with_capacity(n); set.len()];
+    let mut correct = vec![0.0; set.len()];
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        let obs = tensor2(
+            motion[start * d_motion..end * d_motion].to_vec(),
+            end - start,
+            d_motion,
+            device,
+        );
+        let ks = skill_tensor(&skills[start..end], device);
+        for (i, verdict) in set.judge(obs, &ks).iter().enumerate() {
+            correct[i] += verdict.accuracy(&ks) as f64 * (end - start) as f64;
+            log_q[i].extend(
+                verdict
+                    .log_q
+                    .clone()
+                    .into_data()
+                    .try_into_vec::<f32>()
+                    .expect("f32 log-probabilities"),
+            );
+        }
+    }
+    let stats = DiscriminatorStats {
+        accuracy: correct.iter().map(|c| c / n as f64).collect(),
+        loss: log_q
+            .iter()
+            .map(|q| -q.iter().map(|&x| x as f64).sum::<f64>() / n as f64)
+            .collect(),
+    };
+    (log_q, stats)
+}
+
+/// Trains the discriminators with cross-entropy on a rollout's (o^m, k) pairs.
+pub struct DiscriminatorTrainer {
+    pub optimizer: ModuleOptimizer,
+    adam_epsilon: f64,
+    learning_rate: f64,
+    epochs: usize,
+    minibatches: usize,
+}
+
+impl DiscriminatorTrainer {
+    pub fn new(spec: &DiscriminatorSpec, adam_epsilon: f64) -> Self {
+        Self {
+            optimizer: AdamConfig::new().with_epsilon(adam_epsilon as f32).init(),
+            adam_epsilon,
+            learning_rate: spec.learning_rate,
+            epochs: spec.epochs,
+            minibatches: spec.minibatches,
+        }
+    }
+
+    pub fn train(
+        &mut self,
+        mut set: DiscriminatorSet,
+        motion: &[f32],
+        d_motion: usize,
+        skills: &[usize],
+        device: &Device,
+        rng: &mut ChaCha8Rng,
+    ) -> DiscriminatorSet {
+        let n = skills.len();
+        let size = (n / self.minibatches).max(1);
+        let mut order: Vec<usize> = (0..n).collect();
+        for _ in 0..self.epochs {
+            order.shuffle(rng);
+            for ids in order.chunks_exact(size).take(self.minibatches) {
+                let obs = tensor2(gather_rows(motion, d_motion, ids), ids.len(), d_motion, device);
+                let ks: Vec<usize> = ids.iter().map(|&i| skills[i]).collect();
+                let loss = DiscriminatorSet::cross_entropy(&set.judge(obs, &skill_tensor(&ks, device)));
+                let grads = GradientsParams::from_grads(loss.backward(), &set);
+                set = self.optimizer.step(self.learning_rate, set, grads);
+            }
+        }
+        set
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn skill_reward_is_equation_6() {
+        // Two discriminators, N_k = 4: r^S = ½(log q_1 + log q_2) + log 4.
+        let log_q = vec![vec![0.25f32.ln(), 0.9f32.ln()], vec![0.25f32.ln(), 0.5f32.ln()]];
+        let r = skill_reward(&log_q, 4);
+        assert!(
+            r[0].abs() < 1e-6,
+            "chance-level discriminators give zero reward: {}",
+            r[0]
+        );
+        let expected = 0.5 * (0.9f64.ln() + 0.5f64.ln()) + 4f64.ln();
+        assert!((r[1] as f64 - expected).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,46 @@
+//! A skill-discovery objective: what the intrinsic reward r^S of each transition is, and how the
+//! objective learns from a rollout. The trainer sees only this trait; the paper's
+//! (multi-)discriminator DIAYN (`diayn.rs`) is one implementation, and another objective is one
+//! new file, one variant of `[skills] objective` (`ObjectiveKind`) and its line in `registry.rs`.
+
+use burn::prelude::*;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+use super::algorithm::NamedValues;
+use super::checkpoint::CheckpointError;
+
+/// A rollout's transitions as an objective sees them, step-major (row t·N + i).
+pub struct Transitions<'a> {
+    /// o^m_t, before each step: T·N × d_motion.
+    pub before: &'a [f32],
+    /// o^m_{t+1}, the observation each action led to (a reset's is the episode's last): T·N × d_motion.
+    pub after: &'a [f32],
+    pub d_motion: usize,
+    /// The skill each transition was collected under.
+    pub skills: &'a [usize],
+}
+
+pub trait SkillObjective {
+    /// r^S of every transition, and how the objective did on this rollout (before learning from
+    /// it), by name: the names of `stat_names`, in that order.
+    fn reward(&mut self, transitions: &Transitions, device: &Device) -> (Vec<f32>, NamedValues);
+
+    /// Learns from the rollout whose transitions `reward` scored last.
+    fn train(&mut self, transitions: &Transitions, device: &Device, rng: &mut ChaCha8Rng);
+
+    /// The names of `reward`'s statistics: the objective's log columns.
+    fn stat_names(&self) -> Vec<String>;
+
+    /// Its networks, optimizers and normalizers, as bytes for checkpoints.
+    fn state(&self) -> Vec<u8>;
+
+    /// Continues from `state`, read from the checkpoint `origin`.
+    fn restore(&mut self, state: &[u8], origin: &Path) -> Result<(), CheckpointError>;
+
+    /// The first of its network parameters that is NaN or infinite, described.
+    fn non_finite_parameters(&self) -> Option<String>;
+
+    /// The number of its network parameters.
+    fn num_params(&self) -> usize;
+}
