@@ -5,6 +5,7 @@
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
+use crate::algo::SkillPrior;
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::models::{OnnxGraph, ONNX_OPSET};
 
@@ -37,11 +38,15 @@ pub fn policy_onnx(policy: &TrainedPolicy) -> Vec<u8> {
         INPUT.to_string()
     };
     let mean = policy.model.action_mean_onnx(&mut g, &x);
+    let code = match policy.config.skills.prior {
+        SkillPrior::Discrete => "one_hot(k)",
+        SkillPrior::UnitSphere | SkillPrior::Gaussian => "z",
+    };
     let doc = format!(
-        "modskill policy ({}, iteration {}): input [o^p ({d_obs}), one_hot(k) ({})], output the action mean",
+        "modskill policy ({}, iteration {}): input [o^p ({d_obs}), {code} ({})], output the action mean",
         policy.config.policy.arch.name(),
         policy.iteration,
-        input.skills
+        input.skill_width
     );
     g.finish(
         (INPUT, &[None, Some(width)]),
@@ -74,11 +79,18 @@ pub fn deployment_spec(policy: &TrainedPolicy) -> serde_json::Value {
         "unit": "the previous policy output after clipping to ±action_clip (not scaled)",
     }));
     let width = policy.input.width();
-    observation.push(json!({
-        "name": "skill_one_hot",
-        "columns": [policy.input.obs_dims(), width],
-        "unit": "1 at the chosen skill k, 0 elsewhere",
-    }));
+    observation.push(match policy.config.skills.prior {
+        SkillPrior::Discrete => json!({
+            "name": "skill_one_hot",
+            "columns": [policy.input.obs_dims(), width],
+            "unit": "1 at the chosen skill k, 0 elsewhere",
+        }),
+        SkillPrior::UnitSphere | SkillPrior::Gaussian => json!({
+            "name": "skill_vector",
+            "columns": [policy.input.obs_dims(), width],
+            "unit": format!("the continuous skill z ({:?} prior)", policy.config.skills.prior).to_lowercase(),
+        }),
+    });
     let motor = |pick: fn(&crate::envs::Motor) -> f64| {
         let values: Vec<f64> = robot.motors.iter().map(pick).collect();
         match values.first() {
@@ -90,7 +102,7 @@ pub fn deployment_spec(policy: &TrainedPolicy) -> serde_json::Value {
         "format": "modskill policy export 1",
         "onnx": {"file": "policy.onnx", "opset": ONNX_OPSET, "input": INPUT, "output": OUTPUT, "input_width": width},
         "trained": {"arch": policy.config.policy.arch.name(), "iteration": policy.iteration, "seed": policy.config.seed},
-        "skills": policy.input.skills,
+        "skills": policy.config.skills.count,
         "observation": observation,
         "observation_normalization": if policy.input.normalize {
             "inside the graph: feed raw observations"

@@ -3,7 +3,6 @@
 //! by tract (a pure-Rust ONNX runtime) on a few hundred observations and skills. tract runs its
 //! typed model, the ONNX operators as written: its optimizer (0.21.10) panics on the MoE graph.
 
-use burn::prelude::*;
 use modskill::algo::RunDir;
 use modskill::config::Config;
 use modskill::eval::TrainedPolicy;
@@ -43,7 +42,9 @@ fn inputs(policy: &TrainedPolicy) -> (Vec<f32>, Vec<usize>) {
                 .collect::<Vec<_>>()
         })
         .collect();
-    let skills = (0..ROWS).map(|_| rng.random_range(0..policy.input.skills)).collect();
+    let skills = (0..ROWS)
+        .map(|_| rng.random_range(0..policy.config.skills.count))
+        .collect();
     (obs, skills)
 }
 
@@ -71,16 +72,13 @@ fn exported_graph_matches(arch: PolicyArch) {
     let width = policy.input.width();
 
     // modskill's own: the normalized input rows through the burn model.
-    let rows = policy.input.rows(&obs, skills.iter().copied().enumerate());
-    let device = Device::flex();
-    let x = Tensor::<2>::from_data(TensorData::new(rows, [ROWS, width]), &device);
-    let ours = policy.model.action_mean(x).into_data().try_into_vec::<f32>().unwrap();
+    let ours = policy.act(&obs, &skills);
 
     // The export's: raw [o^p, one_hot(k)].
     let mut raw = Vec::with_capacity(ROWS * width);
     for (i, &k) in skills.iter().enumerate() {
         raw.extend_from_slice(&obs[i * d_obs..(i + 1) * d_obs]);
-        raw.extend((0..policy.input.skills).map(|j| if j == k { 1.0 } else { 0.0 }));
+        raw.extend((0..policy.input.skill_width).map(|j| if j == k { 1.0 } else { 0.0 }));
     }
     let theirs = onnx_actions(&policy_onnx(&policy), raw, width);
 
@@ -104,7 +102,7 @@ fn exported_graph_matches(arch: PolicyArch) {
     let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(spec).unwrap()).unwrap();
     assert_eq!(spec, deployment_spec(&policy));
     assert_eq!(spec["onnx"]["input_width"], width);
-    assert_eq!(spec["skills"], policy.input.skills);
+    assert_eq!(spec["skills"], policy.config.skills.count);
     let names: Vec<&str> = spec["observation"]
         .as_array()
         .unwrap()

@@ -149,8 +149,9 @@ fn final_positions(trainer: &Trainer<PointMassVecEnv>, config: &Config, skills: 
     let mut env = PointMassVecEnv::new(&pm, 1234).unwrap();
     let mut obs = env.reset().obs_policy.clone();
     let input = trainer.policy_input();
+    let codes: Vec<Vec<f32>> = (0..skills).map(|k| config.skills.code(k)).collect();
     for _ in 0..pm.episode_steps - 1 {
-        let rows = input.rows(&obs, (0..pm.num_envs).map(|i| (i, i / per_skill)));
+        let rows = input.rows(&obs, (0..pm.num_envs).map(|i| (i, codes[i / per_skill].as_slice())));
         let x = Tensor::<2>::from_data(TensorData::new(rows, [pm.num_envs, input.width()]), &device);
         let actions = policy.action_mean(x).into_data().try_into_vec::<f32>().unwrap();
         obs = env.step(&actions).unwrap().obs_policy.clone();
@@ -603,4 +604,65 @@ fn an_objective_of_ones_own_plugs_into_the_trainer_and_its_skills_follow_it() {
     // Its state goes through a checkpoint: the 40 training calls come back.
     let checkpoint = trainer.checkpoint();
     assert_eq!(checkpoint.objective, 40u64.to_le_bytes().to_vec());
+}
+
+/// r^S = (p_{t+1} − p_t) · z: progress along the continuous skill z itself.
+struct AlongZ;
+
+impl SkillObjective for AlongZ {
+    fn reward(&mut self, t: &Transitions, _device: &burn::prelude::Device) -> (Vec<f32>, NamedValues) {
+        let (d, w) = (t.d_motion, t.code_width);
+        let r: Vec<f32> = (0..t.skills.len())
+            .map(|i| {
+                let z = &t.codes[i * w..(i + 1) * w];
+                (0..2).map(|a| (t.after[i * d + a] - t.before[i * d + a]) * z[a]).sum()
+            })
+            .collect();
+        let progress = r.iter().map(|&x| x as f64).sum::<f64>() / r.len() as f64;
+        (r, vec![("progress".into(), progress)])
+    }
+    fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &mut rand_chacha::ChaCha8Rng) {}
+    fn stat_names(&self) -> Vec<String> {
+        vec!["progress".into()]
+    }
+    fn state(&self) -> Vec<u8> {
+        Vec::new()
+    }
+    fn restore(&mut self, _: &[u8], _: &std::path::Path) -> Result<(), CheckpointError> {
+        Ok(())
+    }
+    fn non_finite_parameters(&self) -> Option<String> {
+        None
+    }
+    fn num_params(&self) -> usize {
+        0
+    }
+}
+
+#[test]
+fn continuous_skills_reach_the_policy_as_vectors_and_it_follows_them() {
+    let mut config = point_mass_config(false, 4);
+    config.skills.prior = modskill::algo::SkillPrior::UnitSphere;
+    config.skills.dims = 2;
+    // DIAYN classifies discrete skills: its objective refuses a continuous prior by name.
+    let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+    let weights = vec![1.0; env.reward_terms().len()];
+    let refused = Trainer::new(&config, env, weights.clone()).err().unwrap().to_string();
+    assert!(
+        refused.contains("skills.prior") && refused.contains("discrete"),
+        "{refused}"
+    );
+    let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+    let mut trainer = Trainer::with_objective(&config, env, weights, |_, _, _| Ok(Box::new(AlongZ))).unwrap();
+    assert_eq!(trainer.policy_input().skill_width, 2, "z, not a one-hot");
+    let stats: Vec<IterationStats> = (0..40).map(|_| trainer.train_iteration().unwrap()).collect();
+    let last = stats[39].value("progress").unwrap();
+    assert!(last > 0.02, "progress along z per step {last}");
+    // Evaluated at 4 directions spread on the circle (SkillsConfig::code), none of them a
+    // training draw: each ends along its own z.
+    for (k, (end, _)) in final_positions(&trainer, &config, 4).iter().enumerate() {
+        let z = config.skills.code(k);
+        let along = end[0] * z[0] as f64 + end[1] * z[1] as f64;
+        assert!(along > 0.5, "z_{k} = {z:?}: ends at {end:?}, {along:.2} m along z");
+    }
 }

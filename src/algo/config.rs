@@ -26,6 +26,19 @@ pub enum ObjectiveKind {
     Diayn,
 }
 
+/// `[skills] prior`: how skills are drawn and given to the policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SkillPrior {
+    /// k ~ uniform{0 … N_k − 1}, given to the policy as one_hot(k) (the paper's and DIAYN's).
+    #[default]
+    Discrete,
+    /// z uniform on the unit sphere of `dims` dimensions (METRA's).
+    UnitSphere,
+    /// z ~ N(0, I) of `dims` dimensions (LSD's).
+    Gaussian,
+}
+
 /// The outer loop (`[train]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -264,8 +277,14 @@ impl PolicyConfig {
 pub struct SkillsConfig {
     /// The objective whose reward r^S the skills are discovered by: `diayn` (the paper's).
     pub objective: ObjectiveKind,
-    /// N_k, the number of discrete skills (paper: 100).
+    /// How skills are drawn and given to the policy: `discrete` (one_hot(k), the paper's), or a
+    /// continuous vector z of `dims` dimensions, `unit_sphere` or `gaussian`.
+    pub prior: SkillPrior,
+    /// N_k, the number of discrete skills (paper: 100); for continuous skills, the number that
+    /// evaluation rolls out (`code`).
     pub count: usize,
+    /// The dimension of a continuous skill z (METRA: 2 for locomotion).
+    pub dims: usize,
     /// Draw a new skill every this many policy steps as well as at each episode start
     /// (0: only at episode starts, the paper's Algorithm 1).
     pub resample_every: usize,
@@ -291,7 +310,9 @@ impl Default for SkillsConfig {
     fn default() -> Self {
         Self {
             objective: ObjectiveKind::Diayn,
+            prior: SkillPrior::Discrete,
             count: 100,
+            dims: 2,
             resample_every: 0,
             skill_weight: 1.0,
             regularization_weight: 1.0,
@@ -303,8 +324,46 @@ impl Default for SkillsConfig {
 }
 
 impl SkillsConfig {
+    /// The width of a skill's code in the policy input: N_k (one-hot) or `dims`.
+    pub fn code_width(&self) -> usize {
+        match self.prior {
+            SkillPrior::Discrete => self.count,
+            SkillPrior::UnitSphere | SkillPrior::Gaussian => self.dims,
+        }
+    }
+
+    /// The code of skill `k` (0 ≤ k < count) as evaluation rolls it out: one_hot(k) for discrete
+    /// skills; for continuous ones a unit vector, spread evenly on the circle for 2 dimensions
+    /// (angle 2πk/count), the k-th of a fixed seeded draw on the sphere otherwise.
+    pub fn code(&self, k: usize) -> Vec<f32> {
+        match (self.prior, self.dims) {
+            (SkillPrior::Discrete, _) => (0..self.count).map(|j| (j == k) as u8 as f32).collect(),
+            (_, 2) => {
+                let angle = std::f64::consts::TAU * k as f64 / self.count as f64;
+                vec![angle.cos() as f32, angle.sin() as f32]
+            }
+            _ => {
+                use rand::SeedableRng;
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(k as u64);
+                unit_vector(self.dims, &mut rng)
+            }
+        }
+    }
+}
+
+/// A direction drawn uniformly on the unit sphere of `dims` dimensions (a normalized N(0, I) draw).
+pub fn unit_vector(dims: usize, rng: &mut impl rand::Rng) -> Vec<f32> {
+    let z: Vec<f64> = (0..dims)
+        .map(|_| rng.sample::<f64, _>(rand_distr::StandardNormal))
+        .collect();
+    let norm = z.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+    z.iter().map(|x| (x / norm) as f32).collect()
+}
+
+impl SkillsConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check(self.count > 0, "skills.count", "must be at least 1 (N_k)")?;
+        check(self.dims > 0, "skills.dims", "must be at least 1")?;
         check(self.skill_weight.is_finite(), "skills.skill_weight", "must be a number")?;
         check(
             self.regularization_weight.is_finite(),

@@ -13,10 +13,11 @@ use std::path::Path;
 
 use super::algorithm::NamedValues;
 use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, CheckpointError};
+use super::config::SkillPrior;
 use super::normalizer::RunningNorm;
 use super::objective::{SkillObjective, Transitions};
 use super::tensors::{first_non_finite, gather_rows, skill_tensor, tensor2};
-use crate::config::{Config, ConfigError};
+use crate::config::{check, Config, ConfigError};
 use crate::envs::ObsLayout;
 use crate::models::{DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec};
 
@@ -46,6 +47,11 @@ struct DiaynState {
 impl Diayn {
     /// The discriminators drawn on `draw` (seeded by the caller), moved to `device`.
     pub fn new(config: &Config, motion: &ObsLayout, draw: &Device, device: &Device) -> Result<Self, ConfigError> {
+        check(
+            config.skills.prior == SkillPrior::Discrete,
+            "skills.prior",
+            "must be \"discrete\" with objective = \"diayn\": its discriminators classify discrete skills",
+        )?;
         let spec = &config.discriminator;
         let set_config = DiscriminatorSetConfig::new(spec.resolve(motion)?, config.skills.count)
             .with_hidden(spec.hidden.clone())

@@ -24,7 +24,10 @@ mod trainer;
 
 pub use algorithm::{NamedValues, OnPolicyAlgorithm};
 pub use checkpoint::{check_resumable, Checkpoint, CheckpointError, PolicySnapshot};
-pub use config::{AlgorithmKind, DeviceKind, ObjectiveKind, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
+pub use config::{
+    unit_vector, AlgorithmKind, DeviceKind, ObjectiveKind, PolicyConfig, PpoConfig, SkillPrior, SkillsConfig,
+    TrainConfig,
+};
 pub use device::DeviceError;
 pub use diayn::{judge_batch, skill_reward, Diayn, DiscriminatorStats, DiscriminatorTrainer};
 pub use episodes::EpisodeTracker;

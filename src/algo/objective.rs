@@ -17,8 +17,11 @@ pub struct Transitions<'a> {
     /// o^m_{t+1}, the observation each action led to (a reset's is the episode's last): T·N × d_motion.
     pub after: &'a [f32],
     pub d_motion: usize,
-    /// The skill each transition was collected under.
+    /// The discrete skill k each transition was collected under (0 for continuous skills).
     pub skills: &'a [usize],
+    /// Its skill's code: one_hot(k), or the continuous z (T·N × `code_width`).
+    pub codes: &'a [f32],
+    pub code_width: usize,
 }
 
 pub trait SkillObjective {

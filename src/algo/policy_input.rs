@@ -1,5 +1,6 @@
-//! The policy's input [normalize(o^p), one_hot(k)] (paper Section III-C): built in one place for
-//! the trainer, the evaluation and anything else that runs a trained policy.
+//! The policy's input [normalize(o^p), one_hot(k)] (paper Section III-C), or [normalize(o^p), z]
+//! for a continuous skill z: built in one place for the trainer, the evaluation and anything else
+//! that runs a trained policy.
 
 use super::normalizer::RunningNorm;
 
@@ -9,16 +10,16 @@ pub struct PolicyInput {
     pub obs_norm: RunningNorm,
     /// Feed normalize(o^p) (`[policy] normalize_observations`); off: o^p as it is.
     pub normalize: bool,
-    /// N_k, the width of one_hot(k).
-    pub skills: usize,
+    /// The width of a skill's code: N_k for one_hot(k), or the dimension of z.
+    pub skill_width: usize,
 }
 
 impl PolicyInput {
-    pub fn new(obs_norm: RunningNorm, normalize: bool, skills: usize) -> Self {
+    pub fn new(obs_norm: RunningNorm, normalize: bool, skill_width: usize) -> Self {
         Self {
             obs_norm,
             normalize,
-            skills,
+            skill_width,
         }
     }
 
@@ -27,31 +28,29 @@ impl PolicyInput {
         self.obs_norm.dims()
     }
 
-    /// The size of one input row: |o^p| + N_k.
+    /// The size of one input row: |o^p| + the skill code's width.
     pub fn width(&self) -> usize {
-        self.obs_dims() + self.skills
+        self.obs_dims() + self.skill_width
     }
 
-    /// [normalize(o^p), one_hot(k)] of one observation into `out` (`width` values).
-    pub fn write_row(&self, obs: &[f32], skill: usize, out: &mut [f32]) {
+    /// [normalize(o^p), code] of one observation and its skill's code into `out` (`width` values).
+    pub fn write_row(&self, obs: &[f32], code: &[f32], out: &mut [f32]) {
         let d = self.obs_dims();
         if self.normalize {
             self.obs_norm.normalize_into(obs, &mut out[..d]);
         } else {
             out[..d].copy_from_slice(&obs[..d]);
         }
-        let one_hot = &mut out[d..];
-        one_hot.fill(0.0);
-        one_hot[skill] = 1.0;
+        out[d..].copy_from_slice(code);
     }
 
-    /// The input rows of `picks`, each (row of `obs`, its skill), one after the other:
+    /// The input rows of `picks`, each (row of `obs`, its skill's code), one after the other:
     /// `picks.len()` × `width` values.
-    pub fn rows(&self, obs: &[f32], picks: impl ExactSizeIterator<Item = (usize, usize)>) -> Vec<f32> {
+    pub fn rows<'c>(&self, obs: &[f32], picks: impl ExactSizeIterator<Item = (usize, &'c [f32])>) -> Vec<f32> {
         let (d, w) = (self.obs_dims(), self.width());
         let mut out = vec![0.0; picks.len() * w];
-        for (row, (i, skill)) in out.chunks_mut(w).zip(picks) {
-            self.write_row(&obs[i * d..(i + 1) * d], skill, row);
+        for (row, (i, code)) in out.chunks_mut(w).zip(picks) {
+            self.write_row(&obs[i * d..(i + 1) * d], code, row);
         }
         out
     }
@@ -67,12 +66,21 @@ mod tests {
         norm.update(&[0.0, 10.0, 2.0, 30.0], 2); // mean (1, 20), std (1, 10)
         let input = PolicyInput::new(norm, true, 3);
         let obs = [1.0, 20.0, 3.0, 40.0];
-        let rows = input.rows(&obs, [(1, 2), (0, 0)].into_iter());
+        let (k2, k0) = ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]);
+        let rows = input.rows(&obs, [(1, &k2[..]), (0, &k0[..])].into_iter());
         let expected = [2.0 / 1.01, 20.0 / 10.01, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0];
         for (got, want) in rows.iter().zip(expected) {
             assert!((got - want).abs() < 1e-5, "{rows:?}");
         }
         let raw = PolicyInput::new(RunningNorm::new(2), false, 3);
-        assert_eq!(raw.rows(&obs, [(0, 1)].into_iter()), vec![1.0, 20.0, 0.0, 1.0, 0.0]);
+        assert_eq!(
+            raw.rows(&obs, [(0, &[0.0, 1.0, 0.0][..])].into_iter()),
+            vec![1.0, 20.0, 0.0, 1.0, 0.0]
+        );
+        let continuous = PolicyInput::new(RunningNorm::new(2), false, 2);
+        assert_eq!(
+            continuous.rows(&obs, [(1, &[0.6, -0.8][..])].into_iter()),
+            vec![3.0, 40.0, 0.6, -0.8]
+        );
     }
 }

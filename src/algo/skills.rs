@@ -1,35 +1,76 @@
-//! The skill prior p(k) and the reward mix of Eq. 3.
+//! The skill prior p(k) (or p(z)) and the reward mix of Eq. 3.
 
 use rand::Rng;
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use super::config::SkillsConfig;
+use super::config::{unit_vector, SkillPrior, SkillsConfig};
 use super::episodes::EpisodeTracker;
 use super::storage::Rollout;
 
-/// The current skill of every env: k ~ uniform{0 … N_k − 1} at each episode start
-/// (and every `resample_every` steps when that is on).
+/// The current skill of every env, drawn from the prior p at each episode start (and every
+/// `resample_every` steps when that is on): k ~ uniform{0 … N_k − 1} given as one_hot(k), or a
+/// continuous z (uniform on the unit sphere, or N(0, I)).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Skills {
+    /// Each env's discrete skill k (0 for continuous skills).
     pub current: Vec<usize>,
+    /// Each env's skill code, what the policy sees: envs × `width`.
+    codes: Vec<f32>,
+    width: usize,
+    prior: SkillPrior,
     steps_held: Vec<usize>,
     count: usize,
     resample_every: usize,
 }
 
 impl Skills {
-    pub fn new(envs: usize, count: usize, resample_every: usize, rng: &mut impl Rng) -> Self {
-        let current = (0..envs).map(|_| rng.random_range(0..count)).collect();
-        Self {
-            current,
+    pub fn new(envs: usize, config: &SkillsConfig, rng: &mut impl Rng) -> Self {
+        let mut skills = Self {
+            current: vec![0; envs],
+            codes: vec![0.0; envs * config.code_width()],
+            width: config.code_width(),
+            prior: config.prior,
             steps_held: vec![0; envs],
-            count,
-            resample_every,
+            count: config.count,
+            resample_every: config.resample_every,
+        };
+        (0..envs).for_each(|i| skills.draw(i, rng));
+        skills
+    }
+
+    /// A fresh skill for env `i`.
+    fn draw(&mut self, i: usize, rng: &mut impl Rng) {
+        let code = &mut self.codes[i * self.width..(i + 1) * self.width];
+        match self.prior {
+            SkillPrior::Discrete => {
+                let k = rng.random_range(0..self.count);
+                self.current[i] = k;
+                code.fill(0.0);
+                code[k] = 1.0;
+            }
+            SkillPrior::UnitSphere => code.copy_from_slice(&unit_vector(self.width, rng)),
+            SkillPrior::Gaussian => code.iter_mut().for_each(|z| *z = rng.sample(StandardNormal)),
         }
     }
 
     pub fn count(&self) -> usize {
         self.count
+    }
+
+    /// The width of a skill code: N_k or the dimension of z.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Env `i`'s skill code.
+    pub fn code(&self, i: usize) -> &[f32] {
+        &self.codes[i * self.width..(i + 1) * self.width]
+    }
+
+    /// Every env's skill code, envs × `width`.
+    pub fn codes(&self) -> &[f32] {
+        &self.codes
     }
 
     /// Whether env `i`'s skill will be redrawn by the next `advance` although its episode goes on.
@@ -48,7 +89,7 @@ impl Skills {
             let due = self.due(i);
             self.steps_held[i] += 1;
             if done(i) || due {
-                self.current[i] = rng.random_range(0..self.count);
+                self.draw(i, rng);
                 self.steps_held[i] = 0;
             }
         }
@@ -137,7 +178,12 @@ mod tests {
     #[test]
     fn skills_are_redrawn_at_episode_starts_and_when_due() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut skills = Skills::new(64, 1000, 0, &mut rng);
+        let config = |resample_every| SkillsConfig {
+            count: 1000,
+            resample_every,
+            ..SkillsConfig::default()
+        };
+        let mut skills = Skills::new(64, &config(0), &mut rng);
         let before = skills.current.clone();
         skills.advance(|i| i < 32, &mut rng);
         let changed = (0..64).filter(|&i| skills.current[i] != before[i]).count();
@@ -145,12 +191,64 @@ mod tests {
             changed >= 30 && (32..64).all(|i| skills.current[i] == before[i]),
             "{changed}"
         );
-        let mut periodic = Skills::new(8, 1000, 3, &mut rng);
+        let mut periodic = Skills::new(8, &config(3), &mut rng);
         let first = periodic.current.clone();
         periodic.advance(|_| false, &mut rng);
         periodic.advance(|_| false, &mut rng);
         assert_eq!(periodic.current, first);
         periodic.advance(|_| false, &mut rng);
         assert_ne!(periodic.current, first);
+    }
+
+    #[test]
+    fn discrete_skills_are_one_hot_and_continuous_ones_are_drawn_from_their_prior() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let discrete = Skills::new(
+            5,
+            &SkillsConfig {
+                count: 4,
+                ..SkillsConfig::default()
+            },
+            &mut rng,
+        );
+        for i in 0..5 {
+            let code = discrete.code(i);
+            assert_eq!(code.len(), 4);
+            assert_eq!(code[discrete.current[i]], 1.0);
+            assert_eq!(code.iter().sum::<f32>(), 1.0);
+        }
+        let sphere = SkillsConfig {
+            prior: SkillPrior::UnitSphere,
+            objective: super::super::config::ObjectiveKind::Diayn,
+            dims: 3,
+            ..SkillsConfig::default()
+        };
+        let skills = Skills::new(200, &sphere, &mut rng);
+        assert_eq!(skills.width(), 3);
+        for i in 0..200 {
+            let norm: f32 = skills.code(i).iter().map(|z| z * z).sum::<f32>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-5, "|z| = {norm}");
+        }
+        // Uniform on the sphere: each coordinate's mean near 0 over 200 draws.
+        for d in 0..3 {
+            let mean = (0..200).map(|i| skills.code(i)[d]).sum::<f32>() / 200.0;
+            assert!(mean.abs() < 0.15, "coordinate {d} mean {mean}");
+        }
+        // Evaluation codes of 2-D skills spread evenly on the circle.
+        let circle = SkillsConfig {
+            prior: SkillPrior::UnitSphere,
+            dims: 2,
+            count: 4,
+            ..SkillsConfig::default()
+        };
+        assert!((circle.code(1)[1] - 1.0).abs() < 1e-6 && circle.code(1)[0].abs() < 1e-6);
+        assert_eq!(
+            SkillsConfig {
+                count: 3,
+                ..SkillsConfig::default()
+            }
+            .code(2),
+            vec![0.0, 0.0, 1.0]
+        );
     }
 }

@@ -1,5 +1,6 @@
 //! Rollout storage and generalized advantage estimation.
 
+use super::skills::Skills;
 use crate::envs::StepBuffers;
 
 /// One iteration's experience, T steps × N envs, flat and row-major (step-major: row t·N + i).
@@ -23,7 +24,11 @@ pub struct Rollout {
     pub motion_before: Vec<f32>,
     /// o^m that each action led to, raw (what the discriminators score): T·N × d_motion.
     pub motion: Vec<f32>,
+    /// Each transition's discrete skill k (0 for continuous skills).
     pub skills: Vec<usize>,
+    /// Each transition's skill code (one_hot(k), or z): T·N × `skill_width`.
+    pub skill_codes: Vec<f32>,
+    pub skill_width: usize,
     /// ω^R r^R per step (already weighted).
     pub regularization: Vec<f32>,
     /// Each weighted regularization term per step: T·N × n_terms (for the log).
@@ -49,7 +54,15 @@ pub struct Rollout {
 }
 
 impl Rollout {
-    pub fn new(steps: usize, envs: usize, d_input: usize, d_action: usize, d_motion: usize, n_terms: usize) -> Self {
+    /// `d_input` = |o^p| + `skill_width`.
+    pub fn new(
+        steps: usize,
+        envs: usize,
+        (d_input, skill_width): (usize, usize),
+        d_action: usize,
+        d_motion: usize,
+        n_terms: usize,
+    ) -> Self {
         let n = steps * envs;
         Self {
             steps,
@@ -66,6 +79,8 @@ impl Rollout {
             motion_before: vec![0.0; n * d_motion],
             motion: vec![0.0; n * d_motion],
             skills: vec![0; n],
+            skill_codes: vec![0.0; n * skill_width],
+            skill_width,
             regularization: vec![0.0; n],
             terms: vec![0.0; n * n_terms],
             terminated: vec![false; n],
@@ -79,6 +94,13 @@ impl Rollout {
             advantages: vec![0.0; n],
             returns: vec![0.0; n],
         }
+    }
+
+    /// Every env's skill during step `t`.
+    pub fn record_skills(&mut self, t: usize, skills: &Skills) {
+        let (n, w) = (self.envs, self.skill_width);
+        self.skills[t * n..(t + 1) * n].copy_from_slice(&skills.current);
+        self.skill_codes[t * n * w..(t + 1) * n * w].copy_from_slice(skills.codes());
     }
 
     /// Every env's o^m before step `t`.
@@ -229,7 +251,7 @@ mod tests {
 
     #[test]
     fn a_skill_switch_cuts_the_trajectory_like_a_time_out() {
-        let mut r = Rollout::new(2, 1, 1, 1, 1, 0);
+        let mut r = Rollout::new(2, 1, (1, 1), 1, 1, 0);
         r.rewards = vec![1.0, 1.0];
         r.values = vec![0.0, 0.0];
         r.switched = vec![true, false];

@@ -116,13 +116,16 @@ impl<E: VecEnv> Trainer<E> {
             )));
         }
         let device = config.train.device.open()?.autodiff();
-        let (n, n_k) = (env.num_envs(), config.skills.count);
+        let (n, skill_width) = (env.num_envs(), config.skills.code_width());
         let (d_obs, d_motion, d_action) = (env.policy_obs_size(), env.motion_obs_size(), env.action_size());
         let precision = config.train.precision;
         if !precision.runs_here() {
             eprintln!("note: [train] precision = \"bf16\" needs AVX-512-BF16, which this CPU lacks: computing in f32");
         }
-        let model_config = config.policy.model(d_obs, n_k, d_action).with_precision(precision);
+        let model_config = config
+            .policy
+            .model(d_obs, skill_width, d_action)
+            .with_precision(precision);
         let (model, objective) = {
             // burn draws parameters from one stream per backend, shared by the process, and
             // lazily: seed it and draw everything now, in a fixed order (the policy's, then the
@@ -139,14 +142,25 @@ impl<E: VecEnv> Trainer<E> {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(u64::MAX); // apart from the envs' streams
-        let skills = Skills::new(n, n_k, config.skills.resample_every, &mut rng);
+        let skills = Skills::new(n, &config.skills, &mut rng);
         let first = env.reset();
         let (obs, motion) = (first.obs_policy.clone(), first.obs_motion.clone());
         let n_terms = env.reward_terms().len();
         Ok(Self {
-            rollout: Rollout::new(config.train.steps_per_env, n, d_obs + n_k, d_action, d_motion, n_terms),
+            rollout: Rollout::new(
+                config.train.steps_per_env,
+                n,
+                (d_obs + skill_width, skill_width),
+                d_action,
+                d_motion,
+                n_terms,
+            ),
             episodes: EpisodeTracker::new(n, 2 + n_terms),
-            input: PolicyInput::new(RunningNorm::new(d_obs), config.policy.normalize_observations, n_k),
+            input: PolicyInput::new(
+                RunningNorm::new(d_obs),
+                config.policy.normalize_observations,
+                skill_width,
+            ),
             algorithm: config.train.algorithm.build(config),
             objective,
             term_weights: term_weights
@@ -260,7 +274,7 @@ impl<E: VecEnv> Trainer<E> {
             let actions = self.algorithm.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
             let step = self.env.step(actions)?;
             self.rollout.record_env_step(t, step, &self.term_weights);
-            self.rollout.skills[t * n..(t + 1) * n].copy_from_slice(&self.skills.current);
+            self.rollout.record_skills(t, &self.skills);
             falls += step.terminated.iter().filter(|&&d| d).count();
             timeouts += step.truncated.iter().filter(|&&d| d).count();
             let done: Vec<bool> = (0..n).map(|i| step.done(i)).collect();
@@ -289,6 +303,8 @@ impl<E: VecEnv> Trainer<E> {
             after: &r.motion,
             d_motion: r.d_motion,
             skills: &r.skills,
+            codes: &r.skill_codes,
+            code_width: r.skill_width,
         };
         let plain = self.device.clone().without_autodiff();
         let (skill_rewards, stats) = self.objective.reward(&transitions, &plain);
@@ -305,6 +321,8 @@ impl<E: VecEnv> Trainer<E> {
             after: &r.motion,
             d_motion: r.d_motion,
             skills: &r.skills,
+            codes: &r.skill_codes,
+            code_width: r.skill_width,
         };
         self.objective.train(&transitions, &self.device, &mut self.rng);
     }
@@ -388,7 +406,7 @@ impl<E: VecEnv> Trainer<E> {
 
 /// [normalize(o^p), one_hot(k)] of the envs `envs`, each with its current skill.
 fn inputs_of(input: &PolicyInput, skills: &Skills, obs: &[f32], envs: &[usize]) -> Vec<f32> {
-    input.rows(obs, envs.iter().map(|&i| (i, skills.current[i])))
+    input.rows(obs, envs.iter().map(|&i| (i, skills.code(i))))
 }
 
 impl<E: VecEnv> Trainer<E> {

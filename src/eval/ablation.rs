@@ -695,7 +695,7 @@ impl<'a> AblationReport<'a> {
         let robot = base.env.robot().expect("the plan's config was validated");
         let model = base
             .policy
-            .model(robot.policy_obs_size(), base.skills.count, robot.num_joints());
+            .model(robot.policy_obs_size(), base.skills.code_width(), robot.num_joints());
         let mut params = format!(
             "# Parameter counts (policy ablation)\n\n- command: `{}`\n- config: {}\n\n",
             self.plan.command(),

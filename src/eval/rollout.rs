@@ -69,9 +69,10 @@ impl TrainedPolicy {
         // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.
         let device = Device::flex();
         let robot = config.env.robot()?;
-        let model_config = config
-            .policy
-            .model(snapshot.obs_norm.dims(), config.skills.count, robot.num_joints());
+        let model_config =
+            config
+                .policy
+                .model(snapshot.obs_norm.dims(), config.skills.code_width(), robot.num_joints());
         let bad = |message: String| EvalError::Policy {
             path: path.clone(),
             message,
@@ -85,7 +86,7 @@ impl TrainedPolicy {
         let input = PolicyInput::new(
             snapshot.obs_norm,
             config.policy.normalize_observations,
-            config.skills.count,
+            config.skills.code_width(),
         );
         Ok(Self {
             config,
@@ -97,9 +98,11 @@ impl TrainedPolicy {
         })
     }
 
-    /// μ(normalize(o^p), one_hot(k)) for each row of `obs` (N × d_obs) and its skill.
+    /// μ(normalize(o^p), code(k)) for each row of `obs` (N × d_obs) and its skill k (one_hot(k),
+    /// or the k-th evaluation z of a continuous prior: `SkillsConfig::code`).
     pub fn act(&self, obs: &[f32], skills: &[usize]) -> Vec<f32> {
-        let input = self.input.rows(obs, skills.iter().copied().enumerate());
+        let codes: Vec<Vec<f32>> = skills.iter().map(|&k| self.config.skills.code(k)).collect();
+        let input = self.input.rows(obs, codes.iter().map(Vec::as_slice).enumerate());
         let d_in = self.input.width();
         let x = Tensor::<2>::from_data(TensorData::new(input, [skills.len(), d_in]), &self.device);
         self.model
