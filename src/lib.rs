@@ -11,4 +11,5 @@ pub mod export;
 pub mod models;
 pub mod render;
 pub mod robot_training;
+pub mod trained;
 pub mod validate;

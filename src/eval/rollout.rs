@@ -1,21 +1,18 @@
 //! Skill rollouts: every skill's deterministic policy (the Gaussian mean), side by side in
 //! parallel envs, from the settled standing pose, with randomization off.
 
-use burn::module::Module;
-use burn::prelude::*;
-use burn::store::ModuleRecord;
-use burn::tensor::Bytes;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use super::audit::AuditLimits;
 use super::config::EvalConfig;
-use crate::algo::{CheckpointError, PolicyInput, PolicySnapshot, RunDir};
-use crate::config::{Config, ConfigError};
+use crate::algo::CheckpointError;
+use crate::config::ConfigError;
 use crate::envs::{
     EnvConfig, EnvError, PhysicsSample, RandomizationConfig, ResetConfig, Robot, RobotEnvError, RobotModel,
     RobotVecEnv, VecEnv,
 };
-use crate::models::ActorCritic;
+pub use crate::trained::TrainedPolicy;
+use crate::trained::TrainedPolicyError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
@@ -27,90 +24,14 @@ pub enum EvalError {
     Robot(#[from] RobotEnvError),
     #[error(transparent)]
     Env(#[from] EnvError),
+    #[error(transparent)]
+    Trained(#[from] TrainedPolicyError),
     #[error("{path}: {message}")]
     Policy { path: PathBuf, message: String },
     #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0}")]
     Usage(String),
-}
-
-/// A trained run's policy, ready to act.
-pub struct TrainedPolicy {
-    pub config: Config,
-    /// The robot it was trained on, with the config's overrides.
-    pub robot: Robot,
-    pub model: ActorCritic,
-    /// [normalize(o^p), one_hot(k)] as the policy was trained on it.
-    pub input: PolicyInput,
-    pub iteration: usize,
-    device: Device,
-}
-
-impl TrainedPolicy {
-    /// The policy of the run in `dir` (its `policy.bin`).
-    pub fn load(dir: &Path) -> Result<Self, EvalError> {
-        let path = RunDir::new(dir).policy();
-        if !path.exists() {
-            return Err(EvalError::Usage(format!(
-                "{} has no trained policy ({} is missing): train it first",
-                dir.display(),
-                path.display()
-            )));
-        }
-        Self::from_snapshot(&path)
-    }
-
-    /// The policy saved in the snapshot file `path` (a run's policy.bin, or one of its snapshots/).
-    pub fn from_snapshot(path: &Path) -> Result<Self, EvalError> {
-        let path = path.to_path_buf();
-        let snapshot = PolicySnapshot::load(&path)?;
-        let config = Config::from_toml(&snapshot.config, &path)?;
-        // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.
-        let device = Device::flex();
-        let robot = config.env.robot()?;
-        let model_config =
-            config
-                .policy
-                .model(snapshot.obs_norm.dims(), config.skills.code_width(), robot.num_joints());
-        let bad = |message: String| EvalError::Policy {
-            path: path.clone(),
-            message,
-        };
-        let record =
-            ModuleRecord::from_bytes(Bytes::from_bytes_vec(snapshot.model)).map_err(|e| bad(format!("{e:?}")))?;
-        let model = model_config
-            .init(&device)
-            .try_load_record(record)
-            .map_err(|e| bad(format!("{e:?}")))?;
-        let input = PolicyInput::new(
-            snapshot.obs_norm,
-            config.policy.normalize_observations,
-            config.skills.code_width(),
-        );
-        Ok(Self {
-            config,
-            robot,
-            model,
-            input,
-            iteration: snapshot.iteration,
-            device,
-        })
-    }
-
-    /// μ(normalize(o^p), code(k)) for each row of `obs` (N × d_obs) and its skill k (one_hot(k),
-    /// or the k-th evaluation z of a continuous prior: `SkillsConfig::code`).
-    pub fn act(&self, obs: &[f32], skills: &[usize]) -> Vec<f32> {
-        let codes: Vec<Vec<f32>> = skills.iter().map(|&k| self.config.skills.code(k)).collect();
-        let input = self.input.rows(obs, codes.iter().map(Vec::as_slice).enumerate());
-        let d_in = self.input.width();
-        let x = Tensor::<2>::from_data(TensorData::new(input, [skills.len(), d_in]), &self.device);
-        self.model
-            .action_mean(x)
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32 actions")
-    }
 }
 
 /// What one skill did, step by step, until the end or its fall.

@@ -1,0 +1,119 @@
+//! A trained run's skill policy, frozen: loaded from its policy.bin (or a snapshot), acting with
+//! its Gaussian mean on [normalize(o^p), code(skill)] as it was trained.
+
+use burn::module::Module;
+use burn::prelude::*;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use std::path::{Path, PathBuf};
+
+use crate::algo::{CheckpointError, PolicyInput, PolicySnapshot, RunDir};
+use crate::config::{Config, ConfigError};
+use crate::envs::Robot;
+use crate::models::ActorCritic;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainedPolicyError {
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("{path}: {message}")]
+    Policy { path: PathBuf, message: String },
+    #[error("{0}")]
+    Missing(String),
+}
+
+/// A trained run's policy, ready to act.
+pub struct TrainedPolicy {
+    pub config: Config,
+    /// The robot it was trained on, with the config's overrides.
+    pub robot: Robot,
+    pub model: ActorCritic,
+    /// [normalize(o^p), code(skill)] as the policy was trained on it.
+    pub input: PolicyInput,
+    pub iteration: usize,
+    device: Device,
+}
+
+impl TrainedPolicy {
+    /// The policy of the run in `dir` (its `policy.bin`).
+    pub fn load(dir: &Path) -> Result<Self, TrainedPolicyError> {
+        let path = RunDir::new(dir).policy();
+        if !path.exists() {
+            return Err(TrainedPolicyError::Missing(format!(
+                "{} has no trained policy ({} is missing): train it first",
+                dir.display(),
+                path.display()
+            )));
+        }
+        Self::from_snapshot(&path)
+    }
+
+    /// The policy saved in the snapshot file `path` (a run's policy.bin, or one of its snapshots/).
+    pub fn from_snapshot(path: &Path) -> Result<Self, TrainedPolicyError> {
+        let path = path.to_path_buf();
+        let snapshot = PolicySnapshot::load(&path)?;
+        let config = Config::from_toml(&snapshot.config, &path)?;
+        // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.
+        let device = Device::flex();
+        let robot = config.env.robot()?;
+        let model_config =
+            config
+                .policy
+                .model(snapshot.obs_norm.dims(), config.skills.code_width(), robot.num_joints());
+        let bad = |message: String| TrainedPolicyError::Policy {
+            path: path.clone(),
+            message,
+        };
+        let record =
+            ModuleRecord::from_bytes(Bytes::from_bytes_vec(snapshot.model)).map_err(|e| bad(format!("{e:?}")))?;
+        let model = model_config
+            .init(&device)
+            .try_load_record(record)
+            .map_err(|e| bad(format!("{e:?}")))?;
+        let input = PolicyInput::new(
+            snapshot.obs_norm,
+            config.policy.normalize_observations,
+            config.skills.code_width(),
+        );
+        Ok(Self {
+            config,
+            robot,
+            model,
+            input,
+            iteration: snapshot.iteration,
+            device,
+        })
+    }
+
+    /// The number of skills a consumer picks from (N_k; for continuous skills, how many of
+    /// their evaluation codes `code` spreads).
+    pub fn skills(&self) -> usize {
+        self.config.skills.count
+    }
+
+    /// The code of skill `k`: one_hot(k), or the k-th evaluation z of a continuous prior.
+    pub fn code(&self, k: usize) -> Vec<f32> {
+        self.config.skills.code(k)
+    }
+
+    /// μ(normalize(o^p), code(k)) for each row of `obs` (N × d_obs) and its skill k.
+    pub fn act(&self, obs: &[f32], skills: &[usize]) -> Vec<f32> {
+        let codes: Vec<f32> = skills.iter().flat_map(|&k| self.code(k)).collect();
+        self.act_with_codes(obs, &codes)
+    }
+
+    /// μ(normalize(o^p), code) for each row of `obs` and of `codes` (N × the code's width).
+    pub fn act_with_codes(&self, obs: &[f32], codes: &[f32]) -> Vec<f32> {
+        let w = self.input.skill_width;
+        let rows = codes.len() / w;
+        let input = self.input.rows(obs, codes.chunks(w).enumerate());
+        let x = Tensor::<2>::from_data(TensorData::new(input, [rows, self.input.width()]), &self.device);
+        self.model
+            .action_mean(x)
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 actions")
+    }
+}

@@ -1,0 +1,189 @@
+//! A frozen skill policy wrapped as a `VecEnv` whose action is a skill: each step holds the skill
+//! for `hold` steps of the skill policy on the inner env, so that a high-level policy (a task's)
+//! picks skills instead of joint targets.
+//!
+//! The action of one env is the skill: for discrete skills one value, the index k (rounded to
+//! the nearest skill in 0 … N_k − 1); for continuous skills the vector z. The step's reward terms
+//! are the inner env's summed over the held steps, up to the end of an episode; an episode that
+//! ends during the hold ends the step there (its final observation is the inner env's), and the
+//! inner env, which resets itself, goes on under the same skill for the rest of the hold.
+
+use super::policy::TrainedPolicy;
+use crate::algo::SkillPrior;
+use crate::envs::{EnvError, ObsLayout, StepBuffers, VecEnv};
+
+pub struct SkillVecEnv<E: VecEnv> {
+    inner: E,
+    policy: TrainedPolicy,
+    hold: usize,
+    buffers: StepBuffers,
+    /// Each env's current skill code (envs × the code's width).
+    codes: Vec<f32>,
+    /// The inner env's current observations.
+    inner_obs: Vec<f32>,
+    inner_motion: Vec<f32>,
+    /// The envs whose episode has ended within the current hold.
+    ended: Vec<bool>,
+}
+
+impl<E: VecEnv> SkillVecEnv<E> {
+    /// `inner` driven by `policy`, each skill held for `hold` (≥ 1) of its steps.
+    pub fn new(mut inner: E, policy: TrainedPolicy, hold: usize) -> Result<Self, EnvError> {
+        let shape = |what: String| EnvError::Snapshot(format!("cannot wrap the env in its skills: {what}"));
+        if hold == 0 {
+            return Err(shape("the hold must be at least one step".into()));
+        }
+        if inner.policy_obs_size() != policy.input.obs_dims() {
+            return Err(shape(format!(
+                "the skill policy takes {} observation values, the env gives {}",
+                policy.input.obs_dims(),
+                inner.policy_obs_size()
+            )));
+        }
+        let n = inner.num_envs();
+        let first = inner.reset();
+        let (inner_obs, inner_motion) = (first.obs_policy.clone(), first.obs_motion.clone());
+        let mut buffers = first.clone();
+        buffers.reward_terms.fill(0.0);
+        let codes = (0..n).flat_map(|_| policy.code(0)).collect();
+        Ok(Self {
+            buffers,
+            codes,
+            inner_obs,
+            inner_motion,
+            ended: vec![false; n],
+            inner,
+            policy,
+            hold,
+        })
+    }
+
+    pub fn inner(&self) -> &E {
+        &self.inner
+    }
+
+    pub fn policy(&self) -> &TrainedPolicy {
+        &self.policy
+    }
+
+    /// Each env's skill code from its action: one_hot(round(k)) or z.
+    fn set_codes(&mut self, actions: &[f32]) {
+        let w = self.policy.input.skill_width;
+        match self.policy.config.skills.prior {
+            SkillPrior::Discrete => {
+                let last = self.policy.skills() - 1;
+                for (code, &a) in self.codes.chunks_mut(w).zip(actions) {
+                    let k = if a.is_finite() {
+                        a.round().clamp(0.0, last as f32) as usize
+                    } else {
+                        0
+                    };
+                    code.fill(0.0);
+                    code[k] = 1.0;
+                }
+            }
+            SkillPrior::UnitSphere | SkillPrior::Gaussian => self.codes.copy_from_slice(actions),
+        }
+    }
+}
+
+impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    fn motion_layout(&self) -> &ObsLayout {
+        self.inner.motion_layout()
+    }
+
+    fn policy_obs_size(&self) -> usize {
+        self.inner.policy_obs_size()
+    }
+
+    /// One value (the skill index) for discrete skills, the dimension of z for continuous ones.
+    fn action_size(&self) -> usize {
+        match self.policy.config.skills.prior {
+            SkillPrior::Discrete => 1,
+            SkillPrior::UnitSphere | SkillPrior::Gaussian => self.policy.input.skill_width,
+        }
+    }
+
+    fn reward_terms(&self) -> &[&'static str] {
+        self.inner.reward_terms()
+    }
+
+    fn step_dt(&self) -> f64 {
+        self.inner.step_dt() * self.hold as f64
+    }
+
+    fn reset(&mut self) -> &StepBuffers {
+        let first = self.inner.reset();
+        self.inner_obs.copy_from_slice(&first.obs_policy);
+        self.inner_motion.copy_from_slice(&first.obs_motion);
+        self.buffers.clone_from(first);
+        self.buffers.reward_terms.fill(0.0);
+        &self.buffers
+    }
+
+    fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError> {
+        self.check_actions(actions)?;
+        self.set_codes(actions);
+        let (n, n_terms) = (self.num_envs(), self.inner.reward_terms().len());
+        let (d_p, d_m) = (self.inner.policy_obs_size(), self.inner.motion_obs_size());
+        let b = &mut self.buffers;
+        b.reward_terms.fill(0.0);
+        for flags in [&mut b.terminated, &mut b.truncated, &mut b.diverged] {
+            flags.fill(false);
+        }
+        self.ended.fill(false);
+        for _ in 0..self.hold {
+            let low = self.policy.act_with_codes(&self.inner_obs, &self.codes);
+            let step = self.inner.step(&low)?;
+            let b = &mut self.buffers;
+            for i in 0..n {
+                if self.ended[i] {
+                    continue;
+                }
+                let terms = &step.reward_terms[i * n_terms..(i + 1) * n_terms];
+                for (sum, x) in b.reward_terms[i * n_terms..(i + 1) * n_terms].iter_mut().zip(terms) {
+                    *sum += x;
+                }
+                if step.done(i) {
+                    self.ended[i] = true;
+                    (b.terminated[i], b.truncated[i], b.diverged[i]) =
+                        (step.terminated[i], step.truncated[i], step.diverged[i]);
+                    b.final_obs_policy[i * d_p..(i + 1) * d_p]
+                        .copy_from_slice(&step.final_obs_policy[i * d_p..(i + 1) * d_p]);
+                    b.final_obs_motion[i * d_m..(i + 1) * d_m]
+                        .copy_from_slice(&step.final_obs_motion[i * d_m..(i + 1) * d_m]);
+                }
+            }
+            self.inner_obs.copy_from_slice(&step.obs_policy);
+            self.inner_motion.copy_from_slice(&step.obs_motion);
+        }
+        let b = &mut self.buffers;
+        b.obs_policy.copy_from_slice(&self.inner_obs);
+        b.obs_motion.copy_from_slice(&self.inner_motion);
+        for i in (0..n).filter(|&i| !self.ended[i]) {
+            b.final_obs_policy[i * d_p..(i + 1) * d_p].copy_from_slice(&self.inner_obs[i * d_p..(i + 1) * d_p]);
+            b.final_obs_motion[i * d_m..(i + 1) * d_m].copy_from_slice(&self.inner_motion[i * d_m..(i + 1) * d_m]);
+        }
+        Ok(&self.buffers)
+    }
+
+    fn divergence_resets(&self) -> u64 {
+        self.inner.divergence_resets()
+    }
+
+    fn snapshot(&self) -> Vec<u8> {
+        self.inner.snapshot()
+    }
+
+    fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
+        let restored = self.inner.restore(snapshot)?;
+        self.inner_obs.copy_from_slice(&restored.obs_policy);
+        self.inner_motion.copy_from_slice(&restored.obs_motion);
+        self.buffers.clone_from(restored);
+        Ok(&self.buffers)
+    }
+}
