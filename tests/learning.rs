@@ -666,3 +666,144 @@ fn continuous_skills_reach_the_policy_as_vectors_and_it_follows_them() {
         assert!(along > 0.5, "z_{k} = {z:?}: ends at {end:?}, {along:.2} m along z");
     }
 }
+
+/// A choice task for a categorical policy: each step shows a target among 4 (one-hot) and pays 1
+/// for choosing it; episodes last 10 steps.
+struct ChoiceEnv {
+    buffers: modskill::envs::StepBuffers,
+    layout: modskill::envs::ObsLayout,
+    targets: Vec<usize>,
+    steps: usize,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl ChoiceEnv {
+    const CHOICES: usize = 4;
+
+    fn new(envs: usize) -> Self {
+        use rand::SeedableRng;
+        let mut env = Self {
+            buffers: modskill::envs::StepBuffers::new(envs, Self::CHOICES, Self::CHOICES, 1),
+            layout: modskill::envs::ObsLayout::from_lengths(&[("target", Self::CHOICES)]),
+            targets: vec![0; envs],
+            steps: 0,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(5),
+        };
+        env.draw_targets();
+        env
+    }
+
+    fn draw_targets(&mut self) {
+        use rand::Rng;
+        let b = &mut self.buffers;
+        for (i, target) in self.targets.iter_mut().enumerate() {
+            *target = self.rng.random_range(0..Self::CHOICES);
+            for obs in [&mut b.obs_policy, &mut b.obs_motion] {
+                let row = &mut obs[i * Self::CHOICES..(i + 1) * Self::CHOICES];
+                row.fill(0.0);
+                row[*target] = 1.0;
+            }
+        }
+    }
+}
+
+impl VecEnv for ChoiceEnv {
+    fn num_envs(&self) -> usize {
+        self.targets.len()
+    }
+    fn motion_layout(&self) -> &modskill::envs::ObsLayout {
+        &self.layout
+    }
+    fn policy_obs_size(&self) -> usize {
+        Self::CHOICES
+    }
+    fn action_size(&self) -> usize {
+        1
+    }
+    fn action_space(&self) -> modskill::envs::ActionSpace {
+        modskill::envs::ActionSpace::Discrete(Self::CHOICES)
+    }
+    fn reward_terms(&self) -> &[&'static str] {
+        &["correct"]
+    }
+    fn step_dt(&self) -> f64 {
+        1.0
+    }
+    fn reset(&mut self) -> &modskill::envs::StepBuffers {
+        self.draw_targets();
+        &self.buffers
+    }
+    fn step(&mut self, actions: &[f32]) -> Result<&modskill::envs::StepBuffers, modskill::envs::EnvError> {
+        self.check_actions(actions)?;
+        assert!(
+            actions.iter().all(|a| a.fract() == 0.0 && (0.0..4.0).contains(a)),
+            "an index: {actions:?}"
+        );
+        self.steps += 1;
+        let b = &mut self.buffers;
+        for (i, &a) in actions.iter().enumerate() {
+            b.reward_terms[i] = (a as usize == self.targets[i]) as u8 as f32;
+        }
+        b.final_obs_policy.copy_from_slice(&b.obs_policy);
+        b.final_obs_motion.copy_from_slice(&b.obs_motion);
+        b.truncated.fill(self.steps % 10 == 0);
+        self.draw_targets();
+        Ok(&self.buffers)
+    }
+    fn divergence_resets(&self) -> u64 {
+        0
+    }
+    fn snapshot(&self) -> Vec<u8> {
+        Vec::new()
+    }
+    fn restore(&mut self, _: &[u8]) -> Result<&modskill::envs::StepBuffers, modskill::envs::EnvError> {
+        Ok(&self.buffers)
+    }
+}
+
+/// No intrinsic reward: the task's alone.
+struct NoObjective;
+
+impl SkillObjective for NoObjective {
+    fn reward(&mut self, t: &Transitions, _: &burn::prelude::Device) -> (Vec<f32>, NamedValues) {
+        (vec![0.0; t.skills.len()], Vec::new())
+    }
+    fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &mut rand_chacha::ChaCha8Rng) {}
+    fn stat_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+    fn state(&self) -> Vec<u8> {
+        Vec::new()
+    }
+    fn restore(&mut self, _: &[u8], _: &std::path::Path) -> Result<(), CheckpointError> {
+        Ok(())
+    }
+    fn non_finite_parameters(&self) -> Option<String> {
+        None
+    }
+    fn num_params(&self) -> usize {
+        0
+    }
+}
+
+#[test]
+fn ppo_with_a_categorical_head_learns_a_discrete_choice() {
+    let mut config = point_mass_config(false, 1);
+    config.train.steps_per_env = 20;
+    let env = ChoiceEnv::new(64);
+    let mut trainer = Trainer::with_objective(&config, env, vec![1.0], |_, _, _| Ok(Box::new(NoObjective))).unwrap();
+    let stats: Vec<IterationStats> = (0..30).map(|_| trainer.train_iteration().unwrap()).collect();
+    let episode_return = |s: &IterationStats| s.episode.as_ref().unwrap().0[0];
+    // Chance is 10 steps × 1/4; a policy that reads the target gets nearly all 10.
+    let (first, last) = (episode_return(&stats[0]), episode_return(&stats[29]));
+    assert!(first < 4.0 && last > 8.5, "episode return {first} → {last}");
+    assert!(
+        stats[29].value("action_std").is_none(),
+        "a categorical policy has no action std"
+    );
+    let entropy = stats[29].value("entropy").unwrap();
+    assert!(
+        entropy < 4f64.ln() - 0.3,
+        "the choice sharpened: entropy {entropy} (uniform: ln 4)"
+    );
+}

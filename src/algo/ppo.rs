@@ -16,7 +16,11 @@ use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
 use super::storage::Rollout;
 use super::tensors::{gather_rows, tensor1, tensor2, to_vec};
-use crate::models::{gaussian_kl, gaussian_log_prob_cpu, sample_gaussian, ActorCritic};
+use crate::envs::ActionSpace;
+use crate::models::{
+    categorical_entropy, categorical_kl, categorical_log_prob, gaussian_kl, gaussian_log_prob_cpu, sample_categorical,
+    sample_gaussian, ActorCritic,
+};
 
 /// Means over the minibatches of one update.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -44,7 +48,8 @@ impl PpoStats {
         "grad_norm",
     ];
 
-    fn named(&self) -> NamedValues {
+    /// The statistics by name; a categorical policy has no action std.
+    fn named(&self, space: ActionSpace) -> NamedValues {
         let values = [
             self.policy_loss,
             self.value_loss,
@@ -54,7 +59,16 @@ impl PpoStats {
             self.action_std,
             self.grad_norm,
         ];
-        Self::NAMES.iter().map(|n| n.to_string()).zip(values).collect()
+        Self::NAMES
+            .iter()
+            .zip(values)
+            .filter(|(name, _)| Self::reported(name, space))
+            .map(|(name, v)| (name.to_string(), v))
+            .collect()
+    }
+
+    fn reported(name: &str, space: ActionSpace) -> bool {
+        name != "action_std" || matches!(space, ActionSpace::Continuous(_))
     }
 }
 
@@ -69,6 +83,8 @@ struct PpoState {
 
 pub struct Ppo {
     pub config: PpoConfig,
+    /// The env's actions: a Gaussian policy over continuous ones, a categorical over a choice.
+    pub space: ActionSpace,
     pub optimizer: ModuleOptimizer,
     pub learning_rate: f64,
 }
@@ -119,9 +135,10 @@ pub fn value_loss(value: Tensor<1>, old_value: Tensor<1>, target: Tensor<1>, cli
 }
 
 impl Ppo {
-    pub fn new(config: &PpoConfig) -> Self {
+    pub fn new(config: &PpoConfig, space: ActionSpace) -> Self {
         Self {
             config: config.clone(),
+            space,
             optimizer: AdamConfig::new().with_epsilon(config.adam_epsilon as f32).init(),
             learning_rate: config.learning_rate,
         }
@@ -130,8 +147,8 @@ impl Ppo {
 
 impl OnPolicyAlgorithm for Ppo {
     /// rsl_rl's `act`, for step `t` of every env: stores the policy input x = [normalize(o^p),
-    /// one_hot(k)], a ~ N(μ(x), σ), μ(x), log π(a | x) and V(x) in the rollout's rows of step `t`,
-    /// and returns the actions.
+    /// one_hot(k)], a ~ N(μ(x), σ) (or a ~ softmax(logits(x)) for a discrete choice), μ(x) (the
+    /// logits), log π(a | x) and V(x) in the rollout's rows of step `t`, and returns the actions.
     fn act<'r>(
         &self,
         policy: &ActorCritic,
@@ -148,9 +165,17 @@ impl OnPolicyAlgorithm for Ppo {
         let mean = to_vec(policy.action_mean(x.clone()));
         let value = to_vec(policy.value(x));
         let actions = &mut r.actions[rows.start * na..rows.end * na];
-        sample_gaussian(&mean, &r.std, rng, actions);
-        gaussian_log_prob_cpu(&mean, &r.std, actions, &mut r.log_probs[rows.clone()]);
-        r.means[rows.start * na..rows.end * na].copy_from_slice(&mean);
+        match self.space {
+            ActionSpace::Continuous(_) => {
+                sample_gaussian(&mean, &r.std, rng, actions);
+                gaussian_log_prob_cpu(&mean, &r.std, actions, &mut r.log_probs[rows.clone()]);
+            }
+            ActionSpace::Discrete(choices) => {
+                sample_categorical(&mean, choices, rng, actions, &mut r.log_probs[rows.clone()]);
+            }
+        }
+        let d_out = r.d_output;
+        r.means[rows.start * d_out..rows.end * d_out].copy_from_slice(&mean);
         r.values[rows].copy_from_slice(&value);
         &r.actions[t * n * na..(t + 1) * n * na]
     }
@@ -190,7 +215,7 @@ impl OnPolicyAlgorithm for Ppo {
         let c = self.config.clone();
         let n = rollout.len();
         let size = n / c.minibatches;
-        let (d_in, d_act) = (rollout.d_input, rollout.d_action);
+        let (d_in, d_act, d_out) = (rollout.d_input, rollout.d_action, rollout.d_output);
         let old_std = tensor1(rollout.std.clone(), device).unsqueeze_dim::<2>(0);
         let mut sums = PpoStats::default();
         let mut count = 0.0;
@@ -202,7 +227,7 @@ impl OnPolicyAlgorithm for Ppo {
                 let pick = |data: &[f32]| ids.iter().map(|&i| data[i]).collect::<Vec<f32>>();
                 let inputs = tensor2(gather_rows(&rollout.inputs, d_in, ids), b, d_in, device);
                 let actions = tensor2(gather_rows(&rollout.actions, d_act, ids), b, d_act, device);
-                let old_mean = tensor2(gather_rows(&rollout.means, d_act, ids), b, d_act, device);
+                let old_mean = tensor2(gather_rows(&rollout.means, d_out, ids), b, d_out, device);
                 let old_log_prob = tensor1(pick(&rollout.log_probs), device);
                 let old_value = tensor1(pick(&rollout.values), device);
                 let advantage = tensor1(pick(&rollout.advantages), device);
@@ -213,20 +238,29 @@ impl OnPolicyAlgorithm for Ppo {
                 let log_std = model.log_std.val();
 
                 // KL(π_old ‖ π), the adaptive schedule's signal.
-                let kl = gaussian_kl(
-                    old_mean,
-                    old_std.clone(),
-                    mean.clone().detach(),
-                    log_std.clone().detach(),
-                )
+                let kl = match self.space {
+                    ActionSpace::Continuous(_) => gaussian_kl(
+                        old_mean,
+                        old_std.clone(),
+                        mean.clone().detach(),
+                        log_std.clone().detach(),
+                    ),
+                    ActionSpace::Discrete(_) => categorical_kl(old_mean, mean.clone().detach()),
+                }
                 .into_scalar::<f32>() as f64;
                 if c.adaptive_lr {
                     self.learning_rate = adapted_learning_rate(self.learning_rate, kl, &c);
                 }
 
-                let policy_loss = surrogate_loss(model.log_prob(mean, actions), old_log_prob, advantage, c.clip);
+                let (log_prob, entropy) = match self.space {
+                    ActionSpace::Continuous(_) => (model.log_prob(mean, actions), model.entropy()),
+                    ActionSpace::Discrete(_) => {
+                        let chosen = actions.reshape([b]).int();
+                        (categorical_log_prob(mean.clone(), chosen), categorical_entropy(mean))
+                    }
+                };
+                let policy_loss = surrogate_loss(log_prob, old_log_prob, advantage, c.clip);
                 let value_loss = value_loss(value, old_value, target, c.clip_value_loss.then_some(c.clip));
-                let entropy = model.entropy();
                 let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
                     - entropy.clone().mul_scalar(c.entropy_coef);
 
@@ -251,11 +285,15 @@ impl OnPolicyAlgorithm for Ppo {
             learning_rate: self.learning_rate,
             action_std: rollout.std.iter().map(|&s| s as f64).sum::<f64>() / rollout.std.len() as f64,
         };
-        (model, stats.named())
+        (model, stats.named(self.space))
     }
 
     fn stat_names(&self) -> Vec<String> {
-        PpoStats::NAMES.iter().map(|n| n.to_string()).collect()
+        PpoStats::NAMES
+            .iter()
+            .filter(|name| PpoStats::reported(name, self.space))
+            .map(|n| n.to_string())
+            .collect()
     }
 
     /// GAE(γ, λ), then the advantages normalized over the batch when so configured.

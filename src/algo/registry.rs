@@ -9,12 +9,13 @@ use super::diayn::Diayn;
 use super::objective::SkillObjective;
 use super::ppo::Ppo;
 use crate::config::{Config, ConfigError};
-use crate::envs::ObsLayout;
+use crate::envs::{ActionSpace, ObsLayout};
 
 impl AlgorithmKind {
-    pub fn build(&self, config: &Config) -> Box<dyn OnPolicyAlgorithm> {
+    /// The algorithm of `config`, for an env whose actions are `space`.
+    pub fn build(&self, config: &Config, space: ActionSpace) -> Box<dyn OnPolicyAlgorithm> {
         match self {
-            AlgorithmKind::Ppo => Box::new(Ppo::new(&config.ppo)),
+            AlgorithmKind::Ppo => Box::new(Ppo::new(&config.ppo, space)),
         }
     }
 }

@@ -10,11 +10,15 @@ pub struct Rollout {
     pub envs: usize,
     pub d_input: usize,
     pub d_action: usize,
+    /// The width of the policy's output per sample: the Gaussian's mean (= d_action), or the
+    /// logits of a discrete choice (whose action is one index).
+    pub d_output: usize,
     pub d_motion: usize,
     /// [normalize(o^p), one_hot(k)] the policy saw: T·N × d_input.
     pub inputs: Vec<f32>,
     pub actions: Vec<f32>,
-    /// The policy's mean at collection time (for the KL of the adaptive learning rate).
+    /// The policy's output at collection time, its mean or logits (for the KL of the adaptive
+    /// learning rate): T·N × d_output.
     pub means: Vec<f32>,
     /// The policy's std at collection time (state-independent): d_action.
     pub std: Vec<f32>,
@@ -59,7 +63,7 @@ impl Rollout {
         steps: usize,
         envs: usize,
         (d_input, skill_width): (usize, usize),
-        d_action: usize,
+        (d_action, d_output): (usize, usize),
         d_motion: usize,
         n_terms: usize,
     ) -> Self {
@@ -69,10 +73,11 @@ impl Rollout {
             envs,
             d_input,
             d_action,
+            d_output,
             d_motion,
             inputs: vec![0.0; n * d_input],
             actions: vec![0.0; n * d_action],
-            means: vec![0.0; n * d_action],
+            means: vec![0.0; n * d_output],
             std: vec![1.0; d_action],
             log_probs: vec![0.0; n],
             values: vec![0.0; n],
@@ -251,7 +256,7 @@ mod tests {
 
     #[test]
     fn a_skill_switch_cuts_the_trajectory_like_a_time_out() {
-        let mut r = Rollout::new(2, 1, (1, 1), 1, 1, 0);
+        let mut r = Rollout::new(2, 1, (1, 1), (1, 1), 1, 0);
         r.rewards = vec![1.0, 1.0];
         r.values = vec![0.0, 0.0];
         r.switched = vec![true, false];

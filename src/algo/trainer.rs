@@ -118,13 +118,15 @@ impl<E: VecEnv> Trainer<E> {
         let device = config.train.device.open()?.autodiff();
         let (n, skill_width) = (env.num_envs(), config.skills.code_width());
         let (d_obs, d_motion, d_action) = (env.policy_obs_size(), env.motion_obs_size(), env.action_size());
+        let space = env.action_space();
+        let d_output = space.policy_outputs();
         let precision = config.train.precision;
         if !precision.runs_here() {
             eprintln!("note: [train] precision = \"bf16\" needs AVX-512-BF16, which this CPU lacks: computing in f32");
         }
         let model_config = config
             .policy
-            .model(d_obs, skill_width, d_action)
+            .model(d_obs, skill_width, d_output)
             .with_precision(precision);
         let (model, objective) = {
             // burn draws parameters from one stream per backend, shared by the process, and
@@ -151,7 +153,7 @@ impl<E: VecEnv> Trainer<E> {
                 config.train.steps_per_env,
                 n,
                 (d_obs + skill_width, skill_width),
-                d_action,
+                (d_action, d_output),
                 d_motion,
                 n_terms,
             ),
@@ -161,7 +163,7 @@ impl<E: VecEnv> Trainer<E> {
                 config.policy.normalize_observations,
                 skill_width,
             ),
-            algorithm: config.train.algorithm.build(config),
+            algorithm: config.train.algorithm.build(config, space),
             objective,
             term_weights: term_weights
                 .iter()

@@ -29,4 +29,4 @@ pub use robot_env::{
 };
 pub use robot_model::{GeomRole, ModelError, RobotModel};
 pub use robot_vec::{RobotEnvError, RobotVecEnv};
-pub use vec_env::{EnvError, StepBuffers, StepRow, VecEnv};
+pub use vec_env::{ActionSpace, EnvError, StepBuffers, StepRow, VecEnv};

@@ -117,6 +117,23 @@ impl StepBuffers {
 }
 
 /// Errors a vectorized environment reports to its caller.
+/// What an env's actions are: continuous values (joint targets, a skill vector z), or one choice
+/// among n (a discrete skill), given as its index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionSpace {
+    Continuous(usize),
+    Discrete(usize),
+}
+
+impl ActionSpace {
+    /// The width of the policy's output over this space: the Gaussian's mean, or the logits.
+    pub fn policy_outputs(&self) -> usize {
+        match *self {
+            ActionSpace::Continuous(n) | ActionSpace::Discrete(n) => n,
+        }
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
     #[error("actions buffer has {got} values, expected num_envs × action_size = {num_envs} × {action_size}")]
@@ -157,6 +174,11 @@ pub trait VecEnv: Send {
 
     fn motion_obs_size(&self) -> usize {
         self.motion_layout().len()
+    }
+
+    /// What the actions are; `action_size` values per env either way (a discrete choice is one).
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace::Continuous(self.action_size())
     }
 
     fn check_actions(&self, actions: &[f32]) -> Result<(), EnvError> {

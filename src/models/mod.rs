@@ -4,6 +4,7 @@
 mod activation;
 mod actor_critic;
 pub mod bf16_gemm;
+mod categorical;
 mod discriminator;
 mod discriminator_spec;
 mod fused;
@@ -17,6 +18,7 @@ mod precision;
 
 pub use activation::Activation;
 pub use actor_critic::{ActorCritic, ActorCriticConfig, PolicyArch, PolicyTrunk};
+pub use categorical::{categorical_entropy, categorical_kl, categorical_log_prob, sample_categorical};
 pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
 pub use fused::BiasActivationOps;

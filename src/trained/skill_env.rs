@@ -10,7 +10,7 @@
 
 use super::policy::TrainedPolicy;
 use crate::algo::SkillPrior;
-use crate::envs::{EnvError, ObsLayout, StepBuffers, VecEnv};
+use crate::envs::{ActionSpace, EnvError, ObsLayout, StepBuffers, VecEnv};
 
 pub struct SkillVecEnv<E: VecEnv> {
     inner: E,
@@ -105,6 +105,14 @@ impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
         match self.policy.config.skills.prior {
             SkillPrior::Discrete => 1,
             SkillPrior::UnitSphere | SkillPrior::Gaussian => self.policy.input.skill_width,
+        }
+    }
+
+    /// A choice among the N_k skills, or the vector z.
+    fn action_space(&self) -> ActionSpace {
+        match self.policy.config.skills.prior {
+            SkillPrior::Discrete => ActionSpace::Discrete(self.policy.skills()),
+            SkillPrior::UnitSphere | SkillPrior::Gaussian => ActionSpace::Continuous(self.policy.input.skill_width),
         }
     }
 
