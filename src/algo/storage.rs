@@ -1,6 +1,5 @@
 //! Rollout storage and generalized advantage estimation.
 
-use super::skills::Skills;
 use crate::envs::StepBuffers;
 
 /// One iteration's experience, T steps × N envs, flat and row-major (step-major: row t·N + i).
@@ -101,11 +100,11 @@ impl Rollout {
         }
     }
 
-    /// Every env's skill during step `t`.
-    pub fn record_skills(&mut self, t: usize, skills: &Skills) {
+    /// Every env's skill during step `t`: its index k and its code (envs × `skill_width`).
+    pub fn record_skills(&mut self, t: usize, current: &[usize], codes: &[f32]) {
         let (n, w) = (self.envs, self.skill_width);
-        self.skills[t * n..(t + 1) * n].copy_from_slice(&skills.current);
-        self.skill_codes[t * n * w..(t + 1) * n * w].copy_from_slice(skills.codes());
+        self.skills[t * n..(t + 1) * n].copy_from_slice(current);
+        self.skill_codes[t * n * w..(t + 1) * n * w].copy_from_slice(codes);
     }
 
     /// Every env's o^m before step `t`.

@@ -276,7 +276,7 @@ impl<E: VecEnv> Trainer<E> {
             let actions = self.algorithm.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
             let step = self.env.step(actions)?;
             self.rollout.record_env_step(t, step, &self.term_weights);
-            self.rollout.record_skills(t, &self.skills);
+            self.rollout.record_skills(t, &self.skills.current, self.skills.codes());
             falls += step.terminated.iter().filter(|&&d| d).count();
             timeouts += step.truncated.iter().filter(|&&d| d).count();
             let done: Vec<bool> = (0..n).map(|i| step.done(i)).collect();

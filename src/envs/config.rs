@@ -7,7 +7,8 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 use super::motor::{Motor, MotorConfig};
-use super::robot::{Mjcf, PerJoint, Robot, RobotSource};
+use super::per_joint::PerJoint;
+use super::robot::{Mjcf, Robot, RobotSource};
 use crate::validate::{check, ConfigError};
 
 /// The robot environment (`[env]`): which robot, and how it is simulated, controlled and

@@ -5,6 +5,7 @@ mod check;
 mod config;
 mod layout;
 mod motor;
+mod per_joint;
 mod point_mass;
 mod randomization;
 mod robot;
@@ -20,9 +21,10 @@ pub use config::{
 };
 pub use layout::{ObsLayout, ObsSlice};
 pub use motor::{Motor, MotorConfig, MotorKind, MotorOutput};
+pub use per_joint::PerJoint;
 pub use point_mass::PointMassVecEnv;
 pub use randomization::{EpisodeParams, MAX_ACTION_DELAY};
-pub use robot::{built_in_mjcf, built_in_robots, Leg, Mjcf, PerJoint, Robot, RobotFile, RobotSource};
+pub use robot::{built_in_mjcf, built_in_robots, Leg, Mjcf, Robot, RobotFile, RobotSource};
 pub use robot_env::{
     regularization_terms, rotate_into_body, BaseState, GroundContacts, PhysicsSample, RegularizationInputs,
     RobotContext, RobotEnv, RobotEnvSnapshot, REWARD_TERMS,

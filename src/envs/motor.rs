@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::robot::PerJoint;
+use super::per_joint::PerJoint;
 use crate::validate::{check, ConfigError};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

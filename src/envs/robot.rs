@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use super::layout::ObsLayout;
 use super::motor::Motor;
+pub use super::per_joint::PerJoint;
 use crate::validate::{check, ConfigError};
 
 /// The robots compiled into the binary: (name, robot file, MJCF).
@@ -32,31 +33,6 @@ pub fn built_in_mjcf(name: &str) -> Option<&'static str> {
 /// The names of the built-in robots.
 pub fn built_in_robots() -> impl Iterator<Item = &'static str> {
     BUILT_IN.iter().map(|(name, _, _)| *name)
-}
-
-/// A figure given once for every joint, or once per joint in the order of `joints`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum PerJoint {
-    All(f64),
-    Each(Vec<f64>),
-}
-
-impl PerJoint {
-    /// One value per joint, or an error naming `field` when a list has the wrong length.
-    pub fn per_joint(&self, joints: usize, field: &str) -> Result<Vec<f64>, ConfigError> {
-        match self {
-            PerJoint::All(v) => Ok(vec![*v; joints]),
-            PerJoint::Each(values) => {
-                check(
-                    values.len() == joints,
-                    field,
-                    &format!("must be one number or {joints} (one per joint), not {}", values.len()),
-                )?;
-                Ok(values.clone())
-            }
-        }
-    }
 }
 
 /// The bodies of one leg, hip to foot.

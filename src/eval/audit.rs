@@ -7,7 +7,9 @@
 
 use std::fmt::Write as _;
 
+use super::config::EvalConfig;
 use super::rollout::SkillTrajectory;
+use crate::envs::{EnvConfig, Robot, RobotModel};
 
 const GRAVITY: f64 = 9.81;
 
@@ -32,6 +34,19 @@ pub struct AuditLimits {
     /// A skill is flagged when its joints are at the torque limit more than this fraction of
     /// the physics steps.
     pub saturated_fraction: f64,
+}
+
+/// What the physics audit of rollouts of `robot` in `env` (its model `model`) measures against:
+/// its motors, its legs and its model's mass.
+pub fn audit_limits(env: &EnvConfig, robot: &Robot, model: &RobotModel, eval: &EvalConfig) -> AuditLimits {
+    AuditLimits {
+        velocity_limit: robot.motors.iter().map(|m| m.velocity_limit).collect(),
+        legs: robot.leg_names().into_iter().map(String::from).collect(),
+        mass: model.total_mass(),
+        physics_dt: env.sim_dt,
+        moving_speed: eval.moving_speed,
+        saturated_fraction: eval.saturated_fraction,
+    }
 }
 
 /// Why a skill is not a skill the real robot could perform.

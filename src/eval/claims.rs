@@ -2,6 +2,7 @@
 //! effect's 95 % interval over seeds, and a verdict. Read from the ablations' coverage.csv (one
 //! row per run) and each run's log.csv, so it is rebuilt whenever either ablation reports.
 
+use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -165,7 +166,7 @@ struct Claim {
     effect: Option<Effect>,
     /// Against every other variant with runs, by label: a claim over "every other" needs each.
     against_each: Vec<(String, Effect)>,
-    unit: &'static str,
+    unit: String,
     direction: Direction,
 }
 
@@ -194,7 +195,7 @@ impl Claim {
     }
 
     fn row(&self) -> String {
-        let amount = |d: f64| match self.unit {
+        let amount = |d: f64| match self.unit.as_str() {
             "" => format!("{d:+.2}"),
             unit => format!("{d:+.2} {unit}"),
         };
@@ -241,29 +242,8 @@ struct Comparison<'a> {
     others: &'a [&'a str],
     measure: &'a dyn Fn(&Run) -> Option<f64>,
     against_highest: bool,
-    unit: &'static str,
+    unit: &'a str,
     direction: Direction,
-}
-
-/// "`variant`'s `measure` is above every other's".
-fn above<'a>(
-    claim: &'a str,
-    paper: &'a str,
-    variant: &'a str,
-    others: &'a [&'a str],
-    measure: &'a dyn Fn(&Run) -> Option<f64>,
-    unit: &'static str,
-) -> Comparison<'a> {
-    Comparison {
-        claim,
-        paper,
-        variant,
-        others,
-        measure,
-        against_highest: true,
-        unit,
-        direction: Direction::Positive,
-    }
 }
 
 impl Comparison<'_> {
@@ -298,7 +278,7 @@ impl Comparison<'_> {
             paper: self.paper.to_string(),
             effect,
             against_each,
-            unit: self.unit,
+            unit: self.unit.to_string(),
             direction: self.direction,
         }
     }
@@ -312,7 +292,7 @@ struct Bound<'a> {
     variant: &'a str,
     measure: &'a dyn Fn(&Run) -> Option<f64>,
     bound: f64,
-    unit: &'static str,
+    unit: &'a str,
 }
 
 impl Bound<'_> {
@@ -338,146 +318,112 @@ impl Bound<'_> {
             paper: self.paper.to_string(),
             effect,
             against_each: effect.map(|e| (bound, e)).into_iter().collect(),
-            unit: self.unit,
+            unit: self.unit.to_string(),
             direction: Direction::Negative,
         }
     }
 }
 
-fn figure(name: &'static str) -> impl Fn(&Run) -> Option<f64> {
+fn figure(name: &str) -> impl Fn(&Run) -> Option<f64> + '_ {
     move |r: &Run| r.figures.get(name).map(|v| 100.0 * v)
+}
+
+/// The paper's claims, as data (`paper_claims.toml`).
+const PAPER_CLAIMS: &str = include_str!("paper_claims.toml");
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PaperClaims {
+    claims: Vec<ClaimSpec>,
+}
+
+/// One claim of `paper_claims.toml`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClaimSpec {
+    /// The ablation whose runs test it: `discriminator` or `policy`.
+    table: String,
+    claim: String,
+    paper: String,
+    variant: String,
+    test: Test,
+    #[serde(default)]
+    against: Vec<String>,
+    bound: Option<f64>,
+    measure: String,
+    unit: String,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum Test {
+    Above,
+    Below,
+    Under,
+}
+
+/// A run's value of the measure `name`: a figure of its logs, or a coverage.csv column in %.
+fn measure(name: &str) -> Box<dyn Fn(&Run) -> Option<f64> + '_> {
+    match name {
+        "final_skill_reward" => Box::new(|r: &Run| r.final_skill_reward),
+        "mean_return" => Box::new(|r: &Run| r.mean_return),
+        "half_rise" => Box::new(|r: &Run| r.half_rise),
+        column => Box::new(figure(column)),
+    }
+}
+
+impl ClaimSpec {
+    fn on(&self, runs: &[Run]) -> Claim {
+        let measure = measure(&self.measure);
+        let against: Vec<&str> = self.against.iter().map(String::as_str).collect();
+        let comparison = |against_highest, direction| Comparison {
+            claim: &self.claim,
+            paper: &self.paper,
+            variant: &self.variant,
+            others: &against,
+            measure: measure.as_ref(),
+            against_highest,
+            unit: &self.unit,
+            direction,
+        };
+        match self.test {
+            Test::Above => comparison(true, Direction::Positive).on(runs),
+            Test::Below => comparison(false, Direction::Negative).on(runs),
+            Test::Under => Bound {
+                claim: &self.claim,
+                paper: &self.paper,
+                variant: &self.variant,
+                measure: measure.as_ref(),
+                bound: self.bound.unwrap_or(0.0),
+                unit: &self.unit,
+            }
+            .on(runs),
+        }
+    }
+}
+
+fn paper_claims() -> Vec<ClaimSpec> {
+    toml::from_str::<PaperClaims>(PAPER_CLAIMS)
+        .expect("paper_claims.toml is valid (tested)")
+        .claims
 }
 
 /// results/claims.md: every claim the two ablations test, from whatever runs they have.
 pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, EvalError> {
-    let discriminator = read_table(&results.join("discriminator"))?;
-    let policy = read_table(&results.join("policy"))?;
-    let (sds, not_sd3, not_omoe) = (["sd1", "sd2", "sd3"], ["sd1", "sd2", "md"], ["moe", "mlp"]);
-    let (coverage, upright, joint, moving) = (
-        figure("coverage"),
-        figure("upright_coverage"),
-        figure("joint_coverage"),
-        figure("moving_fraction"),
-    );
-    let skill_reward = |r: &Run| r.final_skill_reward;
-    let mean_return = |r: &Run| r.mean_return;
-    let half_rise = |r: &Run| r.half_rise;
-    let discriminator_claims = [
-        above(
-            "MD's coverage (paper's metric) is above the best single discriminator's",
-            "58.7 vs 49.6 % (Table II)",
-            "md",
-            &sds,
-            &coverage,
-            "pp",
-        ),
-        above(
-            "MD's coverage of the upright skills is above the best single discriminator's",
-            "–",
-            "md",
-            &sds,
-            &upright,
-            "pp",
-        ),
-        above(
-            "MD's joint coverage is above the best single discriminator's",
-            "–",
-            "md",
-            &sds,
-            &joint,
-            "pp",
-        ),
-        above(
-            "SD3 reward-hacks: its reward rises fastest, its mean episode return over training (the area under the \
-             return curve per iteration) the highest",
-            "Section V-A, Fig. 2",
-            "sd3",
-            &not_sd3,
-            &mean_return,
-            "",
-        ),
-        above(
-            "… its skill reward at the end is the highest",
-            "Fig. 2",
-            "sd3",
-            &not_sd3,
-            &skill_reward,
-            "",
-        ),
-        Comparison {
-            against_highest: false,
-            direction: Direction::Negative,
-            ..above(
-                "… and its coverage the lowest",
-                "22.2 % (Table II)",
-                "sd3",
-                &not_sd3,
-                &coverage,
-                "pp",
-            )
-        },
+    let tables = [
+        ("discriminator", read_table(&results.join("discriminator"))?),
+        ("policy", read_table(&results.join("policy"))?),
     ];
-    let static_sd3 = Bound {
-        claim: "… and most of its skills stay in place: under half of them move",
-        paper: "Section V-A",
-        variant: "sd3",
-        measure: &moving,
-        bound: 50.0,
-        unit: "pp",
-    };
-    let md_locomotes = above(
-        "MD's skills locomote: more of them move than under the best single discriminator",
-        "Section V-A",
-        "md",
-        &sds,
-        &moving,
-        "pp",
-    );
-    let policy_claims = [
-        above(
-            "OMoE's reward rises faster than MoE's and MLP's: its mean episode return over training (the area under \
-             the return curve per iteration) is the highest",
-            "Fig. 5",
-            "omoe",
-            &not_omoe,
-            &mean_return,
-            "",
-        ),
-        Comparison {
-            against_highest: false,
-            direction: Direction::Negative,
-            ..above(
-                "… and its return reaches half of its own rise earliest (in % of training; half the rise from its \
-                 mean over the first tenth to that over the last, on a moving mean over a twentieth; 100 % for a \
-                 return that never rises)",
-                "Fig. 5",
-                "omoe",
-                &not_omoe,
-                &half_rise,
-                "pp",
-            )
-        },
-        above(
-            "OMoE's coverage (paper's metric) is above MoE's and MLP's",
-            "–",
-            "omoe",
-            &not_omoe,
-            &coverage,
-            "pp",
-        ),
-        above(
-            "OMoE's upright coverage is above MoE's and MLP's",
-            "–",
-            "omoe",
-            &not_omoe,
-            &upright,
-            "pp",
-        ),
-    ];
-    let mut claims: Vec<Claim> = discriminator_claims.iter().map(|c| c.on(&discriminator)).collect();
-    claims.push(static_sd3.on(&discriminator));
-    claims.push(md_locomotes.on(&discriminator));
-    claims.extend(policy_claims.iter().map(|c| c.on(&policy)));
+    let claims: Vec<Claim> = paper_claims()
+        .iter()
+        .map(|spec| {
+            let runs = tables
+                .iter()
+                .find(|(name, _)| *name == spec.table)
+                .map_or(&[][..], |(_, r)| r);
+            spec.on(runs)
+        })
+        .collect();
     let mut md = String::from("# The paper's claims, measured\n\n");
     md.push_str(command_note);
     md.push_str(
@@ -508,6 +454,34 @@ pub fn claims_path(results: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_paper_claim_names_a_table_a_test_and_what_it_needs() {
+        let claims = paper_claims();
+        assert_eq!(claims.len(), 12);
+        for c in &claims {
+            assert!(["discriminator", "policy"].contains(&c.table.as_str()), "{}", c.claim);
+            match c.test {
+                Test::Under => assert!(c.bound.is_some() && c.against.is_empty(), "{}", c.claim),
+                Test::Above | Test::Below => assert!(!c.against.is_empty() && c.bound.is_none(), "{}", c.claim),
+            }
+        }
+    }
+
+    #[test]
+    fn the_committed_claims_table_is_rebuilt_line_for_line_from_the_committed_runs() {
+        let results = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
+        let committed = std::fs::read_to_string(claims_path(&results)).unwrap();
+        let rebuilt = claims_markdown(&results, "").unwrap();
+        let table = |md: &str| {
+            md.lines()
+                .filter(|l| l.starts_with('|'))
+                .map(String::from)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(table(&rebuilt), table(&committed));
+        assert_eq!(table(&committed).len(), 2 + 12, "twelve claims");
+    }
 
     fn run(variant: &str, coverage: f64) -> Run {
         Run {

@@ -6,10 +6,11 @@ use std::path::{Path, PathBuf};
 
 use super::config::EvalConfig;
 use super::coverage::Bounds;
+use super::files::write_file;
 use super::plots::{Curve, Panel};
 use super::report::{read_log_columns, CoverageRow, COVERAGE_FIELDS};
 use super::rollout::{EvalError, TrainedPolicy};
-use super::skills::{write_file, EvaluatedSkills};
+use super::skills::EvaluatedSkills;
 use crate::algo::RunDir;
 
 /// One snapshot of a run, measured.

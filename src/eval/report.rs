@@ -7,8 +7,8 @@ use std::path::Path;
 use super::audit::SkillAudit;
 use super::config::{CoverageBounds, EvalConfig};
 use super::coverage::{coverage, joint_coverage, marginal_coverage, Bounds};
+use super::files::write_file;
 use super::rollout::{EvalError, SkillTrajectory};
-use super::skills::write_file;
 use crate::envs::Robot;
 
 /// A run's coverage figures (fractions in [0, 1]).

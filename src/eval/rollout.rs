@@ -3,13 +3,11 @@
 
 use std::path::PathBuf;
 
-use super::audit::AuditLimits;
 use super::config::EvalConfig;
 use crate::algo::CheckpointError;
 use crate::config::ConfigError;
 use crate::envs::{
-    EnvConfig, EnvError, PhysicsSample, RandomizationConfig, ResetConfig, Robot, RobotEnvError, RobotModel,
-    RobotVecEnv, VecEnv,
+    EnvConfig, EnvError, PhysicsSample, RandomizationConfig, ResetConfig, RobotEnvError, RobotVecEnv, VecEnv,
 };
 pub use crate::trained::TrainedPolicy;
 use crate::trained::TrainedPolicyError;
@@ -78,19 +76,6 @@ pub fn evaluation_env(config: &EnvConfig, skills: usize, eval: &EvalConfig) -> E
         },
         episode_length_s: eval.settle_s + eval.seconds + 1.0,
         ..config.clone()
-    }
-}
-
-/// What the physics audit of rollouts of `robot` in `env` (its model `model`) measures against:
-/// its motors, its legs and its model's mass.
-pub fn audit_limits(env: &EnvConfig, robot: &Robot, model: &RobotModel, eval: &EvalConfig) -> AuditLimits {
-    AuditLimits {
-        velocity_limit: robot.motors.iter().map(|m| m.velocity_limit).collect(),
-        legs: robot.leg_names().into_iter().map(String::from).collect(),
-        mass: model.total_mass(),
-        physics_dt: env.sim_dt,
-        moving_speed: eval.moving_speed,
-        saturated_fraction: eval.saturated_fraction,
     }
 }
 

@@ -4,11 +4,14 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::audit::{audit_csv, audit_markdown, audit_skill, flags_text, per_joint_text, AuditLimits, SkillAudit};
+use super::audit::{
+    audit_csv, audit_limits, audit_markdown, audit_skill, flags_text, per_joint_text, AuditLimits, SkillAudit,
+};
 use super::config::EvalConfig;
 use super::coverage::Bounds;
+use super::files::write_file;
 use super::report::{coverage_row, skill_summary, table_bounds, CoverageRow};
-use super::rollout::{audit_limits, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
+use super::rollout::{rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
 use crate::envs::{ContactConfig, EnvConfig, FrictionCone, Robot, RobotEnvError, RobotModel};
 use mujoco_rs::mujoco_c::mjtCone;
 
@@ -83,13 +86,6 @@ impl EvaluatedSkills {
         write_file(&dir.join("skills.md"), &self.markdown(title, eval))?;
         write_file(&dir.join("audit.csv"), &audit_csv(&self.audits, &self.limits.legs))
     }
-}
-
-pub fn write_file(path: &Path, text: &str) -> Result<(), EvalError> {
-    std::fs::write(path, text).map_err(|source| EvalError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
 }
 
 /// The physics a rollout ran in, as the model was actually simulated.

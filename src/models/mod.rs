@@ -4,6 +4,7 @@
 mod activation;
 mod actor_critic;
 pub mod bf16_gemm;
+mod biased;
 mod categorical;
 mod discriminator;
 mod discriminator_spec;
