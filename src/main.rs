@@ -10,11 +10,12 @@ use modskill::config::Config;
 use modskill::envs::EnvConfig;
 use modskill::envs::FrictionCone;
 use modskill::eval::{
-    bounds_description, compare_runs, comparison_markdown, plot_panels, plot_reward_curves, report, rollout_skills,
-    train_cells, write_file, write_qpos_csv, write_trajectory_csv, Ablation, AblationPlan, CoverageRow, EvalConfig,
-    EvaluatedSkills, OtherPhysics, TrainedPolicy,
+    bounds_description, comparison_markdown, rollout_skills, write_file, write_qpos_csv, write_trajectory_csv,
+    CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics, TrainedPolicy,
 };
+use modskill::experiments::{compare_runs, plot_reward_curves, report, train_cells, Ablation, AblationPlan};
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
+use modskill::publish::plot_panels;
 use modskill::robot_training::train_robot;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

@@ -2,7 +2,8 @@
 //! holding the right rows; rerunning skips finished runs; one cell can be run alone.
 
 use modskill::config::Config;
-use modskill::eval::{report, train_cells, variant_label, Ablation, AblationPlan};
+use modskill::experiments::{report, train_cells, Ablation, AblationPlan};
+use modskill::publish::variant_label;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;

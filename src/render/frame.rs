@@ -2,7 +2,7 @@
 
 use plotters::prelude::*;
 
-use crate::eval::register_font;
+use crate::publish::register_font;
 
 /// An 8-bit RGB image, rows top to bottom.
 #[derive(Debug, Clone, PartialEq)]

@@ -4,14 +4,14 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::config::EvalConfig;
-use super::coverage::Bounds;
-use super::files::write_file;
-use super::plots::{Curve, Panel};
-use super::report::{read_log_columns, CoverageRow, COVERAGE_FIELDS};
-use super::rollout::{EvalError, TrainedPolicy};
-use super::skills::EvaluatedSkills;
 use crate::algo::RunDir;
+use crate::eval::write_file;
+use crate::eval::Bounds;
+use crate::eval::EvalConfig;
+use crate::eval::EvaluatedSkills;
+use crate::eval::{read_log_columns, CoverageRow, COVERAGE_FIELDS};
+use crate::eval::{EvalError, TrainedPolicy};
+use crate::publish::{Curve, Panel};
 
 /// One snapshot of a run, measured.
 #[derive(Debug, Clone)]

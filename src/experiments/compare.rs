@@ -5,17 +5,17 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::audit::{SkillAudit, MIN_SWING_S};
-use super::config::EvalConfig;
-use super::coverage::Bounds;
 use super::coverage_curves::{coverage_over_training, coverage_panels, CoveragePoint};
-use super::plots::{plot_panels, Curve, Panel};
-use super::report::{bounds_description, read_log_columns, CoverageRow};
-use super::rollout::{EvalError, TrainedPolicy};
-use super::skills::EvaluatedSkills;
-use super::stats::SeedStats;
 use crate::algo::RunDir;
 use crate::envs::REWARD_TERMS;
+use crate::eval::Bounds;
+use crate::eval::EvalConfig;
+use crate::eval::EvaluatedSkills;
+use crate::eval::SeedStats;
+use crate::eval::{bounds_description, read_log_columns, CoverageRow};
+use crate::eval::{EvalError, TrainedPolicy};
+use crate::eval::{SkillAudit, MIN_SWING_S};
+use crate::publish::{plot_panels, Curve, Panel};
 
 /// The last logged values of a run that say how its reward was made up.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

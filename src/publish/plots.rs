@@ -6,7 +6,7 @@ use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
 
-use super::coverage::DIMENSIONS;
+use crate::eval::DIMENSIONS;
 
 /// DejaVu Sans, shipped with the project (assets/fonts, its licence beside it), so that
 /// figures render the same on any machine.

@@ -8,10 +8,10 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::plots::variant_label;
-use super::report::read_log_columns;
-use super::rollout::EvalError;
-use super::stats::{difference, SeedStats};
 use crate::algo::RunDir;
+use crate::eval::read_log_columns;
+use crate::eval::EvalError;
+use crate::eval::{difference, SeedStats};
 
 /// One run of an ablation's table: its figures by coverage.csv column, and two of its log.
 #[derive(Debug, Clone)]

@@ -1,0 +1,8 @@
+//! Publishing: the figures (one colour per variant across every figure) and the paper's claims,
+//! as data, measured on the ablations' runs. The galleries' renders are `crate::render`.
+
+mod claims;
+mod plots;
+
+pub use claims::{claims_markdown, claims_path};
+pub use plots::{plot_coverage, plot_panels, register_font, variant_color, variant_label, Curve, Panel};
