@@ -10,13 +10,11 @@ use modskill::config::Config;
 use modskill::envs::EnvConfig;
 use modskill::envs::FrictionCone;
 use modskill::eval::{
-    bounds_description, comparison_markdown, rollout_skills, write_file, write_qpos_csv, write_trajectory_csv,
-    CoverageRow, EvalConfig, EvaluatedSkills, OtherPhysics, TrainedPolicy,
+    rollout_skills, write_qpos_csv, write_trajectory_csv, EvalConfig, EvaluatedSkills, OtherPhysics, TrainedPolicy,
 };
-use modskill::experiments::{compare_runs, plot_reward_curves, report, train_cells, Ablation, AblationPlan};
+use modskill::experiments::{compare_into, evaluate_run, report, train_cells, with_settle, Ablation, AblationPlan};
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
-use modskill::publish::plot_panels;
-use modskill::robot_training::train_robot;
+use modskill::robot_training::{default_run_dir, train_robot};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -407,14 +405,7 @@ fn train(args: TrainArgs) -> Result<()> {
         config.train.device = device;
     }
     config.validate()?;
-    let dir = args.resume.or(args.out).unwrap_or_else(|| {
-        PathBuf::from(format!(
-            "runs/{}-{}-seed{}",
-            config.policy.arch.name(),
-            config.discriminator.preset,
-            config.seed
-        ))
-    });
+    let dir = args.resume.or(args.out).unwrap_or_else(|| default_run_dir(&config));
     let stop = stop_on_signal()?;
     train_robot(
         &config,
@@ -494,63 +485,8 @@ fn ablation(args: AblationArgs) -> Result<()> {
 /// `settle`: seconds of zero action before each rollout, instead of the settings' own; its
 /// results go into their own folder, so that the run's skills.md and audit.csv stay as they are.
 fn evaluate(run: &Path, other: &OtherPhysics, settle: Option<f64>) -> Result<()> {
-    let policy = TrainedPolicy::load(run)?;
-    let eval = with_settle(policy.config.eval.clone(), settle)?;
-    let suffix = settle.map_or(String::new(), |seconds| format!("settle-{seconds}s"));
-    let trained = EvaluatedSkills::new(&policy, &policy.config.env, &eval)?;
-    let title = format!("{} after {} iterations", run.display(), policy.iteration);
-    if other.is_empty() {
-        let dir = run.join(&suffix);
-        let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained]);
-        print_coverage(&title, &trained.coverage(&bounds, &eval), &eval);
-        trained.write(&dir, &title, &eval)?;
-        println!("\n{}", trained.markdown(&title, &eval));
-        println!(
-            "written to {} and {}",
-            dir.join("skills.md").display(),
-            dir.join("audit.csv").display()
-        );
-        return Ok(());
-    }
-    let elsewhere = EvaluatedSkills::new(&policy, &other.env(&policy.config.env), &eval)?;
-    let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained, &elsewhere]);
-    for (which, skills) in [("training physics", &trained), ("other physics", &elsewhere)] {
-        let row = skills.coverage(&bounds, &eval);
-        print_coverage(&format!("{title}, {which} ({})", skills.physics), &row, &eval);
-    }
-    let dir = match suffix.as_str() {
-        "" => run.join(format!("sim2sim-{}", other.label())),
-        suffix => run.join(format!("sim2sim-{}-{suffix}", other.label())),
-    };
-    elsewhere.write(&dir, &format!("{title}, sim-to-sim"), &eval)?;
-    let comparison = comparison_markdown(&trained, &elsewhere);
-    write_file(
-        &dir.join("comparison.md"),
-        &format!(
-            "# {title}: sim-to-sim\n\n- command: `{}`\n{comparison}",
-            bench::command_line()
-        ),
-    )?;
-    println!("\n{comparison}\nwritten to {}", dir.display());
+    print!("{}", evaluate_run(run, other, settle, &bench::command_line())?);
     Ok(())
-}
-
-/// `eval` with `settle` seconds of zero action before each rollout, where given (`--settle`).
-fn with_settle(mut eval: EvalConfig, settle: Option<f64>) -> Result<EvalConfig> {
-    if let Some(seconds) = settle {
-        if !(seconds.is_finite() && seconds >= 0.0) {
-            bail!("--settle is {seconds}; expected a non-negative number of seconds");
-        }
-        eval.settle_s = seconds;
-    }
-    Ok(eval)
-}
-
-fn print_coverage(title: &str, row: &CoverageRow, eval: &EvalConfig) {
-    println!("{title}; {}", bounds_description(eval));
-    for field in row.fields(eval) {
-        println!("  {}: {:.1}%", field.name, 100.0 * field.value);
-    }
 }
 
 fn compare(
@@ -568,33 +504,7 @@ fn compare(
     if let Some(k) = skills {
         eval.skills = k;
     }
-    let name = out
-        .file_stem()
-        .map_or("comparison".into(), |s| s.to_string_lossy().into_owned());
-    let folder = out.parent().filter(|d| !d.as_os_str().is_empty());
-    // Named by the whole output path, so that comparisons (and the ablations' own tables) keep
-    // apart caches in the run folders they share.
-    let table = std::iter::once("compare".to_string())
-        .chain(out.with_extension("").components().filter_map(|c| match c {
-            std::path::Component::Normal(part) => Some(part.to_string_lossy().into_owned()),
-            _ => None,
-        }))
-        .collect::<Vec<_>>()
-        .join("-");
-    let comparison = compare_runs(runs, &eval, &bench::command_line(), &table)?;
-    print!("{}", comparison.markdown);
-    if let Some(dir) = folder {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    write_file(out, &comparison.markdown)?;
-    let rewards = out.with_file_name(format!("{name}-rewards"));
-    plot_reward_curves(runs, &rewards)?;
-    println!("\nwritten to {} and {}.png", out.display(), rewards.display());
-    if let Some(panels) = comparison.coverage_panels {
-        let coverage = out.with_file_name(format!("{name}-coverage"));
-        plot_panels(&coverage, &panels, (900, 900)).map_err(|e| anyhow::anyhow!(e))?;
-        println!("coverage over training: {}.png", coverage.display());
-    }
+    print!("{}", compare_into(runs, out, &eval, &bench::command_line())?);
     Ok(())
 }
 

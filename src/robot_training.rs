@@ -35,6 +35,16 @@ pub fn robot_trainer(config: &Config) -> Result<Trainer<RobotVecEnv>, RobotTrain
     Ok(Trainer::new(config, env, term_weights(config))?)
 }
 
+/// Where `train` writes a run when no folder is given: runs/<arch>-<discriminator preset>-seed<seed>.
+pub fn default_run_dir(config: &Config) -> std::path::PathBuf {
+    std::path::PathBuf::from(format!(
+        "runs/{}-{}-seed{}",
+        config.policy.arch.name(),
+        config.discriminator.preset,
+        config.seed
+    ))
+}
+
 /// One line of headline numbers.
 pub fn headline(s: &IterationStats) -> String {
     let ret = s

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use super::coverage_curves::{coverage_over_training, coverage_panels, CoveragePoint};
 use crate::algo::RunDir;
 use crate::envs::REWARD_TERMS;
+use crate::eval::write_file;
 use crate::eval::Bounds;
 use crate::eval::EvalConfig;
 use crate::eval::EvaluatedSkills;
@@ -224,6 +225,46 @@ pub struct ComparedRuns {
     /// Coverage over training under the comparison's bounds, each variant's seeds as one curve;
     /// none when no run kept snapshots.
     pub coverage_panels: Option<[Panel; 2]>,
+}
+
+/// `modskill compare`: compares `runs` under `eval`, writes the table to `out` and its figures beside
+/// it (`<out>-rewards.png`, and `<out>-coverage.png` where the runs kept snapshots), and returns
+/// what to print.
+pub fn compare_into(runs: &[PathBuf], out: &Path, eval: &EvalConfig, command: &str) -> Result<String, EvalError> {
+    let name = out
+        .file_stem()
+        .map_or("comparison".into(), |s| s.to_string_lossy().into_owned());
+    // Named by the whole output path, so that comparisons (and the ablations' own tables) keep
+    // apart caches in the run folders they share.
+    let table = std::iter::once("compare".to_string())
+        .chain(out.with_extension("").components().filter_map(|c| match c {
+            std::path::Component::Normal(part) => Some(part.to_string_lossy().into_owned()),
+            _ => None,
+        }))
+        .collect::<Vec<_>>()
+        .join("-");
+    let comparison = compare_runs(runs, eval, command, &table)?;
+    let mut text = comparison.markdown.clone();
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| EvalError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
+    write_file(out, &comparison.markdown)?;
+    let rewards = out.with_file_name(format!("{name}-rewards"));
+    plot_reward_curves(runs, &rewards)?;
+    text.push_str(&format!(
+        "\nwritten to {} and {}.png\n",
+        out.display(),
+        rewards.display()
+    ));
+    if let Some(panels) = comparison.coverage_panels {
+        let coverage = out.with_file_name(format!("{name}-coverage"));
+        plot_panels(&coverage, &panels, (900, 900)).map_err(EvalError::Usage)?;
+        text.push_str(&format!("coverage over training: {}.png\n", coverage.display()));
+    }
+    Ok(text)
 }
 
 /// Evaluates every run in `dirs` (finished or not: the policy of its last iteration) and its

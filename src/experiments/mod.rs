@@ -1,10 +1,14 @@
-//! Experiments: the paper's ablation grid (its cells, their run folders and locks, training,
+//! Experiments: a run evaluated (in its physics or beside other physics), the paper's ablation grid (its cells, their run folders and locks, training,
 //! evaluation and report), comparisons of runs under shared bounds, and coverage over training
 //! from the runs' snapshots.
 
 mod ablation;
 mod compare;
 mod coverage_curves;
+mod evaluate;
 
 pub use ablation::{report, train_cells, Ablation, AblationPlan};
-pub use compare::{compare_runs, plot_reward_curves, reward_balance, variant_of, ComparedRuns, RewardBalance};
+pub use compare::{
+    compare_into, compare_runs, plot_reward_curves, reward_balance, variant_of, ComparedRuns, RewardBalance,
+};
+pub use evaluate::{coverage_text, evaluate_run, evaluation_folder, with_settle};

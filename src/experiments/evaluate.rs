@@ -1,0 +1,85 @@
+//! `modskill eval`: a run's skills rolled out and audited, in its training physics or beside
+//! other physics (sim-to-sim), written into the run folder.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::eval::{
+    bounds_description, comparison_markdown, write_file, CoverageRow, EvalConfig, EvalError, EvaluatedSkills,
+    OtherPhysics, TrainedPolicy,
+};
+
+/// `eval` with `settle` seconds of zero action before each rollout, where given (`--settle`).
+pub fn with_settle(mut eval: EvalConfig, settle: Option<f64>) -> Result<EvalConfig, EvalError> {
+    if let Some(seconds) = settle {
+        if !(seconds.is_finite() && seconds >= 0.0) {
+            return Err(EvalError::Usage(format!(
+                "--settle is {seconds}; expected a non-negative number of seconds"
+            )));
+        }
+        eval.settle_s = seconds;
+    }
+    Ok(eval)
+}
+
+/// A coverage row as lines of text under `title`.
+pub fn coverage_text(title: &str, row: &CoverageRow, eval: &EvalConfig) -> String {
+    let mut text = format!("{title}; {}\n", bounds_description(eval));
+    for field in row.fields(eval) {
+        let _ = writeln!(text, "  {}: {:.1}%", field.name, 100.0 * field.value);
+    }
+    text
+}
+
+/// Where the evaluation of `run` goes: the run folder itself, `settle-<S>s/` for another settling
+/// time, `sim2sim-<label>[-settle-<S>s]/` for other physics.
+pub fn evaluation_folder(run: &Path, other: &OtherPhysics, settle: Option<f64>) -> PathBuf {
+    let suffix = settle.map_or(String::new(), |seconds| format!("settle-{seconds}s"));
+    match (other.is_empty(), suffix.as_str()) {
+        (true, suffix) => run.join(suffix),
+        (false, "") => run.join(format!("sim2sim-{}", other.label())),
+        (false, suffix) => run.join(format!("sim2sim-{}-{suffix}", other.label())),
+    }
+}
+
+/// Evaluates the run in `run` (in `other` physics too, unless it is empty), writes skills.md and
+/// audit.csv (and comparison.md) into `evaluation_folder`, and returns what to print.
+pub fn evaluate_run(run: &Path, other: &OtherPhysics, settle: Option<f64>, command: &str) -> Result<String, EvalError> {
+    let policy = TrainedPolicy::load(run)?;
+    let eval = with_settle(policy.config.eval.clone(), settle)?;
+    let dir = evaluation_folder(run, other, settle);
+    let trained = EvaluatedSkills::new(&policy, &policy.config.env, &eval)?;
+    let title = format!("{} after {} iterations", run.display(), policy.iteration);
+    let mut text = String::new();
+    if other.is_empty() {
+        let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained]);
+        text.push_str(&coverage_text(&title, &trained.coverage(&bounds, &eval), &eval));
+        trained.write(&dir, &title, &eval)?;
+        let _ = writeln!(text, "\n{}", trained.markdown(&title, &eval));
+        let _ = writeln!(
+            text,
+            "written to {} and {}",
+            dir.join("skills.md").display(),
+            dir.join("audit.csv").display()
+        );
+        return Ok(text);
+    }
+    let elsewhere = EvaluatedSkills::new(&policy, &other.env(&policy.config.env), &eval)?;
+    let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained, &elsewhere]);
+    for (which, skills) in [("training physics", &trained), ("other physics", &elsewhere)] {
+        let row = skills.coverage(&bounds, &eval);
+        text.push_str(&coverage_text(
+            &format!("{title}, {which} ({})", skills.physics),
+            &row,
+            &eval,
+        ));
+    }
+    elsewhere.write(&dir, &format!("{title}, sim-to-sim"), &eval)?;
+    let comparison = comparison_markdown(&trained, &elsewhere);
+    write_file(
+        &dir.join("comparison.md"),
+        &format!("# {title}: sim-to-sim\n\n- command: `{command}`\n{comparison}"),
+    )?;
+    let _ = writeln!(text, "\n{comparison}\nwritten to {}", dir.display());
+    Ok(text)
+}
