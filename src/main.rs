@@ -594,66 +594,18 @@ fn info_models(n_skills: usize, robot: &str) -> Result<()> {
 }
 
 fn bench_all(args: &BenchArgs) -> Result<()> {
-    let BenchArgs {
-        what,
-        config: config_path,
-        envs: env_counts,
-        loop_envs,
-        steps,
-        backends,
-        precisions,
-        out,
-        torch,
-    } = args;
-    let (what, steps, torch) = (*what, *steps, torch.as_deref());
-    if env_counts.is_empty() || env_counts.contains(&0) || loop_envs.contains(&0) || steps == 0 {
-        bail!("--envs and --loop-envs need positive env counts and --steps a positive number");
-    }
-    let config = Config::from_file(config_path)?;
-    let robot = config.env.robot()?;
-    for backend in backends {
-        backend.open()?; // fail before the physics runs, not after
-    }
-    let command = bench::command_line();
-    let physics = bench::physics(&config.env, env_counts, steps)?;
-    let mut md = bench::physics_markdown(&physics, &command, steps);
-    let largest = env_counts.iter().copied().max().unwrap_or(256);
-    md.push_str(&bench::contact_markdown(&bench::contact_settings(
-        &config.env,
-        largest,
-        steps,
-    )?));
-    if what != BenchWhat::Physics {
-        let envs = config.env.num_envs;
-        let minibatch = envs * config.train.steps_per_env / config.ppo.minibatches;
-        // bf16 products exist on flex, where the CPU has the kernel.
-        let variants: Vec<(DeviceKind, Precision)> = backends
-            .iter()
-            .flat_map(|&b| precisions.iter().map(move |&p| (b, p)))
-            .filter(|&(b, p)| p == Precision::F32 || (b == DeviceKind::Flex && p.runs_here()))
-            .collect();
-        let networks: Vec<_> = variants
-            .iter()
-            .map(|&(b, p)| bench::networks::networks(b, p, envs, minibatch, config.skills.count, &robot))
-            .collect::<Result<_, _>>()?;
-        let mut loops = Vec::new();
-        for &(b, p) in &variants {
-            for &n in loop_envs {
-                loops.push(bench::training_loop(&config, b, p, n)?);
-            }
-        }
-        if let Some(python) = torch {
-            md.push_str(&bench::torch::torch_reference(python, &networks)?);
-        }
-        md.push_str(&bench::networks_markdown(
-            &networks,
-            &loops,
-            &physics,
-            minibatch,
-            envs,
-            &config_path.display().to_string(),
-        ));
-    }
+    let out = &args.out;
+    let md = bench::report::report(&bench::report::BenchSettings {
+        config: &args.config,
+        physics_only: args.what == BenchWhat::Physics,
+        envs: &args.envs,
+        loop_envs: &args.loop_envs,
+        steps: args.steps,
+        backends: &args.backends,
+        precisions: &args.precisions,
+        torch: args.torch.as_deref(),
+        command: &bench::command_line(),
+    })?;
     print!("{md}");
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

@@ -2,6 +2,7 @@
 //! the training loop here, the networks in `networks`, the PyTorch reference in `torch`.
 
 pub mod networks;
+pub mod report;
 pub mod torch;
 
 use rand::{Rng, SeedableRng};

@@ -1,0 +1,102 @@
+//! The whole `modskill bench` report: physics at each env count and under each friction cone,
+//! then (unless physics alone is asked for) the networks on each backend and precision, the
+//! training loop at each env count, and the PyTorch reference.
+
+use std::path::Path;
+
+use super::networks::{networks, NetworkRow};
+use super::torch::{torch_reference, TorchError};
+use super::{contact_markdown, contact_settings, networks_markdown, physics, physics_markdown, training_loop};
+use crate::algo::{DeviceError, DeviceKind};
+use crate::config::{Config, ConfigError};
+use crate::envs::RobotEnvError;
+use crate::models::Precision;
+use crate::robot_training::RobotTrainError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Env(#[from] RobotEnvError),
+    #[error(transparent)]
+    Device(#[from] DeviceError),
+    #[error(transparent)]
+    Train(#[from] RobotTrainError),
+    #[error(transparent)]
+    Torch(#[from] TorchError),
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// What to measure.
+pub struct BenchSettings<'a> {
+    /// The config whose env and training settings are measured.
+    pub config: &'a Path,
+    /// Physics alone, without the networks and the loop.
+    pub physics_only: bool,
+    /// Env counts of the physics table.
+    pub envs: &'a [usize],
+    /// Env counts of the training-loop rows.
+    pub loop_envs: &'a [usize],
+    /// Policy steps per physics measurement.
+    pub steps: usize,
+    pub backends: &'a [DeviceKind],
+    pub precisions: &'a [Precision],
+    /// A Python with PyTorch for the reference, if any.
+    pub torch: Option<&'a Path>,
+    /// The command line, for the report's header.
+    pub command: &'a str,
+}
+
+/// The report as markdown.
+pub fn report(s: &BenchSettings) -> Result<String, BenchError> {
+    if s.envs.is_empty() || s.envs.contains(&0) || s.loop_envs.contains(&0) || s.steps == 0 {
+        return Err(BenchError::Usage(
+            "--envs and --loop-envs need positive env counts and --steps a positive number".into(),
+        ));
+    }
+    let config = Config::from_file(s.config)?;
+    let robot = config.env.robot()?;
+    for backend in s.backends {
+        backend.open()?; // fail before the physics runs, not after
+    }
+    let physics_rows = physics(&config.env, s.envs, s.steps)?;
+    let mut md = physics_markdown(&physics_rows, s.command, s.steps);
+    let largest = s.envs.iter().copied().max().unwrap_or(256);
+    md.push_str(&contact_markdown(&contact_settings(&config.env, largest, s.steps)?));
+    if s.physics_only {
+        return Ok(md);
+    }
+    let envs = config.env.num_envs;
+    let minibatch = envs * config.train.steps_per_env / config.ppo.minibatches;
+    // bf16 products exist on flex, where the CPU has the kernel.
+    let variants: Vec<(DeviceKind, Precision)> = s
+        .backends
+        .iter()
+        .flat_map(|&b| s.precisions.iter().map(move |&p| (b, p)))
+        .filter(|&(b, p)| p == Precision::F32 || (b == DeviceKind::Flex && p.runs_here()))
+        .collect();
+    let network_rows: Vec<NetworkRow> = variants
+        .iter()
+        .map(|&(b, p)| networks(b, p, envs, minibatch, config.skills.count, &robot))
+        .collect::<Result<_, _>>()?;
+    let mut loops = Vec::new();
+    for &(b, p) in &variants {
+        for &n in s.loop_envs {
+            loops.push(training_loop(&config, b, p, n)?);
+        }
+    }
+    if let Some(python) = s.torch {
+        md.push_str(&torch_reference(python, &network_rows)?);
+    }
+    md.push_str(&networks_markdown(
+        &network_rows,
+        &loops,
+        &physics_rows,
+        minibatch,
+        envs,
+        &s.config.display().to_string(),
+    ));
+    Ok(md)
+}
