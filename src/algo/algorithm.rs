@@ -7,11 +7,9 @@ use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 
 use super::checkpoint::CheckpointError;
+use super::log::NamedValues;
 use super::storage::Rollout;
 use crate::models::ActorCritic;
-
-/// Statistics of one iteration by name, in the order of their log columns.
-pub type NamedValues = Vec<(String, f64)>;
 
 pub trait OnPolicyAlgorithm {
     /// For step `t` of every env: sample actions for the policy inputs, store what the update

@@ -11,9 +11,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-use super::algorithm::NamedValues;
 use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, CheckpointError};
 use super::config::SkillPrior;
+use super::log::NamedValues;
 use super::normalizer::RunningNorm;
 use super::objective::{SkillObjective, Transitions};
 use super::tensors::{first_non_finite, gather_rows, skill_tensor, tensor2};

@@ -5,7 +5,8 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
-use super::algorithm::NamedValues;
+/// Statistics of one iteration by name, in the order of their log columns.
+pub type NamedValues = Vec<(String, f64)>;
 
 /// What one iteration measured.
 #[derive(Debug, Clone, PartialEq)]

@@ -22,7 +22,7 @@ mod storage;
 mod tensors;
 mod trainer;
 
-pub use algorithm::{NamedValues, OnPolicyAlgorithm};
+pub use algorithm::OnPolicyAlgorithm;
 pub use checkpoint::{check_resumable, Checkpoint, CheckpointError, PolicySnapshot};
 pub use config::{
     unit_vector, AlgorithmKind, DeviceKind, ObjectiveKind, PolicyConfig, PpoConfig, SkillPrior, SkillsConfig,
@@ -32,7 +32,7 @@ pub use device::DeviceError;
 pub use diayn::{judge_batch, skill_reward, Diayn, DiscriminatorStats, DiscriminatorTrainer};
 pub use episodes::EpisodeTracker;
 pub use grad_clip::clip_global_grad_norm;
-pub use log::{log_columns, log_fields, IterationStats, LogError, MetricsLog};
+pub use log::{log_columns, log_fields, IterationStats, LogError, MetricsLog, NamedValues};
 pub use normalizer::RunningNorm;
 pub use objective::{SkillObjective, Transitions};
 pub use policy_input::PolicyInput;

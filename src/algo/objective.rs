@@ -7,22 +7,9 @@ use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 
-use super::algorithm::NamedValues;
 use super::checkpoint::CheckpointError;
-
-/// A rollout's transitions as an objective sees them, step-major (row t·N + i).
-pub struct Transitions<'a> {
-    /// o^m_t, before each step: T·N × d_motion.
-    pub before: &'a [f32],
-    /// o^m_{t+1}, the observation each action led to (a reset's is the episode's last): T·N × d_motion.
-    pub after: &'a [f32],
-    pub d_motion: usize,
-    /// The discrete skill k each transition was collected under (0 for continuous skills).
-    pub skills: &'a [usize],
-    /// Its skill's code: one_hot(k), or the continuous z (T·N × `code_width`).
-    pub codes: &'a [f32],
-    pub code_width: usize,
-}
+use super::log::NamedValues;
+pub use super::storage::Transitions;
 
 pub trait SkillObjective {
     /// r^S of every transition, and how the objective did on this rollout (before learning from

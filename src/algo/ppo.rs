@@ -10,10 +10,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-use super::algorithm::{NamedValues, OnPolicyAlgorithm};
+use super::algorithm::OnPolicyAlgorithm;
 use super::checkpoint::{load_optimizer, optimizer_bytes, CheckpointError};
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
+use super::log::NamedValues;
 use super::storage::Rollout;
 use super::tensors::{gather_rows, tensor1, tensor2, to_vec};
 use crate::envs::ActionSpace;

@@ -56,6 +56,20 @@ pub struct Rollout {
     pub returns: Vec<f32>,
 }
 
+/// A rollout's transitions as an objective sees them, step-major (row t·N + i).
+pub struct Transitions<'a> {
+    /// o^m_t, before each step: T·N × d_motion.
+    pub before: &'a [f32],
+    /// o^m_{t+1}, the observation each action led to (a reset's is the episode's last): T·N × d_motion.
+    pub after: &'a [f32],
+    pub d_motion: usize,
+    /// The discrete skill k each transition was collected under (0 for continuous skills).
+    pub skills: &'a [usize],
+    /// Its skill's code: one_hot(k), or the continuous z (T·N × `code_width`).
+    pub codes: &'a [f32],
+    pub code_width: usize,
+}
+
 impl Rollout {
     /// `d_input` = |o^p| + `skill_width`.
     pub fn new(
@@ -134,6 +148,18 @@ impl Rollout {
 
     pub fn len(&self) -> usize {
         self.steps * self.envs
+    }
+
+    /// The rollout's transitions as a skill objective sees them.
+    pub fn transitions(&self) -> Transitions<'_> {
+        Transitions {
+            before: &self.motion_before,
+            after: &self.motion,
+            d_motion: self.d_motion,
+            skills: &self.skills,
+            codes: &self.skill_codes,
+            code_width: self.skill_width,
+        }
     }
 
     pub fn is_empty(&self) -> bool {

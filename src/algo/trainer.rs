@@ -18,12 +18,13 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use super::algorithm::{NamedValues, OnPolicyAlgorithm};
+use super::algorithm::OnPolicyAlgorithm;
 use super::checkpoint::{check_resumable, load_module, module_bytes, Checkpoint, CheckpointError, PolicySnapshot};
 use super::episodes::EpisodeTracker;
+use super::log::NamedValues;
 use super::log::{log_columns, IterationStats, LogError};
 use super::normalizer::RunningNorm;
-use super::objective::{SkillObjective, Transitions};
+use super::objective::SkillObjective;
 use super::policy_input::PolicyInput;
 use super::skills::{RewardMix, Skills};
 use super::storage::Rollout;
@@ -299,17 +300,8 @@ impl<E: VecEnv> Trainer<E> {
 
     /// The objective's r^S of every transition (Eq. 6 for DIAYN), then Eq. 3.
     fn assign_rewards(&mut self) -> NamedValues {
-        let r = &self.rollout;
-        let transitions = Transitions {
-            before: &r.motion_before,
-            after: &r.motion,
-            d_motion: r.d_motion,
-            skills: &r.skills,
-            codes: &r.skill_codes,
-            code_width: r.skill_width,
-        };
         let plain = self.device.clone().without_autodiff();
-        let (skill_rewards, stats) = self.objective.reward(&transitions, &plain);
+        let (skill_rewards, stats) = self.objective.reward(&self.rollout.transitions(), &plain);
         self.rollout.skill_rewards = skill_rewards;
         RewardMix::new(&self.config.skills, self.env.step_dt()).apply(&mut self.rollout, &mut self.episodes);
         stats
@@ -317,16 +309,8 @@ impl<E: VecEnv> Trainer<E> {
 
     /// Algorithm 1, line 14: the objective learns from this rollout.
     fn train_objective(&mut self) {
-        let r = &self.rollout;
-        let transitions = Transitions {
-            before: &r.motion_before,
-            after: &r.motion,
-            d_motion: r.d_motion,
-            skills: &r.skills,
-            codes: &r.skill_codes,
-            code_width: r.skill_width,
-        };
-        self.objective.train(&transitions, &self.device, &mut self.rng);
+        self.objective
+            .train(&self.rollout.transitions(), &self.device, &mut self.rng);
     }
 
     /// Algorithm 1, line 15.

@@ -152,6 +152,13 @@ pub struct PhysicsSample {
     pub feet: u8,
 }
 
+/// q* = q_default + action_scale · a, per joint, into `target`.
+fn write_targets(robot: &Robot, action: &[f32], target: &mut [f64]) {
+    for (j, q) in target.iter_mut().enumerate() {
+        *q = robot.default_joint_angles[j] + robot.action_scale * action[j] as f64;
+    }
+}
+
 /// Warnings after which MuJoCo's state can no longer be trusted.
 const DIVERGENCE_WARNINGS: [mjtWarning; 4] = [
     mjtWarning::mjWARN_BADQPOS,
@@ -541,20 +548,18 @@ impl RobotEnv {
     /// q* = q_default + action_scale · a behind the motor model. This alone is what
     /// `bench physics` calls the floor.
     pub fn simulate(&mut self, ctx: &RobotContext, action: &[f32]) {
-        let robot = &ctx.robot;
-        for (j, target) in self.target.iter_mut().enumerate() {
-            *target = robot.default_joint_angles[j] + robot.action_scale * action[j] as f64;
-        }
+        write_targets(&ctx.robot, action, &mut self.target);
         self.run_physics(ctx);
     }
 
-    /// q* = q_default + action_scale · a for the queued action `slot`.
+    /// The PD targets of the queued action `slot`.
     fn set_targets(&mut self, ctx: &RobotContext, slot: usize) {
-        let (robot, n) = (&ctx.robot, self.target.len());
-        let action = &self.action_queue[slot * n..(slot + 1) * n];
-        for (j, target) in self.target.iter_mut().enumerate() {
-            *target = robot.default_joint_angles[j] + robot.action_scale * action[j] as f64;
-        }
+        let n = self.target.len();
+        write_targets(
+            &ctx.robot,
+            &self.action_queue[slot * n..(slot + 1) * n],
+            &mut self.target,
+        );
     }
 
     /// `decimation` MuJoCo steps under the PD law toward `self.target`.
