@@ -213,6 +213,10 @@ struct AblationArgs {
     /// Base config (default: configs/quick.toml).
     #[arg(long, default_value = "configs/quick.toml")]
     config: PathBuf,
+    /// The robot (a1, go2 or a robot file) instead of the config's, its figures filled in from its
+    /// robot file.
+    #[arg(long)]
+    robot: Option<String>,
     /// Seeds per variant: every table cell is their mean ± std with a 95 % interval.
     #[arg(long, default_value_t = 3)]
     seeds: usize,
@@ -429,6 +433,7 @@ fn ablation(args: AblationArgs) -> Result<()> {
     let AblationArgs {
         which,
         config: config_path,
+        robot,
         seeds,
         only,
         seed,
@@ -440,7 +445,11 @@ fn ablation(args: AblationArgs) -> Result<()> {
     if seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let base = Config::from_file(&config_path)?;
+    let overrides: Vec<String> = robot
+        .iter()
+        .map(|r| format!("env.robot={}", toml::Value::String(r.clone())))
+        .collect();
+    let base = Config::with_overrides(Some(&config_path), &overrides)?;
     if let Some(variant) = &only {
         which.configure(&base, variant, 0)?;
     }
@@ -453,7 +462,10 @@ fn ablation(args: AblationArgs) -> Result<()> {
     let plan = AblationPlan {
         ablation: which,
         base,
-        config_label: config_path.display().to_string(),
+        config_label: match &robot {
+            Some(r) => format!("{} --robot {r}", config_path.display()),
+            None => config_path.display().to_string(),
+        },
         seeds,
         results,
         only: only.map(|variant| (variant, seed)),

@@ -77,15 +77,13 @@ fn the_go2_checks_trains_evaluates_exports_and_runs_an_ablation_cell() {
     assert_eq!(spec["joint_order"][11], "RL_calf_joint");
 
     let results = temp_dir("ablation");
-    let go2_smoke = results.join("go2-smoke.toml");
-    std::fs::create_dir_all(&results).unwrap();
-    let text = std::fs::read_to_string(smoke()).unwrap();
-    std::fs::write(&go2_smoke, text.replace("[env]\n", "[env]\nrobot = \"go2\"\n")).unwrap();
     modskill(&[
         "ablation",
         "discriminator",
         "--config",
-        path(&go2_smoke),
+        path(&smoke()),
+        "--robot",
+        "go2",
         "--only",
         "sd1",
         "--seed",
