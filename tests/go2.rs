@@ -132,6 +132,23 @@ fn a_menagerie_style_go2_loads_through_model_with_its_robot_file() {
         "our PD drives the servos in the robot file's joint order: {check}"
     );
 
+    // A third robot is a robot file and its MJCF, named by path: here the Go2's under another name.
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots");
+    let mybot = dir.join("mybot.toml");
+    let file = std::fs::read_to_string(repo.join("go2.toml")).unwrap();
+    std::fs::write(
+        &mybot,
+        file.replace("name = \"go2\"", "name = \"mybot\"")
+            .replace("go2.xml", "mybot.xml"),
+    )
+    .unwrap();
+    std::fs::copy(repo.join("go2.xml"), dir.join("mybot.xml")).unwrap();
+    let check = modskill(&["check", "--robot", path(&mybot), "--envs", "2"]);
+    assert!(
+        check.contains("robot: mybot") && check.contains("mybot.xml") && check.contains("→ stands"),
+        "{check}"
+    );
+
     // A robot file that names a body the model does not have is refused by name.
     let robot = dir.join("wrong.toml");
     let go2 = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/go2.toml")).unwrap();
