@@ -3,31 +3,19 @@
 //! by tract (a pure-Rust ONNX runtime) on a few hundred observations and skills. tract runs its
 //! typed model, the ONNX operators as written: its optimizer (0.21.10) panics on the MoE graph.
 
-use modskill::algo::RunDir;
-use modskill::config::Config;
+mod common;
+
 use modskill::eval::TrainedPolicy;
 use modskill::export::{deployment_spec, export, policy_onnx};
 use modskill::models::PolicyArch;
-use modskill::robot_training::robot_trainer;
 use rand::{Rng, SeedableRng};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use tract_onnx::prelude::{tract_ndarray, tvec, Framework, InferenceModelExt, Tensor as TractTensor};
 
 const ROWS: usize = 300;
 
 fn trained_run(arch: PolicyArch) -> PathBuf {
-    let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
-    let mut config = Config::from_file(&smoke).unwrap();
-    config.policy.arch = arch;
-    let dir = std::env::temp_dir().join(format!("modskill-export-{}-{}", arch.name(), std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut trainer = robot_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
-    for _ in 0..2 {
-        trainer.train_iteration().unwrap();
-    }
-    trainer.policy_snapshot().save(&RunDir::new(&dir).policy()).unwrap();
-    dir
+    common::smoke_policy_run("export", arch)
 }
 
 /// Raw observations around the normalizer's mean (a few of its std away) and random skills.

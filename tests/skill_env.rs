@@ -3,31 +3,15 @@
 //! same states, for the same skill), sums the inner rewards over the hold, and refuses a policy
 //! of another env's shape.
 
-use modskill::algo::RunDir;
-use modskill::config::Config;
+mod common;
+
 use modskill::envs::{RobotVecEnv, VecEnv};
 use modskill::eval::{evaluation_env, rollout_skills, EvalConfig};
-use modskill::robot_training::robot_trainer;
 use modskill::trained::{SkillVecEnv, TrainedPolicy};
-use std::path::{Path, PathBuf};
-
-fn trained_run() -> PathBuf {
-    let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
-    let config = Config::from_file(&smoke).unwrap();
-    let dir = std::env::temp_dir().join(format!("modskill-skill-env-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut trainer = robot_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
-    for _ in 0..2 {
-        trainer.train_iteration().unwrap();
-    }
-    trainer.policy_snapshot().save(&RunDir::new(&dir).policy()).unwrap();
-    dir
-}
 
 #[test]
 fn a_held_skill_steps_the_frozen_policy_as_evaluation_does() {
-    let run = trained_run();
+    let run = common::smoke_policy_run("skill-env", modskill::models::PolicyArch::Mlp);
     let policy = TrainedPolicy::load(&run).unwrap();
     let skills: Vec<usize> = (0..policy.skills()).collect();
     let eval = EvalConfig {

@@ -144,6 +144,8 @@ pub enum EnvError {
     },
     #[error("cannot restore the environments: {0}")]
     Snapshot(String),
+    #[error("cannot wrap the env in its skills: {0}")]
+    SkillWrap(String),
 }
 
 /// N environments stepped together.

@@ -29,7 +29,7 @@ pub struct SkillVecEnv<E: VecEnv> {
 impl<E: VecEnv> SkillVecEnv<E> {
     /// `inner` driven by `policy`, each skill held for `hold` (≥ 1) of its steps.
     pub fn new(mut inner: E, policy: TrainedPolicy, hold: usize) -> Result<Self, EnvError> {
-        let shape = |what: String| EnvError::Snapshot(format!("cannot wrap the env in its skills: {what}"));
+        let shape = EnvError::SkillWrap;
         if hold == 0 {
             return Err(shape("the hold must be at least one step".into()));
         }
