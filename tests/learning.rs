@@ -554,14 +554,6 @@ impl SkillObjective for Directional {
         self.trained = u64::from_le_bytes(bytes);
         Ok(())
     }
-
-    fn non_finite_parameters(&self) -> Option<String> {
-        None
-    }
-
-    fn num_params(&self) -> usize {
-        0
-    }
 }
 
 #[test]
@@ -621,21 +613,8 @@ impl SkillObjective for AlongZ {
         let progress = r.iter().map(|&x| x as f64).sum::<f64>() / r.len() as f64;
         (r, vec![("progress".into(), progress)])
     }
-    fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &mut rand_chacha::ChaCha8Rng) {}
     fn stat_names(&self) -> Vec<String> {
         vec!["progress".into()]
-    }
-    fn state(&self) -> Vec<u8> {
-        Vec::new()
-    }
-    fn restore(&mut self, _: &[u8], _: &std::path::Path) -> Result<(), CheckpointError> {
-        Ok(())
-    }
-    fn non_finite_parameters(&self) -> Option<String> {
-        None
-    }
-    fn num_params(&self) -> usize {
-        0
     }
 }
 
@@ -768,21 +747,8 @@ impl SkillObjective for NoObjective {
     fn reward(&mut self, t: &Transitions, _: &burn::prelude::Device) -> (Vec<f32>, NamedValues) {
         (vec![0.0; t.skills.len()], Vec::new())
     }
-    fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &mut rand_chacha::ChaCha8Rng) {}
     fn stat_names(&self) -> Vec<String> {
         Vec::new()
-    }
-    fn state(&self) -> Vec<u8> {
-        Vec::new()
-    }
-    fn restore(&mut self, _: &[u8], _: &std::path::Path) -> Result<(), CheckpointError> {
-        Ok(())
-    }
-    fn non_finite_parameters(&self) -> Option<String> {
-        None
-    }
-    fn num_params(&self) -> usize {
-        0
     }
 }
 

@@ -16,21 +16,40 @@ pub trait SkillObjective {
     /// it), by name: the names of `stat_names`, in that order.
     fn reward(&mut self, transitions: &Transitions, device: &Device) -> (Vec<f32>, NamedValues);
 
-    /// Learns from the rollout whose transitions `reward` scored last.
-    fn train(&mut self, transitions: &Transitions, device: &Device, rng: &mut ChaCha8Rng);
+    /// Learns from the rollout whose transitions `reward` scored last (by default: nothing to learn).
+    fn train(&mut self, _transitions: &Transitions, _device: &Device, _rng: &mut ChaCha8Rng) {}
 
     /// The names of `reward`'s statistics: the objective's log columns.
     fn stat_names(&self) -> Vec<String>;
 
-    /// Its networks, optimizers and normalizers, as bytes for checkpoints.
-    fn state(&self) -> Vec<u8>;
+    /// Its networks, optimizers and normalizers, as bytes for checkpoints (by default: none).
+    fn state(&self) -> Vec<u8> {
+        Vec::new()
+    }
 
-    /// Continues from `state`, read from the checkpoint `origin`.
-    fn restore(&mut self, state: &[u8], origin: &Path) -> Result<(), CheckpointError>;
+    /// Continues from `state`, read from the checkpoint `origin` (by default: a stateless
+    /// objective, which refuses a state that is not empty).
+    fn restore(&mut self, state: &[u8], origin: &Path) -> Result<(), CheckpointError> {
+        if state.is_empty() {
+            Ok(())
+        } else {
+            Err(CheckpointError::Format {
+                path: origin.to_path_buf(),
+                message: format!(
+                    "the objective keeps no state, but the checkpoint holds {} bytes of it",
+                    state.len()
+                ),
+            })
+        }
+    }
 
-    /// The first of its network parameters that is NaN or infinite, described.
-    fn non_finite_parameters(&self) -> Option<String>;
+    /// The first of its network parameters that is NaN or infinite, described (by default: it has none).
+    fn non_finite_parameters(&self) -> Option<String> {
+        None
+    }
 
-    /// The number of its network parameters.
-    fn num_params(&self) -> usize;
+    /// The number of its network parameters (by default: none).
+    fn num_params(&self) -> usize {
+        0
+    }
 }

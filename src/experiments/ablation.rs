@@ -19,7 +19,7 @@ use crate::eval::SeedStats;
 use crate::eval::{bounds_description, read_log_columns, CoverageRow};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::models::{params_markdown, PolicyArch, PRESETS};
-use crate::publish::{claims_markdown, claims_path};
+use crate::publish::{claims_markdown, claims_path, seed_table_header};
 use crate::publish::{plot_coverage, plot_panels, variant_label, Curve, Panel};
 use crate::render::{self, RenderError};
 use crate::robot_training::{train_robot, RobotTrainError};
@@ -544,16 +544,7 @@ impl<'a> AblationReport<'a> {
             .map(|v| variant_label(v))
             .chain(untrained.iter().map(|(label, _)| label.clone()))
             .collect();
-        let _ = writeln!(
-            md,
-            "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |",
-            headers.join(" | ")
-        );
-        let _ = writeln!(
-            md,
-            "|---|{}|",
-            headers.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
-        );
+        md.push_str(&seed_table_header(&headers));
         let names = CoverageRow::default().fields(self.eval).map(|f| f.name);
         for (m, name) in names.iter().enumerate() {
             let value = |row: &CoverageRow| 100.0 * row.fields(self.eval)[m].value;

@@ -16,7 +16,7 @@ use crate::eval::SeedStats;
 use crate::eval::{bounds_description, read_log_columns, CoverageRow};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::eval::{SkillAudit, MIN_SWING_S};
-use crate::publish::{plot_panels, Curve, Panel};
+use crate::publish::{plot_panels, seed_table_header, Curve, Panel};
 
 /// The last logged values of a run that say how its reward was made up.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -116,16 +116,7 @@ fn over_seeds_markdown(runs: &[ComparedRun], bounds: &Bounds, eval: &EvalConfig)
     }
     let mut md = String::from("\n### Over seeds (runs grouped by folder name without `-seed<N>`)\n\n");
     let names: Vec<&str> = groups.iter().map(|(v, _)| v.as_str()).collect();
-    let _ = writeln!(
-        md,
-        "| % (mean ± std [95 % interval of the mean, Student's t] over n seeds) | {} |",
-        names.join(" | ")
-    );
-    let _ = writeln!(
-        md,
-        "|---|{}|",
-        names.iter().map(|_| "---:").collect::<Vec<_>>().join("|")
-    );
+    md.push_str(&seed_table_header(&names));
     let fields = CoverageRow::default().fields(eval).map(|f| f.name);
     for (m, name) in fields.iter().enumerate() {
         let cells: Vec<String> = groups

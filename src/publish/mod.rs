@@ -3,6 +3,8 @@
 
 mod claims;
 mod plots;
+mod tables;
 
 pub use claims::{claims_markdown, claims_path};
 pub use plots::{plot_coverage, plot_panels, register_font, variant_color, variant_label, Curve, Panel};
+pub use tables::seed_table_header;
