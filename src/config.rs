@@ -210,7 +210,7 @@ fn moved_fields(text: &str) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::ObsLayout;
+    use crate::envs::{ObsLayout, RandomizationConfig};
 
     fn parse(text: &str) -> Result<Config, ConfigError> {
         Config::from_toml(text, Path::new("test.toml"))
@@ -264,6 +264,37 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("env.randomization.friction.range"), "{err}");
+    }
+
+    #[test]
+    fn a_randomization_term_switched_on_alone_takes_its_default_range() {
+        let config = Config::with_overrides(
+            None,
+            &[
+                "env.randomization.friction.enabled=true".into(),
+                "env.randomization.kd_factor.range=[0.9, 1.1]".into(),
+                "env.randomization.observation_noise.enabled=true".into(),
+            ],
+        )
+        .unwrap();
+        let r = &config.env.randomization;
+        assert!(r.friction.enabled);
+        assert_eq!(r.friction.range, RandomizationConfig::default().friction.range);
+        assert!(!r.kd_factor.enabled);
+        assert_eq!(r.kd_factor.range, [0.9, 1.1]);
+        assert!(r.observation_noise.enabled);
+        assert_eq!(r.observation_noise.joint_velocity, 1.5);
+        let err = parse("[env.randomization.joint_damping]
+enabled = true
+range = [-1.0, 1.0]
+")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("env.randomization.joint_damping.range"), "{err}");
+        let err = parse("[env.randomization.joint_damping]
+enable = true
+").unwrap_err().to_string();
+        assert!(err.contains("enable"), "{err}");
     }
 
     #[test]

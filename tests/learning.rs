@@ -189,6 +189,9 @@ fn a1_config() -> Config {
     c.env.randomization.action_delay_steps.enabled = true;
     c.env.randomization.push.enabled = true;
     c.env.randomization.push.interval_s = 0.3;
+    c.env.randomization.joint_damping.enabled = true;
+    c.env.randomization.kp_factor.enabled = true;
+    c.env.randomization.observation_noise.enabled = true;
     c.train.steps_per_env = 16;
     c.train.iterations = 3;
     c.skills.count = 4;

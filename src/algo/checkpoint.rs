@@ -177,10 +177,11 @@ pub fn load_optimizer(
 
 /// A file's first bytes: what it is and its format's version. Policies (policy.bin and the
 /// snapshots) keep the format they have had since the checksummed header; checkpoints took their
-/// third when the algorithm and the objective began to keep their own state.
+/// third when the algorithm and the objective began to keep their own state, their fourth when
+/// the env snapshots began to hold the randomized joint damping, friction loss and armature.
 type Magic = [u8; 12];
 const POLICY_MAGIC: &Magic = b"modskill\0ck\x02";
-const CHECKPOINT_MAGIC: &Magic = b"modskill\0ck\x03";
+const CHECKPOINT_MAGIC: &Magic = b"modskill\0ck\x04";
 /// The magic, then the payload's length (u64) and its FNV-1a hash (u64), little-endian.
 const HEADER: usize = POLICY_MAGIC.len() + 16;
 
@@ -216,13 +217,19 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path, magic: &Magic) -> Result<T,
         message,
     };
     if bytes.len() < HEADER || &bytes[..magic.len()] != magic {
-        let older = bytes.len() >= HEADER && magic == CHECKPOINT_MAGIC && &bytes[..magic.len()] == POLICY_MAGIC;
+        let version = magic.len() - 1;
+        let older = bytes.len() >= HEADER
+            && magic == CHECKPOINT_MAGIC
+            && bytes[..version] == magic[..version]
+            && bytes[version] < magic[version];
         return Err(CheckpointError::Format {
             path: path.to_path_buf(),
             message: if older {
-                "it is a checkpoint of an older modskill (whose discriminators and PPO state it held field by \
-                 field): it cannot be resumed by this one, only its policy.bin evaluated"
-                    .into()
+                format!(
+                    "it is a checkpoint of an older modskill (format {}; this one resumes format {}): it cannot \
+                     be resumed by this one, only its policy.bin evaluated",
+                    bytes[version], magic[version]
+                )
             } else {
                 "it does not start with a modskill header (a damaged file, or one written by another \
                  program or an older modskill)"

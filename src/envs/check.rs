@@ -13,7 +13,9 @@ use super::vec_env::VecEnv;
 pub struct CheckReport {
     /// The lines to print.
     pub text: String,
-    /// Under zero action for 5 s no env fell, the trunk stayed above the robot file's `min_standing_height` and upright (g_z < −0.9).
+    /// Under zero action for 5 s no env fell, and after the first second (the drop from the reset
+    /// height onto the feet) the trunk stayed above the robot file's `min_standing_height` and
+    /// upright (g_z < −0.9).
     pub stands: bool,
 }
 
@@ -78,24 +80,29 @@ pub fn check_env(config: &EnvConfig, seed: u64, num_envs: usize) -> Result<Check
     );
 
     let steps = (5.0 / standing.policy_dt()).round() as usize;
+    let landing = (1.0 / standing.policy_dt()).round() as usize;
     let zeros = vec![0.0; num_envs * env.action_size()];
-    let (mut min_height, mut max_gz, mut falls) = (f64::INFINITY, f64::NEG_INFINITY, 0);
+    let (mut landing_low, mut min_height, mut max_gz, mut falls) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, 0);
     let mut final_height = 0.0f64;
-    for _ in 0..steps {
+    for t in 0..steps {
         let step = env.step(&zeros).expect("zero actions have the env's shape");
         falls += step.terminated.iter().filter(|&&t| t).count();
         for i in 0..num_envs {
             let base = env.env(i).base_state(&env.context().model);
-            min_height = min_height.min(base.position[2]);
+            if t < landing {
+                landing_low = landing_low.min(base.position[2]);
+            } else {
+                min_height = min_height.min(base.position[2]);
+                max_gz = max_gz.max(base.gravity[2]);
+            }
             final_height = base.position[2];
-            max_gz = max_gz.max(base.gravity[2]);
         }
     }
     let stands = falls == 0 && min_height > env.context().robot.min_standing_height && max_gz < -0.9;
     let _ = writeln!(
         text,
-        "zero action, 5 s, {num_envs} envs: lowest trunk {min_height:.3} m (at 5 s: {final_height:.3} m), least upright \
-         g_z {max_gz:.3}, falls {falls} → {}",
+        "zero action, 5 s, {num_envs} envs: lowest trunk {min_height:.3} m after the first second (landing from the \
+         reset height: {landing_low:.3} m; at 5 s: {final_height:.3} m), least upright g_z {max_gz:.3}, falls {falls} → {}",
         if stands { "stands" } else { "DOES NOT STAND" }
     );
 

@@ -1,13 +1,14 @@
 //! Settings of the environments. Defaults are the paper's (Section III) and the robot file's
 //! (robots/a1.toml: legged_gym's A1 values from ../shared/a1-spec.md); every field is one TOML
-//! key of the `[env]`,
-//! `[env.reset]`, `[env.rewards]`, `[env.randomization]` and `[point_mass]` tables.
+//! key of the `[env]`, `[env.reset]`, `[env.rewards]` and `[point_mass]` tables
+//! (`[env.randomization]`: `randomization_config`).
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 use super::motor::{Motor, MotorConfig};
 use super::per_joint::PerJoint;
+use super::randomization_config::RandomizationConfig;
 use super::robot::{Mjcf, Robot, RobotSource};
 use crate::validate::{check, ConfigError};
 
@@ -329,143 +330,6 @@ impl RegularizationConfig {
             self.action_rate,
             self.collision,
         ]
-    }
-}
-
-/// A term of domain randomization: off, or a uniform draw from `range` at every episode start.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Randomized {
-    pub enabled: bool,
-    pub range: [f64; 2],
-}
-
-impl Randomized {
-    const fn off(lo: f64, hi: f64) -> Self {
-        Self {
-            enabled: false,
-            range: [lo, hi],
-        }
-    }
-
-    fn validate(&self, field: &str, lowest: f64) -> Result<(), ConfigError> {
-        let [lo, hi] = self.range;
-        check(
-            lo.is_finite() && hi.is_finite() && lo <= hi,
-            &format!("{field}.range"),
-            "must be [low, high] with low <= high",
-        )?;
-        check(
-            lo >= lowest,
-            &format!("{field}.range"),
-            &format!("must not go below {lowest}"),
-        )
-    }
-}
-
-/// Domain randomization (`[env.randomization]`), defaults off with legged_gym's ranges.
-///
-/// Friction, restitution and masses live in MuJoCo's model, so every env owns its own copy of
-/// the model (an A1 model is a few tens of kB, small beside its MjData); MuJoCo has no
-/// per-contact override hook that is thread-safe (mjcb_contactfilter is process-global).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RandomizationConfig {
-    /// Sliding friction of every geom (so of every robot–ground contact).
-    pub friction: Randomized,
-    /// Contact damping ratio (MuJoCo's solref[1]): MuJoCo has no coefficient of restitution;
-    /// a damping ratio below 1 makes contacts bounce, 1 is critically damped.
-    pub restitution: Randomized,
-    /// Mass added to the trunk in kg.
-    pub added_base_mass: Randomized,
-    /// Scale of every leg link's mass and inertia.
-    pub link_mass_scale: Randomized,
-    /// Action delay in whole policy steps, drawn from {low, …, high}.
-    pub action_delay_steps: Randomized,
-    /// Scale of every motor's saturation effort (one draw per motor; for an ideal motor, of its
-    /// effort limit).
-    pub motor_strength: Randomized,
-    /// Random base-velocity pushes.
-    pub push: PushConfig,
-}
-
-impl Default for RandomizationConfig {
-    fn default() -> Self {
-        Self {
-            friction: Randomized::off(0.5, 1.25),
-            restitution: Randomized::off(0.5, 1.0),
-            added_base_mass: Randomized::off(-1.0, 1.0),
-            link_mass_scale: Randomized::off(0.9, 1.1),
-            action_delay_steps: Randomized::off(0.0, 1.0),
-            motor_strength: Randomized::off(0.9, 1.1),
-            push: PushConfig::default(),
-        }
-    }
-}
-
-impl RandomizationConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        let p = "env.randomization";
-        self.friction.validate(&format!("{p}.friction"), 0.0)?;
-        self.restitution.validate(&format!("{p}.restitution"), 0.0)?;
-        self.added_base_mass.validate(&format!("{p}.added_base_mass"), -4.0)?;
-        self.link_mass_scale.validate(&format!("{p}.link_mass_scale"), 0.0)?;
-        self.action_delay_steps
-            .validate(&format!("{p}.action_delay_steps"), 0.0)?;
-        check(
-            self.action_delay_steps
-                .range
-                .iter()
-                .all(|d| d.fract() == 0.0 && *d <= 10.0),
-            &format!("{p}.action_delay_steps.range"),
-            "must hold whole numbers of policy steps between 0 and 10",
-        )?;
-        self.motor_strength.validate(&format!("{p}.motor_strength"), 0.0)?;
-        self.push.validate()
-    }
-
-    /// Whether any term changes MuJoCo's model (and so needs the per-env copy to be written).
-    pub fn changes_model(&self) -> bool {
-        self.friction.enabled
-            || self.restitution.enabled
-            || self.added_base_mass.enabled
-            || self.link_mass_scale.enabled
-    }
-}
-
-/// Random pushes: every `interval_s`, the base's horizontal velocity is set to U(−v, v) per axis.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PushConfig {
-    pub enabled: bool,
-    /// Seconds between pushes (legged_gym: 15).
-    pub interval_s: f64,
-    /// Largest horizontal velocity a push sets, in m/s (legged_gym: 1.0).
-    pub max_velocity: f64,
-}
-
-impl Default for PushConfig {
-    fn default() -> Self {
-        Self {
-            enabled: false,
-            interval_s: 15.0,
-            max_velocity: 1.0,
-        }
-    }
-}
-
-impl PushConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        check(
-            self.interval_s > 0.0,
-            "env.randomization.push.interval_s",
-            "must be positive (s)",
-        )?;
-        check(
-            self.max_velocity >= 0.0,
-            "env.randomization.push.max_velocity",
-            "must be non-negative (m/s)",
-        )
     }
 }
 

@@ -8,6 +8,7 @@ mod motor;
 mod per_joint;
 mod point_mass;
 mod randomization;
+mod randomization_config;
 mod robot;
 mod robot_env;
 mod robot_model;
@@ -15,15 +16,13 @@ mod robot_vec;
 mod vec_env;
 
 pub use check::{check_env, CheckReport};
-pub use config::{
-    ContactConfig, EnvConfig, FrictionCone, PointMassConfig, PushConfig, RandomizationConfig, Randomized,
-    RegularizationConfig, ResetConfig,
-};
+pub use config::{ContactConfig, EnvConfig, FrictionCone, PointMassConfig, RegularizationConfig, ResetConfig};
 pub use layout::{ObsLayout, ObsSlice};
 pub use motor::{Motor, MotorConfig, MotorKind, MotorOutput};
 pub use per_joint::PerJoint;
 pub use point_mass::PointMassVecEnv;
 pub use randomization::{EpisodeParams, MAX_ACTION_DELAY};
+pub use randomization_config::{ObservationNoise, PushConfig, RandomizationConfig, Randomized};
 pub use robot::{built_in_mjcf, built_in_robots, Leg, Mjcf, Robot, RobotFile, RobotSource};
 pub use robot_env::{
     regularization_terms, rotate_into_body, BaseState, GroundContacts, PhysicsSample, RegularizationInputs,

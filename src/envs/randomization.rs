@@ -4,7 +4,7 @@ use mujoco_rs::prelude::*;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::config::{RandomizationConfig, Randomized};
+use super::randomization_config::{RandomizationConfig, Randomized};
 use super::robot_model::RobotModel;
 
 /// The longest action delay, in policy steps, that the action queue holds.
@@ -17,6 +17,9 @@ pub struct EpisodeParams {
     pub action_delay: usize,
     /// Scale of each motor's torque, per joint.
     pub motor_strength: Vec<f64>,
+    /// Factors on the PD's Kp and Kd.
+    pub kp_factor: f64,
+    pub kd_factor: f64,
 }
 
 impl EpisodeParams {
@@ -25,6 +28,8 @@ impl EpisodeParams {
         Self {
             action_delay: 0,
             motor_strength: vec![1.0; joints],
+            kp_factor: 1.0,
+            kd_factor: 1.0,
         }
     }
 }
@@ -82,8 +87,21 @@ pub fn sample_episode(
             .collect(),
         false => vec![1.0; joints],
     };
+    // The passive joint terms: one value for every leg joint, absolute (not a factor).
+    let leg_dofs = &robot.joint_dof_adr;
+    if let Some(damping) = draw(&config.joint_damping, rng) {
+        leg_dofs.iter().for_each(|&d| model.dof_damping_mut()[d] = damping);
+    }
+    if let Some(frictionloss) = draw(&config.joint_frictionloss, rng) {
+        leg_dofs.iter().for_each(|&d| model.dof_frictionloss_mut()[d] = frictionloss);
+    }
+    if let Some(armature) = draw(&config.joint_armature, rng) {
+        leg_dofs.iter().for_each(|&d| model.dof_armature_mut()[d] = armature);
+    }
     EpisodeParams {
         action_delay,
         motor_strength,
+        kp_factor: draw(&config.kp_factor, rng).unwrap_or(1.0),
+        kd_factor: draw(&config.kd_factor, rng).unwrap_or(1.0),
     }
 }

@@ -3,7 +3,7 @@
 
 use mujoco_rs::mujoco_c::mjtWarning;
 use mujoco_rs::prelude::*;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -29,9 +29,26 @@ pub struct RobotContext {
     pub model: RobotModel,
     pub robot: Robot,
     pub config: EnvConfig,
+    /// The scale s of the U(−s, s) sensor noise on each value of o^m as the policy sees it;
+    /// empty when observation noise is off.
+    pub observation_noise: Vec<f32>,
 }
 
 impl RobotContext {
+    pub fn new(model: RobotModel, robot: Robot, config: EnvConfig) -> Self {
+        let noise = &config.randomization.observation_noise;
+        let observation_noise = match noise.enabled {
+            true => noise.motion_scales(robot.num_joints()),
+            false => Vec::new(),
+        };
+        Self {
+            model,
+            robot,
+            config,
+            observation_noise,
+        }
+    }
+
     pub fn num_joints(&self) -> usize {
         self.robot.num_joints()
     }
@@ -176,6 +193,9 @@ pub struct RobotEnvSnapshot {
     geom_solref: Vec<[f64; 2]>,
     body_mass: Vec<f64>,
     body_inertia: Vec<[f64; 3]>,
+    dof_damping: Vec<f64>,
+    dof_frictionloss: Vec<f64>,
+    dof_armature: Vec<f64>,
     rng: ChaCha8Rng,
     episode: EpisodeParams,
     action_queue: Vec<f32>,
@@ -247,6 +267,9 @@ impl RobotEnv {
             geom_solref: model.geom_solref().to_vec(),
             body_mass: model.body_mass().to_vec(),
             body_inertia: model.body_inertia().to_vec(),
+            dof_damping: model.dof_damping().to_vec(),
+            dof_frictionloss: model.dof_frictionloss().to_vec(),
+            dof_armature: model.dof_armature().to_vec(),
             rng: self.rng.clone(),
             episode: self.episode.clone(),
             action_queue: self.action_queue.clone(),
@@ -267,6 +290,9 @@ impl RobotEnv {
             if sizes != (snapshot.geom_friction.len(), snapshot.body_mass.len())
                 || snapshot.geom_solref.len() != sizes.0
                 || snapshot.body_inertia.len() != sizes.1
+                || [&snapshot.dof_damping, &snapshot.dof_frictionloss, &snapshot.dof_armature]
+                    .iter()
+                    .any(|dofs| dofs.len() != model.dof_damping().len())
                 || snapshot.action_queue.len() != self.action_queue.len()
                 || snapshot.prev_joint_vel.len() != self.prev_joint_vel.len()
                 || snapshot.last_torque.len() != self.last_torque.len()
@@ -278,6 +304,9 @@ impl RobotEnv {
             model.geom_solref_mut().copy_from_slice(&snapshot.geom_solref);
             model.body_mass_mut().copy_from_slice(&snapshot.body_mass);
             model.body_inertia_mut().copy_from_slice(&snapshot.body_inertia);
+            model.dof_damping_mut().copy_from_slice(&snapshot.dof_damping);
+            model.dof_frictionloss_mut().copy_from_slice(&snapshot.dof_frictionloss);
+            model.dof_armature_mut().copy_from_slice(&snapshot.dof_armature);
         }
         self.data
             .set_state(&snapshot.physics, PHYSICS_STATE)
@@ -464,21 +493,25 @@ impl RobotEnv {
         }
     }
 
-    /// o^p (Eq. 2): o^m followed by the previous action.
-    fn write_policy_obs(&self, motion: &[f32], out: &mut [f32]) {
+    /// o^p (Eq. 2): o^m as the sensors give it (with this step's noise, where it is on)
+    /// followed by the previous action.
+    fn write_policy_obs(&mut self, ctx: &RobotContext, motion: &[f32], out: &mut [f32]) {
         out[..motion.len()].copy_from_slice(motion);
+        for (o, &scale) in out.iter_mut().zip(&ctx.observation_noise) {
+            *o += scale * (2.0 * self.rng.random::<f32>() - 1.0);
+        }
         out[motion.len()..].copy_from_slice(self.queued(self.queue_head));
     }
 
     fn write_reset_obs(&mut self, ctx: &RobotContext, row: &mut StepRow) {
         self.write_motion_obs(ctx, row.obs_motion);
-        self.write_policy_obs(row.obs_motion, row.obs_policy);
+        self.write_policy_obs(ctx, row.obs_motion, row.obs_policy);
     }
 
     /// Writes the first observation of the current episode into the `obs_*` rows.
-    pub fn observe(&self, ctx: &RobotContext, obs_policy: &mut [f32], obs_motion: &mut [f32]) {
+    pub fn observe(&mut self, ctx: &RobotContext, obs_policy: &mut [f32], obs_motion: &mut [f32]) {
         self.write_motion_obs(ctx, obs_motion);
-        self.write_policy_obs(obs_motion, obs_policy);
+        self.write_policy_obs(ctx, obs_motion, obs_policy);
     }
 
     fn divergence_warning_count(&self) -> i32 {
@@ -515,7 +548,7 @@ impl RobotEnv {
         }
 
         self.write_motion_obs(ctx, row.final_obs_motion);
-        self.write_policy_obs(row.final_obs_motion, row.final_obs_policy);
+        self.write_policy_obs(ctx, row.final_obs_motion, row.final_obs_policy);
         let base = self.base_state(robot_model);
         self.read_joints(robot_model);
         let contacts = self.ground_contacts(robot_model);
@@ -565,12 +598,13 @@ impl RobotEnv {
     /// `decimation` MuJoCo steps under the PD law toward `self.target`.
     fn run_physics(&mut self, ctx: &RobotContext) {
         let (robot_model, robot) = (&ctx.model, &ctx.robot);
+        let (kp, kd) = (robot.kp * self.episode.kp_factor, robot.kd * self.episode.kd_factor);
         for _ in 0..ctx.config.decimation {
             self.read_joints(robot_model);
             let ctrl = self.data.ctrl_mut();
             for j in 0..self.target.len() {
                 // τ = Kp (q* − q) − Kd q̇, then what the motor can give at q̇.
-                let tau_pd = robot.kp * (self.target[j] - self.q[j]) - robot.kd * self.qd[j];
+                let tau_pd = kp * (self.target[j] - self.q[j]) - kd * self.qd[j];
                 let out = robot.motors[j].apply(tau_pd, self.qd[j], self.episode.motor_strength[j]);
                 ctrl[robot_model.joint_ctrl_adr[j]] = out.torque;
                 self.last_torque[j] = out.torque;

@@ -70,11 +70,7 @@ impl RobotVecEnv {
         config.validate()?;
         let robot = config.robot()?;
         let model = RobotModel::for_config(&robot, config)?;
-        let ctx = RobotContext {
-            model,
-            robot,
-            config: config.clone(),
-        };
+        let ctx = RobotContext::new(model, robot, config.clone());
         let pool = Workers::new(config.num_threads)?;
         let envs = pool.install(|| {
             (0..config.num_envs as u64)
@@ -143,7 +139,7 @@ impl RobotVecEnv {
         let ctx = &self.ctx;
         let b = &mut self.buffers;
         let (np, nm) = (ctx.policy_obs_size(), ctx.motion_obs_size());
-        for (i, env) in self.envs.iter().enumerate() {
+        for (i, env) in self.envs.iter_mut().enumerate() {
             let (p, m) = (i * np..(i + 1) * np, i * nm..(i + 1) * nm);
             env.observe(ctx, &mut b.obs_policy[p.clone()], &mut b.obs_motion[m.clone()]);
             b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
