@@ -125,6 +125,10 @@ enum Command {
         /// from the drop onto the ground, as training episodes start).
         #[arg(long)]
         settle: Option<f64>,
+        /// Other physics to measure each run's transfer to, as `model=FILE,cone=elliptic,impratio=100`
+        /// (any of the keys; repeatable): rows of the tables, and each run's sim2sim folder.
+        #[arg(long = "transfer")]
+        transfers: Vec<String>,
     },
     /// Rolls out one skill of a trained run and writes its trajectory as CSV.
     Play {
@@ -329,7 +333,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             config,
             skills,
             settle,
-        } => compare(&runs, &out, config.as_deref(), skills, settle),
+            transfers,
+        } => compare(&runs, &transfers, &out, config.as_deref(), skills, settle),
         Command::Play {
             run,
             skill,
@@ -503,6 +508,7 @@ fn evaluate(run: &Path, other: &OtherPhysics, settle: Option<f64>) -> Result<()>
 
 fn compare(
     runs: &[PathBuf],
+    transfers: &[String],
     out: &Path,
     config: Option<&Path>,
     skills: Option<usize>,
@@ -516,7 +522,11 @@ fn compare(
     if let Some(k) = skills {
         eval.skills = k;
     }
-    print!("{}", compare_into(runs, out, &eval, &bench::command_line())?);
+    let others: Vec<OtherPhysics> = transfers
+        .iter()
+        .map(|spec| OtherPhysics::parse(spec))
+        .collect::<Result<_, _>>()?;
+    print!("{}", compare_into(runs, &others, out, &eval, &bench::command_line())?);
     Ok(())
 }
 

@@ -384,11 +384,11 @@ fn sim_to_sim_on_a_damped_model(run: &Path, results: &Path) {
     );
     let dir = run.join("sim2sim-a1_damped");
     let comparison = std::fs::read_to_string(dir.join("comparison.md")).unwrap();
-    let rows: Vec<&str> = comparison
-        .lines()
-        .filter(|l| l.starts_with("| ") && !l.starts_with("| skill"))
-        .collect();
+    let (physics, transfer) = comparison.split_once("## Transfer").expect("a transfer section");
+    let rows = table_rows(physics);
     assert_eq!(rows.len(), 4, "one comparison row per skill: {comparison}");
+    assert_eq!(table_rows(transfer).len(), 4, "one transfer row per skill: {comparison}");
+    assert!(dir.join("transfer.csv").exists() && dir.join("transfer_summary.csv").exists());
     assert!(comparison.contains("a1_damped.xml"), "{comparison}");
     // Damping and friction change what the same actions do: some skill's figures differ.
     assert!(
@@ -447,4 +447,11 @@ fn an_interrupted_training_writes_its_checkpoint_and_exits_130() {
         dir.join("checkpoint.bin").exists(),
         "the checkpoint was written on the way out"
     );
+}
+
+/// The body rows of the markdown tables in `text` (not their headers).
+fn table_rows(text: &str) -> Vec<&str> {
+    text.lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| skill"))
+        .collect()
 }

@@ -71,6 +71,18 @@ impl Diayn {
         })
     }
 
+    /// o^m rows (`d_m` wide) as the discriminators take them: normalized where configured.
+    fn discriminator_input(&self, motion: &[f32], d_m: usize) -> Vec<f32> {
+        if !self.normalize_input {
+            return motion.to_vec();
+        }
+        let mut out = vec![0.0; motion.len()];
+        for (row, x) in out.chunks_mut(d_m).zip(motion.chunks(d_m)) {
+            self.motion_norm.normalize_into(x, row);
+        }
+        out
+    }
+
     pub fn discriminators(&self) -> &DiscriminatorSet {
         &self.set
     }
@@ -80,16 +92,10 @@ impl SkillObjective for Diayn {
     /// Eq. 6, scored by the discriminators in one batched pass per discriminator.
     fn reward(&mut self, transitions: &Transitions, device: &Device) -> (Vec<f32>, NamedValues) {
         let (motion, d_m) = (transitions.after, transitions.d_motion);
-        self.input = if self.normalize_input {
+        if self.normalize_input {
             self.motion_norm.update(motion, d_m);
-            let mut out = vec![0.0; motion.len()];
-            for (row, x) in out.chunks_mut(d_m).zip(motion.chunks(d_m)) {
-                self.motion_norm.normalize_into(x, row);
-            }
-            out
-        } else {
-            motion.to_vec()
-        };
+        }
+        self.input = self.discriminator_input(motion, d_m);
         let (log_q, stats) = judge_batch(&self.set.valid(), &self.input, d_m, transitions.skills, device);
         let named = stats
             .accuracy
@@ -99,6 +105,18 @@ impl SkillObjective for Diayn {
             .flat_map(|(i, (acc, loss))| [(format!("disc{i}_accuracy"), *acc), (format!("disc{i}_loss"), *loss)])
             .collect();
         (skill_reward(&log_q, self.skills), named)
+    }
+
+    /// Each discriminator's accuracy on o^m_{t+1}, normalized by the statistics it trained with.
+    fn identify(&self, transitions: &Transitions, device: &Device) -> Vec<(String, f64)> {
+        let input = self.discriminator_input(transitions.after, transitions.d_motion);
+        let (_, stats) = judge_batch(&self.set.valid(), &input, transitions.d_motion, transitions.skills, device);
+        stats
+            .accuracy
+            .into_iter()
+            .enumerate()
+            .map(|(i, accuracy)| (format!("disc{i}_accuracy"), accuracy))
+            .collect()
     }
 
     /// Algorithm 1, line 14: cross-entropy on the scored rollout's (o^m, k).

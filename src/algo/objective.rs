@@ -19,6 +19,13 @@ pub trait SkillObjective {
     /// Learns from the rollout whose transitions `reward` scored last (by default: nothing to learn).
     fn train(&mut self, _transitions: &Transitions, _device: &Device, _rng: &mut ChaCha8Rng) {}
 
+    /// How well it tells the skills apart in `transitions`, without learning from them or
+    /// updating any statistic: one accuracy in [0, 1] per named classifier (its discriminators),
+    /// or none where the objective does not classify skills.
+    fn identify(&self, _transitions: &Transitions, _device: &Device) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+
     /// The names of `reward`'s statistics: the objective's log columns.
     fn stat_names(&self) -> Vec<String>;
 

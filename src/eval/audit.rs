@@ -67,7 +67,7 @@ impl AuditFlag {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct SkillAudit {
     pub skill: usize,
     /// Seconds audited (up to the fall, if it fell).
@@ -410,6 +410,7 @@ mod tests {
             fell_at: None,
             dt: 0.02,
             physics,
+            ..SkillTrajectory::default()
         }
     }
 

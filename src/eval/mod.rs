@@ -6,10 +6,12 @@ mod audit;
 mod config;
 mod coverage;
 mod files;
+mod identity;
 mod report;
 mod rollout;
 mod skills;
 mod stats;
+mod transfer;
 
 pub use audit::{
     audit_csv, audit_limits, audit_markdown, audit_skill, AuditFlag, AuditLimits, SkillAudit, MIN_SWING_S,
@@ -23,4 +25,9 @@ pub use report::{
 };
 pub use rollout::{evaluation_env, rollout_skills, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
 pub use skills::{comparison_markdown, EvaluatedSkills, OtherPhysics};
-pub use stats::{difference, t_975, SeedStats};
+pub use identity::{mean_accuracy, RunObjective};
+pub use stats::{difference, median, t_975, SeedStats};
+pub use transfer::{
+    identity_pair, read_transfer_summaries, skill_transfers, transfer_csv, transfer_markdown, velocity_kept, Outcome, SkillTransfer,
+    TransferRow, TransferSummary, KEPT_ABSOLUTE, KEPT_RELATIVE, TRANSFER_ROWS,
+};

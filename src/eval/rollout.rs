@@ -38,6 +38,10 @@ pub struct SkillTrajectory {
     pub skill: usize,
     /// [v, ω, g] in the body frame (m/s, rad/s, unit vector), the coverage dimensions.
     pub motion: Vec<[f64; 9]>,
+    /// The whole o^m the objective sees, flat, one row at the start and one after each step:
+    /// `motion.len() + 1` rows of `motion_obs_width`.
+    pub motion_obs: Vec<f32>,
+    pub motion_obs_width: usize,
     pub base_position: Vec<[f64; 3]>,
     /// Where the base was when the rollout began (after settling).
     pub start_position: [f64; 3],
@@ -113,7 +117,9 @@ pub fn rollout_skills_in(
         env.step(&zeros)?;
     }
     env.for_each_env(|_, e, _| e.record_physics(true));
-    let mut obs = env.refresh_obs().obs_policy.clone();
+    let d_m = env.motion_obs_size();
+    let start = env.refresh_obs();
+    let (mut obs, start_motion) = (start.obs_policy.clone(), start.obs_motion.clone());
     let mut out: Vec<SkillTrajectory> = skills
         .iter()
         .enumerate()
@@ -121,10 +127,11 @@ pub fn rollout_skills_in(
             skill,
             dt,
             start_position: env.env(i).base_state(&env.context().model).position,
+            motion_obs: start_motion[i * d_m..(i + 1) * d_m].to_vec(),
+            motion_obs_width: d_m,
             ..Default::default()
         })
         .collect();
-    let d_m = env.motion_obs_size();
     for t in 0..(eval.seconds / dt).round() as usize {
         let actions = policy.act(&obs, skills);
         let step = env.step(&actions)?;
@@ -142,6 +149,7 @@ pub fn rollout_skills_in(
             let model = &env.context().model;
             let e = env.env(i);
             traj.motion.push(std::array::from_fn(|d| motion[i * d_m + d] as f64));
+            traj.motion_obs.extend_from_slice(&motion[i * d_m..(i + 1) * d_m]);
             traj.base_position.push(e.base_state(model).position);
             traj.joint_pos.push(e.joint_pos(model));
             traj.qpos.push(e.qpos().to_vec());

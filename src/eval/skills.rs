@@ -149,6 +149,43 @@ impl OtherPhysics {
         env
     }
 
+    /// Physics written as `model=FILE,cone=elliptic,impratio=100` (any of the three keys, at
+    /// least one): what `compare --transfer` takes.
+    pub fn parse(spec: &str) -> Result<Self, EvalError> {
+        let bad = |why: String| {
+            EvalError::Usage(format!(
+                "--transfer {spec:?}: {why}; expected key=value pairs joined by commas, the keys model (an MJCF \
+                 file), cone (pyramidal or elliptic) and impratio (a number ≥ 1)"
+            ))
+        };
+        let mut other = Self::default();
+        for pair in spec.split(',').filter(|p| !p.trim().is_empty()) {
+            let (key, value) = pair.split_once('=').ok_or_else(|| bad(format!("{pair:?} has no `=`")))?;
+            match key.trim() {
+                "model" => other.model = Some(PathBuf::from(value.trim())),
+                "cone" => {
+                    other.cone = Some(match value.trim() {
+                        "pyramidal" => FrictionCone::Pyramidal,
+                        "elliptic" => FrictionCone::Elliptic,
+                        v => return Err(bad(format!("cone {v:?} is neither pyramidal nor elliptic"))),
+                    })
+                }
+                "impratio" => {
+                    let r: f64 = value.trim().parse().map_err(|_| bad(format!("impratio {value:?} is not a number")))?;
+                    if !(r.is_finite() && r >= 1.0) {
+                        return Err(bad(format!("impratio {r} is below 1")));
+                    }
+                    other.impratio = Some(r);
+                }
+                k => return Err(bad(format!("unknown key {k:?}"))),
+            }
+        }
+        if other.is_empty() {
+            return Err(bad("it names no physics".into()));
+        }
+        Ok(other)
+    }
+
     /// A folder name for this physics: the model's file stem and the contact settings.
     pub fn label(&self) -> String {
         let mut parts = Vec::new();
@@ -226,4 +263,27 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
         travelling(other)
     );
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transfer_physics_parse_from_key_value_pairs() {
+        let other = OtherPhysics::parse("model=menagerie/scene.xml, cone=elliptic").unwrap();
+        assert_eq!(other.model, Some(PathBuf::from("menagerie/scene.xml")));
+        assert_eq!(other.cone, Some(FrictionCone::Elliptic));
+        assert_eq!(OtherPhysics::parse("impratio=100").unwrap().impratio, Some(100.0));
+        for (spec, named) in [
+            ("cone=round", "round"),
+            ("friction=2", "friction"),
+            ("impratio=0.5", "below 1"),
+            ("", "names no physics"),
+            ("model", "no `=`"),
+        ] {
+            let err = OtherPhysics::parse(spec).unwrap_err().to_string();
+            assert!(err.contains(named), "{spec}: {err}");
+        }
+    }
 }

@@ -120,3 +120,15 @@ mod tests {
         assert_eq!(difference(&[1.0], &[0.0, 1.0]), (0.5, None));
     }
 }
+
+/// The median of `values` (the mean of the middle two for an even count); none when empty.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(sorted[n / 2]),
+        _ => Some(0.5 * (sorted[n / 2 - 1] + sorted[n / 2])),
+    }
+}

@@ -17,6 +17,7 @@ use crate::eval::EvalConfig;
 use crate::eval::EvaluatedSkills;
 use crate::eval::SeedStats;
 use crate::eval::{bounds_description, read_log_columns, CoverageRow};
+use crate::eval::{read_transfer_summaries, TransferSummary, TRANSFER_ROWS};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::models::{params_markdown, PolicyArch, PRESETS};
 use crate::publish::{claims_markdown, claims_path, seed_table_header};
@@ -263,6 +264,8 @@ struct EvaluatedRun {
     skills: EvaluatedSkills,
     log: Vec<LogRow>,
     iterations: usize,
+    /// Its transfer to other physics, where its folder keeps any (`sim2sim-<label>/`), by label.
+    transfer: Vec<(String, TransferSummary)>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -397,6 +400,7 @@ fn evaluate_finished_runs(plan: &AblationPlan) -> Result<Vec<EvaluatedRun>, Eval
             skills,
             log: read_log(&RunDir::new(&dir).log())?,
             iterations: policy.iteration,
+            transfer: read_transfer_summaries(&dir),
         });
     }
     if runs.is_empty() {
@@ -571,6 +575,42 @@ impl<'a> AblationReport<'a> {
                 "| paper, Table II (4096 envs × 10 000 iterations, Isaac Sim) | {} |",
                 cells.join(" | ")
             );
+        }
+        md.push_str(&self.transfer_rows(untrained.len()));
+        md
+    }
+
+    /// The coverage table's transfer rows: for each other physics some run was evaluated in
+    /// (`sim2sim-<label>/transfer_summary.csv`), each transfer measure over the seeds that have it.
+    fn transfer_rows(&self, untrained_columns: usize) -> String {
+        let mut labels: Vec<&str> = self
+            .runs
+            .iter()
+            .flat_map(|r| r.transfer.iter().map(|(label, _)| label.as_str()))
+            .collect();
+        labels.sort();
+        labels.dedup();
+        let mut md = String::new();
+        for label in labels {
+            for row in TRANSFER_ROWS {
+                let mut cells: Vec<String> = self
+                    .variants
+                    .iter()
+                    .map(|v| {
+                        let values: Vec<f64> = self
+                            .of(v)
+                            .filter_map(|(r, _)| r.transfer.iter().find(|(l, _)| l == label))
+                            .filter_map(|(_, summary)| (row.value)(summary))
+                            .collect();
+                        match values.len() {
+                            0 => "–".to_string(),
+                            _ => SeedStats::of(&values).cell(2),
+                        }
+                    })
+                    .collect();
+                cells.extend((0..untrained_columns).map(|_| "–".to_string()));
+                let _ = writeln!(md, "| → {label}: {} | {} |", row.name, cells.join(" | "));
+            }
         }
         md
     }

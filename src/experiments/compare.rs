@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::coverage_curves::{coverage_over_training, coverage_panels, CoveragePoint};
+use super::evaluate::evaluate_elsewhere;
 use crate::algo::RunDir;
 use crate::envs::REWARD_TERMS;
 use crate::eval::write_file;
@@ -15,7 +16,7 @@ use crate::eval::EvaluatedSkills;
 use crate::eval::SeedStats;
 use crate::eval::{bounds_description, read_log_columns, CoverageRow};
 use crate::eval::{EvalError, TrainedPolicy};
-use crate::eval::{SkillAudit, MIN_SWING_S};
+use crate::eval::{OtherPhysics, SkillAudit, TransferSummary, MIN_SWING_S, TRANSFER_ROWS};
 use crate::publish::{plot_panels, seed_table_header, Curve, Panel};
 
 /// The last logged values of a run that say how its reward was made up.
@@ -109,7 +110,7 @@ fn distinguishing_suffix(folder: &Path, others: &[PathBuf]) -> PathBuf {
 }
 
 /// Coverage as mean ± std over each variant's seeds, when some variant has more than one.
-fn over_seeds_markdown(runs: &[ComparedRun], bounds: &Bounds, eval: &EvalConfig) -> String {
+fn over_seeds_markdown(runs: &[ComparedRun], others: &[OtherPhysics], bounds: &Bounds, eval: &EvalConfig) -> String {
     let groups = by_variant(runs, |r| &r.dir);
     if groups.iter().all(|(_, members)| members.len() < 2) {
         return String::new();
@@ -131,8 +132,24 @@ fn over_seeds_markdown(runs: &[ComparedRun], bounds: &Bounds, eval: &EvalConfig)
             .collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
     }
+    for (o, other) in others.iter().enumerate() {
+        for row in TRANSFER_ROWS {
+            let cells: Vec<String> = groups
+                .iter()
+                .map(|(_, members)| {
+                    let values: Vec<f64> = members.iter().filter_map(|r| (row.value)(&r.transfer[o])).collect();
+                    match values.len() {
+                        0 => "–".to_string(),
+                        _ => SeedStats::of(&values).cell(2),
+                    }
+                })
+                .collect();
+            let _ = writeln!(md, "| → {}: {} | {} |", other.label(), row.name, cells.join(" | "));
+        }
+    }
     md
 }
+
 
 /// The runs' reward curves (episode return above, episode skill reward below), one curve per
 /// variant: the mean over its seeds with their range as a band. Written to `stem`.png and .svg.
@@ -208,6 +225,8 @@ pub struct ComparedRun {
     pub own_evaluation: bool,
     pub skills: EvaluatedSkills,
     pub balance: RewardBalance,
+    /// Its transfer to each of the comparison's other physics, in their order.
+    pub transfer: Vec<TransferSummary>,
 }
 
 /// A comparison of runs, measured.
@@ -221,7 +240,13 @@ pub struct ComparedRuns {
 /// `modskill compare`: compares `runs` under `eval`, writes the table to `out` and its figures beside
 /// it (`<out>-rewards.png`, and `<out>-coverage.png` where the runs kept snapshots), and returns
 /// what to print.
-pub fn compare_into(runs: &[PathBuf], out: &Path, eval: &EvalConfig, command: &str) -> Result<String, EvalError> {
+pub fn compare_into(
+    runs: &[PathBuf],
+    others: &[OtherPhysics],
+    out: &Path,
+    eval: &EvalConfig,
+    command: &str,
+) -> Result<String, EvalError> {
     let name = out
         .file_stem()
         .map_or("comparison".into(), |s| s.to_string_lossy().into_owned());
@@ -234,7 +259,7 @@ pub fn compare_into(runs: &[PathBuf], out: &Path, eval: &EvalConfig, command: &s
         }))
         .collect::<Vec<_>>()
         .join("-");
-    let comparison = compare_runs(runs, eval, command, &table)?;
+    let comparison = compare_runs(runs, others, eval, command, &table)?;
     let mut text = comparison.markdown.clone();
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| EvalError::Io {
@@ -259,10 +284,12 @@ pub fn compare_into(runs: &[PathBuf], out: &Path, eval: &EvalConfig, command: &s
 }
 
 /// Evaluates every run in `dirs` (finished or not: the policy of its last iteration) and its
-/// snapshots, with coverage bounds shared by all of them. `table` names the comparison in each
-/// run's cache of its coverage over training.
+/// snapshots, with coverage bounds shared by all of them, and each in the `others` physics (its
+/// transfer, written into the run's sim2sim folders). `table` names the comparison in each run's
+/// cache of its coverage over training.
 pub fn compare_runs(
     dirs: &[PathBuf],
+    others: &[OtherPhysics],
     eval: &EvalConfig,
     command: &str,
     table: &str,
@@ -276,17 +303,30 @@ pub fn compare_runs(
         let policy = TrainedPolicy::load(dir)?;
         let skills = EvaluatedSkills::new(&policy, &policy.config.env, eval)?;
         let label = dir.display().to_string();
+        let own_evaluation = skills.audits.len() == policy.config.skills.count
+            && EvalConfig {
+                skills: eval.skills,
+                ..policy.config.eval.clone()
+            } == *eval;
+        if !others.is_empty() && !own_evaluation {
+            return Err(EvalError::Usage(format!(
+                "--transfer evaluates each run as its own config says, every skill: {} is compared with other \
+                 [eval] settings or only its first skills",
+                dir.display()
+            )));
+        }
+        let transfer = others
+            .iter()
+            .map(|other| Ok(evaluate_elsewhere(dir, &policy, &skills, other, eval, None, command)?.summary))
+            .collect::<Result<_, EvalError>>()?;
         runs.push(ComparedRun {
             label,
             dir: dir.clone(),
             iterations: policy.iteration,
-            own_evaluation: skills.audits.len() == policy.config.skills.count
-                && EvalConfig {
-                    skills: eval.skills,
-                    ..policy.config.eval.clone()
-                } == *eval,
+            own_evaluation,
             balance: reward_balance(&RunDir::new(dir).log(), 10)?,
             skills,
+            transfer,
         });
     }
     let bounds = EvaluatedSkills::shared_bounds(eval, runs.iter().map(|r| &r.skills));
@@ -378,7 +418,14 @@ pub fn compare_runs(
     line("episode length (steps)", &|r| {
         format!("{:.0}", r.balance.episode_length)
     });
-    md.push_str(&over_seeds_markdown(&runs, &bounds, eval));
+    for (o, other) in others.iter().enumerate() {
+        for row in TRANSFER_ROWS {
+            line(&format!("→ {}: {}", other.label(), row.name), &|r| {
+                (row.value)(&r.transfer[o]).map_or("–".into(), |v| format!("{v:.2}"))
+            });
+        }
+    }
+    md.push_str(&over_seeds_markdown(&runs, others, &bounds, eval));
     // A run's audit files hold every skill: one of only the first K is not written over them.
     let note = if runs.iter().all(|r| r.own_evaluation) {
         "written by this command"

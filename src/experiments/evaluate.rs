@@ -5,8 +5,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::eval::{
-    bounds_description, comparison_markdown, write_file, CoverageRow, EvalConfig, EvalError, EvaluatedSkills,
-    OtherPhysics, TrainedPolicy,
+    bounds_description, comparison_markdown, identity_pair, skill_transfers, transfer_csv, transfer_markdown,
+    write_file, CoverageRow, EvalConfig, EvalError, EvaluatedSkills, OtherPhysics, RunObjective, SkillTransfer,
+    TrainedPolicy, TransferSummary,
 };
 
 /// `eval` with `settle` seconds of zero action before each rollout, where given (`--settle`).
@@ -64,9 +65,9 @@ pub fn evaluate_run(run: &Path, other: &OtherPhysics, settle: Option<f64>, comma
         );
         return Ok(text);
     }
-    let elsewhere = EvaluatedSkills::new(&policy, &other.env(&policy.config.env), &eval)?;
-    let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained, &elsewhere]);
-    for (which, skills) in [("training physics", &trained), ("other physics", &elsewhere)] {
+    let elsewhere = evaluate_elsewhere(run, &policy, &trained, other, &eval, settle, command)?;
+    let bounds = EvaluatedSkills::shared_bounds(&eval, [&trained, &elsewhere.skills]);
+    for (which, skills) in [("training physics", &trained), ("other physics", &elsewhere.skills)] {
         let row = skills.coverage(&bounds, &eval);
         text.push_str(&coverage_text(
             &format!("{title}, {which} ({})", skills.physics),
@@ -74,12 +75,77 @@ pub fn evaluate_run(run: &Path, other: &OtherPhysics, settle: Option<f64>, comma
             &eval,
         ));
     }
-    elsewhere.write(&dir, &format!("{title}, sim-to-sim"), &eval)?;
-    let comparison = comparison_markdown(&trained, &elsewhere);
+    let _ = writeln!(text, "\n{}\nwritten to {}", elsewhere.comparison, dir.display());
+    Ok(text)
+}
+
+/// A run's skills evaluated in other physics, beside its evaluation at home.
+pub struct Elsewhere {
+    pub skills: EvaluatedSkills,
+    pub summary: TransferSummary,
+    /// comparison.md's body: the physics side by side, then the transfer.
+    pub comparison: String,
+}
+
+/// Evaluates the run in `run` (its policy `policy`, evaluated at home as `home`) in `other`
+/// physics, and writes skills.md, audit.csv, comparison.md, transfer.csv and
+/// transfer_summary.csv into its `evaluation_folder`.
+pub fn evaluate_elsewhere(
+    run: &Path,
+    policy: &TrainedPolicy,
+    home: &EvaluatedSkills,
+    other: &OtherPhysics,
+    eval: &EvalConfig,
+    settle: Option<f64>,
+    command: &str,
+) -> Result<Elsewhere, EvalError> {
+    let dir = evaluation_folder(run, other, settle);
+    let title = format!("{} after {} iterations", run.display(), policy.iteration);
+    let skills = EvaluatedSkills::new(policy, &other.env(&policy.config.env), eval)?;
+    skills.write(&dir, &format!("{title}, sim-to-sim"), eval)?;
+    let (transfers, summary) = transfer(run, policy, home, &skills)?;
+    write_transfer(&dir, &transfers, &summary)?;
+    let comparison = format!(
+        "{}\n## Transfer\n\n{}",
+        comparison_markdown(home, &skills),
+        transfer_markdown(&transfers, &summary)
+    );
     write_file(
         &dir.join("comparison.md"),
         &format!("# {title}: sim-to-sim\n\n- command: `{command}`\n{comparison}"),
     )?;
-    let _ = writeln!(text, "\n{comparison}\nwritten to {}", dir.display());
-    Ok(text)
+    Ok(Elsewhere {
+        skills,
+        summary,
+        comparison,
+    })
+}
+
+/// Each skill of `run` at home against `elsewhere`, and the run's summary row, with skill
+/// identity from the run's own discriminators where its checkpoint keeps them.
+pub fn transfer(
+    run: &Path,
+    policy: &TrainedPolicy,
+    home: &EvaluatedSkills,
+    elsewhere: &EvaluatedSkills,
+) -> Result<(Vec<SkillTransfer>, TransferSummary), EvalError> {
+    let transfers = skill_transfers(home, elsewhere);
+    let identity = RunObjective::load(run, policy)?.and_then(|objective| {
+        identity_pair(
+            &objective.identify(&home.trajectories),
+            &objective.identify(&elsewhere.trajectories),
+        )
+    });
+    let summary = TransferSummary::new(home, &transfers, identity);
+    Ok((transfers, summary))
+}
+
+/// The files a run's transfer is kept in: `transfer.csv` (per skill) and `transfer_summary.csv`
+/// (its one row, which the comparison and the ablation report read).
+pub fn write_transfer(dir: &Path, transfers: &[SkillTransfer], summary: &TransferSummary) -> Result<(), EvalError> {
+    write_file(&dir.join("transfer.csv"), &transfer_csv(transfers))?;
+    write_file(
+        &dir.join("transfer_summary.csv"),
+        &format!("{}\n{}\n", TransferSummary::CSV_HEADER, summary.csv_row()),
+    )
 }

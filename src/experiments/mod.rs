@@ -11,4 +11,4 @@ pub use ablation::{report, train_cells, Ablation, AblationPlan};
 pub use compare::{
     compare_into, compare_runs, plot_reward_curves, reward_balance, variant_of, ComparedRuns, RewardBalance,
 };
-pub use evaluate::{coverage_text, evaluate_run, evaluation_folder, with_settle};
+pub use evaluate::{coverage_text, evaluate_run, evaluation_folder, transfer, with_settle, write_transfer};
