@@ -196,6 +196,7 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
     let output = Command::new(env!("CARGO_BIN_EXE_modskill"))
         .arg("compare")
         .args(runs.iter().flat_map(|r| [Path::new("--run"), r.as_path()]))
+        .args(["--transfer", "cone=elliptic,impratio=100"])
         .arg("--out")
         .arg(&out)
         .output()
@@ -206,6 +207,23 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
         table.contains("coverage (paper's metric) (%)") && table.contains("md-seed1"),
         "{table}"
     );
+    // Each run's transfer: its rows in the table, its files in the run folder.
+    let transfer_rows = table.lines().filter(|l| l.starts_with("| → elliptic-impratio100: ")).count();
+    assert_eq!(transfer_rows, 5, "{table}");
+    for run in &runs {
+        let summary = std::fs::read_to_string(run.join("sim2sim-elliptic-impratio100/transfer_summary.csv")).unwrap();
+        assert!(summary.starts_with("skills,moving_home,kept"), "{summary}");
+    }
+    let bad = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .arg("compare")
+        .arg("--run")
+        .arg(&runs[0])
+        .args(["--transfer", "cone=round", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && stderr.contains("cone \"round\""), "{stderr}");
     assert_png(&results.join("budget/comparison-rewards.png"));
     assert_png(&results.join("budget/comparison-coverage.png"));
     for run in &runs {
