@@ -226,6 +226,7 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
     assert!(!bad.status.success() && stderr.contains("cone \"round\""), "{stderr}");
     assert_png(&results.join("budget/comparison-rewards.png"));
     assert_png(&results.join("budget/comparison-coverage.png"));
+    assert_png(&results.join("budget/comparison-transfer.png"));
     for run in &runs {
         let caches: Vec<PathBuf> = std::fs::read_dir(run)
             .unwrap()

@@ -139,6 +139,20 @@ impl TransferSummary {
         (self.moving_home > 0).then(|| self.kept as f64 / self.moving_home as f64)
     }
 
+    /// The share of all skills kept, slowed, changed, stopped, fell, and not a mover at home.
+    pub fn outcome_shares(&self) -> [f64; 6] {
+        let movers = self.kept + self.slowed + self.changed + self.stopped + self.fell;
+        let counts = [
+            self.kept,
+            self.slowed,
+            self.changed,
+            self.stopped,
+            self.fell,
+            self.skills.saturating_sub(movers),
+        ];
+        counts.map(|c| c as f64 / self.skills.max(1) as f64)
+    }
+
     pub fn identity_ratio(&self) -> Option<f64> {
         match (self.identity_home, self.identity_there) {
             (Some(h), Some(t)) if h > 0.0 => Some(t / h),

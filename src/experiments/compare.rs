@@ -17,7 +17,7 @@ use crate::eval::SeedStats;
 use crate::eval::{bounds_description, read_log_columns, CoverageRow};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::eval::{OtherPhysics, SkillAudit, TransferSummary, MIN_SWING_S, TRANSFER_ROWS};
-use crate::publish::{plot_panels, seed_table_header, Curve, Panel};
+use crate::publish::{plot_panels, plot_transfer_outcomes, seed_table_header, variant_label, Curve, OutcomeBar, Panel};
 
 /// The last logged values of a run that say how its reward was made up.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -235,6 +235,8 @@ pub struct ComparedRuns {
     /// Coverage over training under the comparison's bounds, each variant's seeds as one curve;
     /// none when no run kept snapshots.
     pub coverage_panels: Option<[Panel; 2]>,
+    /// For each other physics and variant, its skills' outcomes there (mean over its seeds).
+    pub transfer_bars: Vec<OutcomeBar>,
 }
 
 /// `modskill compare`: compares `runs` under `eval`, writes the table to `out` and its figures beside
@@ -275,6 +277,12 @@ pub fn compare_into(
         out.display(),
         rewards.display()
     ));
+    if !others.is_empty() {
+        let stem = out.with_file_name(format!("{name}-transfer"));
+        plot_transfer_outcomes(&stem, "What became of the skills in other physics", &comparison.transfer_bars)
+            .map_err(EvalError::Usage)?;
+        text.push_str(&format!("transfer: {}.png\n", stem.display()));
+    }
     if let Some(panels) = comparison.coverage_panels {
         let coverage = out.with_file_name(format!("{name}-coverage"));
         plot_panels(&coverage, &panels, (900, 900)).map_err(EvalError::Usage)?;
@@ -453,10 +461,33 @@ pub fn compare_runs(
             .collect();
         coverage_panels(&groups, eval)
     });
+    let transfer_bars = transfer_bars(&runs, others);
     Ok(ComparedRuns {
         markdown: md,
         coverage_panels,
+        transfer_bars,
     })
+}
+
+/// One bar per other physics and variant: the mean over its seeds of each outcome's share.
+fn transfer_bars(runs: &[ComparedRun], others: &[OtherPhysics]) -> Vec<OutcomeBar> {
+    let groups = by_variant(runs, |r| &r.dir);
+    let mut bars = Vec::new();
+    for (o, other) in others.iter().enumerate() {
+        for (variant, members) in &groups {
+            let mut shares = [0.0; 6];
+            for run in members {
+                for (sum, share) in shares.iter_mut().zip(run.transfer[o].outcome_shares()) {
+                    *sum += share / members.len() as f64;
+                }
+            }
+            bars.push(OutcomeBar {
+                label: format!("{} → {}", variant_label(variant), other.label()),
+                shares,
+            });
+        }
+    }
+    bars
 }
 
 #[cfg(test)]

@@ -4,7 +4,9 @@
 mod claims;
 mod plots;
 mod tables;
+mod transfer_plot;
 
 pub use claims::{claims_markdown, claims_path};
 pub use plots::{plot_coverage, plot_panels, register_font, variant_color, variant_label, Curve, Panel};
 pub use tables::seed_table_header;
+pub use transfer_plot::{plot_transfer_outcomes, OutcomeBar, OUTCOME_COLORS};
