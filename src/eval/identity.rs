@@ -47,39 +47,38 @@ impl RunObjective {
         }))
     }
 
-    /// Each of the objective's classifiers' accuracy over every step of `trajectories`, the
-    /// steps of each skill weighed alike (a skill that fell early counts for its steps only).
-    pub fn identify(&self, trajectories: &[SkillTrajectory]) -> Vec<(String, f64)> {
-        let Some(width) = trajectories.first().map(|t| t.motion_obs_width) else {
-            return Vec::new();
-        };
-        let (mut before, mut after, mut skills, mut codes) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    /// Each of the objective's classifiers' accuracy over the whole rollout time of every
+    /// skill, `steps` policy steps each: the share of those steps at which it names the skill,
+    /// each skill weighed alike, and the steps after a fall counted as not named (a skill that
+    /// falls is not recognized by how it lies on the ground).
+    pub fn identify(&self, trajectories: &[SkillTrajectory], steps: usize) -> Vec<(String, f64)> {
+        let mut sums: Vec<(String, f64)> = Vec::new();
         for t in trajectories {
-            let rows = t.motion_obs.len() / width;
+            let width = t.motion_obs_width;
+            let rows = t.motion_obs.len() / width.max(1);
             if rows < 2 {
                 continue;
             }
-            before.extend_from_slice(&t.motion_obs[..(rows - 1) * width]);
-            after.extend_from_slice(&t.motion_obs[width..]);
-            skills.extend(std::iter::repeat_n(t.skill, rows - 1));
             let code = (self.code)(t.skill);
-            for _ in 1..rows {
-                codes.extend_from_slice(&code);
+            let skills = vec![t.skill; rows - 1];
+            let codes: Vec<f32> = (1..rows).flat_map(|_| code.iter().copied()).collect();
+            let transitions = Transitions {
+                before: &t.motion_obs[..(rows - 1) * width],
+                after: &t.motion_obs[width..],
+                d_motion: width,
+                skills: &skills,
+                codes: &codes,
+                code_width: code.len(),
+            };
+            let covered = (rows - 1) as f64 / steps.max(rows - 1) as f64;
+            for (k, (name, accuracy)) in self.objective.identify(&transitions, &self.device).into_iter().enumerate() {
+                if sums.len() <= k {
+                    sums.push((name, 0.0));
+                }
+                sums[k].1 += accuracy * covered / trajectories.len() as f64;
             }
         }
-        if skills.is_empty() {
-            return Vec::new();
-        }
-        let code_width = codes.len() / skills.len();
-        let transitions = Transitions {
-            before: &before,
-            after: &after,
-            d_motion: width,
-            skills: &skills,
-            codes: &codes,
-            code_width,
-        };
-        self.objective.identify(&transitions, &self.device)
+        sums
     }
 }
 

@@ -25,6 +25,8 @@ pub struct EvaluatedSkills {
     pub trajectories: Vec<SkillTrajectory>,
     pub audits: Vec<SkillAudit>,
     pub limits: AuditLimits,
+    /// The rollouts' length in seconds (eval.seconds).
+    pub eval_seconds: f64,
 }
 
 impl EvaluatedSkills {
@@ -51,7 +53,13 @@ impl EvaluatedSkills {
             trajectories,
             audits,
             limits,
+            eval_seconds: eval.seconds,
         })
+    }
+
+    /// The policy steps of a whole rollout (one that does not fall).
+    pub fn rollout_steps(&self) -> usize {
+        (self.eval_seconds / self.env.policy_dt()).round() as usize
     }
 
     /// Coverage bounds shared by every run in `runs` (the paper's normalization, or fixed).

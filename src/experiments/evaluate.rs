@@ -130,10 +130,11 @@ pub fn transfer(
     elsewhere: &EvaluatedSkills,
 ) -> Result<(Vec<SkillTransfer>, TransferSummary), EvalError> {
     let transfers = skill_transfers(home, elsewhere);
+    let steps = home.rollout_steps();
     let identity = RunObjective::load(run, policy)?.and_then(|objective| {
         identity_pair(
-            &objective.identify(&home.trajectories),
-            &objective.identify(&elsewhere.trajectories),
+            &objective.identify(&home.trajectories, steps),
+            &objective.identify(&elsewhere.trajectories, steps),
         )
     });
     let summary = TransferSummary::new(home, &transfers, identity);
