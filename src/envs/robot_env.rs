@@ -496,10 +496,14 @@ impl RobotEnv {
     /// o^p (Eq. 2): o^m as the sensors give it (with this step's noise, where it is on)
     /// followed by the previous action.
     fn write_policy_obs(&mut self, ctx: &RobotContext, motion: &[f32], out: &mut [f32]) {
-        out[..motion.len()].copy_from_slice(motion);
+        self.write_noise_free_policy_obs(motion, out);
         for (o, &scale) in out.iter_mut().zip(&ctx.observation_noise) {
             *o += scale * (2.0 * self.rng.random::<f32>() - 1.0);
         }
+    }
+
+    fn write_noise_free_policy_obs(&self, motion: &[f32], out: &mut [f32]) {
+        out[..motion.len()].copy_from_slice(motion);
         out[motion.len()..].copy_from_slice(self.queued(self.queue_head));
     }
 
@@ -512,6 +516,13 @@ impl RobotEnv {
     pub fn observe(&mut self, ctx: &RobotContext, obs_policy: &mut [f32], obs_motion: &mut [f32]) {
         self.write_motion_obs(ctx, obs_motion);
         self.write_policy_obs(ctx, obs_motion, obs_policy);
+    }
+
+    /// The current observation without sensor noise, drawing nothing from the env's random
+    /// stream: after a restore, which must leave that stream where the snapshot had it.
+    pub fn observe_noise_free(&self, ctx: &RobotContext, obs_policy: &mut [f32], obs_motion: &mut [f32]) {
+        self.write_motion_obs(ctx, obs_motion);
+        self.write_noise_free_policy_obs(obs_motion, obs_policy);
     }
 
     fn divergence_warning_count(&self) -> i32 {

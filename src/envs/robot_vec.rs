@@ -136,12 +136,17 @@ impl RobotVecEnv {
     }
 
     fn write_current_obs(&mut self) {
+        self.write_obs_with(|env, ctx, policy, motion| env.observe(ctx, policy, motion));
+    }
+
+    /// Writes every env's current observation into the buffers (`obs_*` and `final_obs_*`) with `observe`.
+    fn write_obs_with(&mut self, observe: impl Fn(&mut RobotEnv, &RobotContext, &mut [f32], &mut [f32])) {
         let ctx = &self.ctx;
         let b = &mut self.buffers;
         let (np, nm) = (ctx.policy_obs_size(), ctx.motion_obs_size());
         for (i, env) in self.envs.iter_mut().enumerate() {
             let (p, m) = (i * np..(i + 1) * np, i * nm..(i + 1) * nm);
-            env.observe(ctx, &mut b.obs_policy[p.clone()], &mut b.obs_motion[m.clone()]);
+            observe(env, ctx, &mut b.obs_policy[p.clone()], &mut b.obs_motion[m.clone()]);
             b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
             b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
         }
@@ -224,6 +229,9 @@ impl VecEnv for RobotVecEnv {
             env.restore(s)
                 .map_err(|e| EnvError::Snapshot(format!("env {i}: {e}")))?;
         }
-        Ok(self.refresh_obs())
+        // Noise-free: drawing noise now would move the envs' random streams off the snapshot's.
+        // The policy's noisy o^p of that moment is the trainer's to keep (its checkpoint).
+        self.write_obs_with(|env, ctx, policy, motion| env.observe_noise_free(ctx, policy, motion));
+        Ok(&self.buffers)
     }
 }

@@ -171,7 +171,8 @@ pub trait VecEnv: Send {
     /// The complete state of every env, to continue exactly from it later.
     fn snapshot(&self) -> Vec<u8>;
     /// Restores a `snapshot` of a vectorized env of the same kind and size; returns the
-    /// buffers with the restored observations in `obs_*`.
+    /// buffers with the restored observations in `obs_*` (o^p without sensor noise: the noisy
+    /// one the policy saw is its trainer's to keep).
     fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError>;
 
     fn motion_obs_size(&self) -> usize {
