@@ -2,22 +2,11 @@
 //! PD's gain factors) and sensor noise: each reaches what it claims to change and nothing else,
 //! and every term on at its default range keeps both robots standing.
 
-use modskill::envs::{check_env, EnvConfig, RandomizationConfig, Randomized, ResetConfig, RobotVecEnv, VecEnv};
+mod common;
 
-fn quiet(robot: &str, num_envs: usize) -> EnvConfig {
-    let config = EnvConfig::for_robot(robot).unwrap();
-    EnvConfig {
-        num_envs,
-        num_threads: 2,
-        reset: ResetConfig {
-            joint_angle_noise: 0.0,
-            base_lin_vel_noise: 0.0,
-            base_ang_vel_noise: 0.0,
-            ..config.reset.clone()
-        },
-        ..config
-    }
-}
+use common::quiet_robot;
+use modskill::envs::{check_env, EnvConfig, RandomizationConfig, Randomized, RobotVecEnv, VecEnv};
+
 
 fn point(value: f64) -> Randomized {
     Randomized {
@@ -51,7 +40,7 @@ fn everything_on() -> RandomizationConfig {
 
 #[test]
 fn passive_joint_terms_are_drawn_per_env_into_its_own_model() {
-    let mut config = quiet("a1", 8);
+    let mut config = quiet_robot("a1", 8);
     config.randomization = everything_on();
     let env = RobotVecEnv::new(&config, 3).unwrap();
     let nominal = &env.context().model;
@@ -98,7 +87,7 @@ fn heights(config: &EnvConfig, steps: usize) -> Vec<f64> {
 
 #[test]
 fn gain_factors_act_as_the_pd_gains_they_scale() {
-    let nominal = quiet("a1", 1);
+    let nominal = quiet_robot("a1", 1);
     let mut scaled = nominal.clone();
     scaled.randomization.kp_factor = point(2.0);
     scaled.randomization.kd_factor = point(0.5);
@@ -112,19 +101,19 @@ fn gain_factors_act_as_the_pd_gains_they_scale() {
 
 #[test]
 fn passive_damping_drawn_is_the_damping_simulated() {
-    let mut drawn = quiet("a1", 1);
+    let mut drawn = quiet_robot("a1", 1);
     drawn.randomization.joint_damping = point(1.5);
     drawn.randomization.joint_frictionloss = point(0.2);
-    let mut fixed = quiet("a1", 1);
+    let mut fixed = quiet_robot("a1", 1);
     fixed.motor.joint_damping = Some(1.5);
     fixed.motor.joint_frictionloss = Some(0.2);
     assert_eq!(heights(&drawn, 50), heights(&fixed, 50));
-    assert_ne!(heights(&drawn, 50), heights(&quiet("a1", 1), 50));
+    assert_ne!(heights(&drawn, 50), heights(&quiet_robot("a1", 1), 50));
 }
 
 #[test]
 fn observation_noise_reaches_the_policy_and_not_the_discriminators() {
-    let clean = quiet("a1", 4);
+    let clean = quiet_robot("a1", 4);
     let mut noisy = clean.clone();
     noisy.randomization.observation_noise.enabled = true;
     let scales = noisy.randomization.observation_noise.motion_scales(12);

@@ -1,27 +1,14 @@
 //! The MuJoCo robot environment (the A1 unless a test says otherwise): it stands, it falls, it
 //! observes what the paper says, it is deterministic, and bad numbers never leave it.
 
-use modskill::envs::{
-    built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotVecEnv, VecEnv, REWARD_TERMS,
-};
+mod common;
+
+use common::quiet_robot;
+use modskill::envs::{built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotVecEnv, VecEnv, REWARD_TERMS};
 
 const MOTION_OBS: usize = 33;
 const POLICY_OBS: usize = 45;
 
-fn quiet_robot(robot: &str, num_envs: usize) -> EnvConfig {
-    let config = EnvConfig::for_robot(robot).unwrap();
-    EnvConfig {
-        num_envs,
-        num_threads: 2,
-        reset: ResetConfig {
-            joint_angle_noise: 0.0,
-            base_lin_vel_noise: 0.0,
-            base_ang_vel_noise: 0.0,
-            ..config.reset.clone()
-        },
-        ..config
-    }
-}
 
 fn quiet_config(num_envs: usize) -> EnvConfig {
     quiet_robot("a1", num_envs)

@@ -1,7 +1,10 @@
-//! What several test files share: a smoke-config A1 policy trained two iterations into a folder.
+//! What several test files share: a smoke-config A1 policy trained two iterations into a folder,
+//! and a robot's env with the reset noise off.
+#![allow(dead_code)] // each test file uses its own part
 
 use modskill::algo::RunDir;
 use modskill::config::Config;
+use modskill::envs::{EnvConfig, ResetConfig};
 use modskill::models::PolicyArch;
 use modskill::robot_training::robot_trainer;
 use std::path::{Path, PathBuf};
@@ -21,4 +24,21 @@ pub fn smoke_policy_run(name: &str, arch: PolicyArch) -> PathBuf {
     }
     trainer.policy_snapshot().save(&RunDir::new(&dir).policy()).unwrap();
     dir
+}
+
+/// `robot`'s env config with `num_envs` envs on 2 threads and no reset noise: every env starts
+/// in the nominal pose.
+pub fn quiet_robot(robot: &str, num_envs: usize) -> EnvConfig {
+    let config = EnvConfig::for_robot(robot).unwrap();
+    EnvConfig {
+        num_envs,
+        num_threads: 2,
+        reset: ResetConfig {
+            joint_angle_noise: 0.0,
+            base_lin_vel_noise: 0.0,
+            base_ang_vel_noise: 0.0,
+            ..config.reset.clone()
+        },
+        ..config
+    }
 }
