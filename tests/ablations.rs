@@ -365,6 +365,8 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
         "{refused}"
     );
 
+    compare_over_seeds(&dir.join("runs"), &results);
+
     let one = AblationPlan {
         only: Some(("moe".into(), Some(1))),
         seeds: 2,
@@ -473,4 +475,36 @@ fn table_rows(text: &str) -> Vec<&str> {
     text.lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| skill"))
         .collect()
+}
+
+/// `compare` of two variants with two seeds each (the policy ablation's runs, copied under seed
+/// names): the over-seeds table, and each variant's difference to the first with its interval.
+fn compare_over_seeds(runs: &Path, results: &Path) {
+    let folder = results.join("over-seeds");
+    let mut args = Vec::new();
+    for (from, to) in [("mlp", "a-seed1"), ("moe", "a-seed2"), ("omoe", "b-seed1"), ("mlp", "b-seed2")] {
+        let (source, target) = (runs.join(format!("{from}-seed1")), folder.join(to));
+        std::fs::create_dir_all(&target).unwrap();
+        for file in ["policy.bin", "log.csv", "config.toml"] {
+            std::fs::copy(source.join(file), target.join(file)).unwrap();
+        }
+        args.push("--run".to_string());
+        args.push(target.display().to_string());
+    }
+    let out = folder.join("comparison.md");
+    let output = Command::new(env!("CARGO_BIN_EXE_modskill"))
+        .arg("compare")
+        .args(&args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let table = std::fs::read_to_string(&out).unwrap();
+    let (_, differences) = table.split_once("### Difference to a").expect("a difference table");
+    let row = differences
+        .lines()
+        .find(|l| l.starts_with("| coverage (paper's metric) |"))
+        .unwrap_or_else(|| panic!("{table}"));
+    assert!(row.contains("resolved") || row.contains("inconclusive"), "{row}");
 }

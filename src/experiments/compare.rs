@@ -13,7 +13,7 @@ use crate::eval::write_file;
 use crate::eval::Bounds;
 use crate::eval::EvalConfig;
 use crate::eval::EvaluatedSkills;
-use crate::eval::SeedStats;
+use crate::eval::{difference, SeedStats};
 use crate::eval::{bounds_description, read_log_columns, CoverageRow};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::eval::{OtherPhysics, SkillAudit, TransferSummary, MIN_SWING_S, TRANSFER_ROWS};
@@ -109,47 +109,76 @@ fn distinguishing_suffix(folder: &Path, others: &[PathBuf]) -> PathBuf {
         .unwrap_or_else(|| folder.to_path_buf())
 }
 
-/// Coverage as mean ± std over each variant's seeds, when some variant has more than one.
+/// Coverage (and transfer) as mean ± std over each variant's seeds, when some variant has more
+/// than one; then each other variant's difference to the first with Welch's interval, resolved
+/// where the interval excludes 0.
 fn over_seeds_markdown(runs: &[ComparedRun], others: &[OtherPhysics], bounds: &Bounds, eval: &EvalConfig) -> String {
     let groups = by_variant(runs, |r| &r.dir);
     if groups.iter().all(|(_, members)| members.len() < 2) {
         return String::new();
     }
+    // Each row: its name, its decimals, and per group the values of its runs (coverage in %).
+    let mut rows: Vec<(String, usize, Vec<Vec<f64>>)> = Vec::new();
+    let fields = CoverageRow::default().fields(eval).map(|f| f.name);
+    for (m, name) in fields.iter().enumerate() {
+        let values = groups
+            .iter()
+            .map(|(_, members)| {
+                members
+                    .iter()
+                    .map(|r| 100.0 * r.skills.coverage(bounds, eval).fields(eval)[m].value)
+                    .collect()
+            })
+            .collect();
+        rows.push((name.to_string(), 1, values));
+    }
+    for (o, other) in others.iter().enumerate() {
+        for row in TRANSFER_ROWS {
+            let values = groups
+                .iter()
+                .map(|(_, members)| members.iter().filter_map(|r| (row.value)(&r.transfer[o])).collect())
+                .collect();
+            rows.push((format!("→ {}: {}", other.label(), row.name), 2, values));
+        }
+    }
+    let cell = |values: &[f64], decimals: usize| match values.len() {
+        0 => "–".to_string(),
+        _ => SeedStats::of(values).cell(decimals),
+    };
     let mut md = String::from("\n### Over seeds (runs grouped by folder name without `-seed<N>`)\n\n");
     let names: Vec<&str> = groups.iter().map(|(v, _)| v.as_str()).collect();
     md.push_str(&seed_table_header(&names));
-    let fields = CoverageRow::default().fields(eval).map(|f| f.name);
-    for (m, name) in fields.iter().enumerate() {
-        let cells: Vec<String> = groups
+    for (name, decimals, values) in &rows {
+        let cells: Vec<String> = values.iter().map(|v| cell(v, *decimals)).collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    }
+    if groups.len() < 2 {
+        return md;
+    }
+    let _ = writeln!(
+        md,
+        "\n### Difference to {} (mean of the other − mean of {}, Welch's 95 % interval; resolved where it excludes 0)\n",
+        names[0], names[0]
+    );
+    let _ = writeln!(md, "| | {} |", names[1..].join(" | "));
+    let _ = writeln!(md, "|---|{}|", names[1..].iter().map(|_| "---:").collect::<Vec<_>>().join("|"));
+    for (name, decimals, values) in &rows {
+        let d = *decimals;
+        let cells: Vec<String> = values[1..]
             .iter()
-            .map(|(_, members)| {
-                let values: Vec<f64> = members
-                    .iter()
-                    .map(|r| 100.0 * r.skills.coverage(bounds, eval).fields(eval)[m].value)
-                    .collect();
-                SeedStats::of(&values).cell(1)
+            .map(|theirs| match difference(theirs, &values[0]) {
+                (_, _) if theirs.is_empty() || values[0].is_empty() => "–".to_string(),
+                (diff, Some((lo, hi))) => {
+                    let verdict = if lo > 0.0 || hi < 0.0 { "resolved" } else { "inconclusive" };
+                    format!("{diff:+.d$} [{lo:+.d$}, {hi:+.d$}] {verdict}")
+                }
+                (diff, None) => format!("{diff:+.d$} (one seed)"),
             })
             .collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
     }
-    for (o, other) in others.iter().enumerate() {
-        for row in TRANSFER_ROWS {
-            let cells: Vec<String> = groups
-                .iter()
-                .map(|(_, members)| {
-                    let values: Vec<f64> = members.iter().filter_map(|r| (row.value)(&r.transfer[o])).collect();
-                    match values.len() {
-                        0 => "–".to_string(),
-                        _ => SeedStats::of(&values).cell(2),
-                    }
-                })
-                .collect();
-            let _ = writeln!(md, "| → {}: {} | {} |", other.label(), row.name, cells.join(" | "));
-        }
-    }
     md
 }
-
 
 /// The runs' reward curves (episode return above, episode skill reward below), one curve per
 /// variant: the mean over its seeds with their range as a band. Written to `stem`.png and .svg.
