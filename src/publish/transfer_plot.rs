@@ -33,7 +33,7 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, title: &str, bars: &[O
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(20 + 8 * longest)
-        .build_cartesian_2d(0.0..132.0, (0..n.saturating_sub(1)).into_segmented())
+        .build_cartesian_2d(0.0..145.0, (0..n.saturating_sub(1)).into_segmented())
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
