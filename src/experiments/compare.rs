@@ -169,7 +169,11 @@ fn over_seeds_markdown(runs: &[ComparedRun], others: &[OtherPhysics], bounds: &B
             .map(|theirs| match difference(theirs, &values[0]) {
                 (_, _) if theirs.is_empty() || values[0].is_empty() => "–".to_string(),
                 (diff, Some((lo, hi))) => {
-                    let verdict = if lo > 0.0 || hi < 0.0 { "resolved" } else { "inconclusive" };
+                    let verdict = match (lo, hi) {
+                        (0.0, 0.0) => "no difference",
+                        _ if lo > 0.0 || hi < 0.0 => "resolved",
+                        _ => "inconclusive",
+                    };
                     format!("{diff:+.d$} [{lo:+.d$}, {hi:+.d$}] {verdict}")
                 }
                 (diff, None) => format!("{diff:+.d$} (one seed)"),
