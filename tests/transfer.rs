@@ -86,3 +86,18 @@ fn a_checkpoint_of_another_iteration_is_refused_for_identity() {
     let err = transfer(&dir, &policy, &home, &home).err().expect("refused").to_string();
     assert!(err.contains("iteration 3") && err.contains("policy.bin at 2"), "{err}");
 }
+
+#[test]
+fn a_checkpoint_of_an_older_format_leaves_identity_unmeasured() {
+    let dir = run("older", 2, 2);
+    let path = RunDir::new(&dir).checkpoint();
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[11] = 2; // the format byte of the magic: an older modskill's checkpoint
+    std::fs::write(&path, bytes).unwrap();
+    let policy = TrainedPolicy::load(&dir).unwrap();
+    let eval = policy.config.eval.clone();
+    let home = EvaluatedSkills::new(&policy, &policy.config.env, &eval).unwrap();
+    let (_, summary) = transfer(&dir, &policy, &home, &home).unwrap();
+    assert_eq!((summary.identity_home, summary.identity_there), (None, None));
+    assert!(summary.sentence().contains("skill identity: none"), "{}", summary.sentence());
+}

@@ -6,7 +6,7 @@ use burn::prelude::*;
 use std::path::Path;
 
 use super::rollout::{EvalError, SkillTrajectory, TrainedPolicy};
-use crate::algo::{Checkpoint, RunDir, SkillObjective, Transitions};
+use crate::algo::{Checkpoint, CheckpointError, RunDir, SkillObjective, Transitions};
 
 /// A run's objective, restored from its checkpoint, ready to classify rollouts.
 pub struct RunObjective {
@@ -17,13 +17,18 @@ pub struct RunObjective {
 
 impl RunObjective {
     /// The objective of the run in `run`, at the iteration of its policy; `None` where the folder
-    /// keeps no checkpoint.bin (committed runs keep only policy.bin).
+    /// keeps no checkpoint.bin (committed runs keep only policy.bin) or one of an older modskill's
+    /// format. A damaged one is an error.
     pub fn load(run: &Path, policy: &TrainedPolicy) -> Result<Option<Self>, EvalError> {
         let path = RunDir::new(run).checkpoint();
         if !path.exists() {
             return Ok(None);
         }
-        let checkpoint = Checkpoint::load(&path)?;
+        let checkpoint = match Checkpoint::load(&path) {
+            Ok(checkpoint) => checkpoint,
+            Err(CheckpointError::Format { .. }) => return Ok(None),
+            Err(other) => return Err(other.into()),
+        };
         if checkpoint.iteration != policy.iteration {
             return Err(EvalError::Usage(format!(
                 "{} is at iteration {} but policy.bin at {}: the discriminators would not be the policy's",

@@ -195,7 +195,9 @@ median_speed_ratio,median_height_change_m,identity_home,identity_there,identity_
                 pct(Some(h)),
                 t / h.max(f64::MIN_POSITIVE)
             ),
-            _ => "skill identity: none (no checkpoint.bin beside policy.bin to restore the discriminators from)".into(),
+            _ => "skill identity: none (no checkpoint.bin of this modskill's format beside policy.bin to restore the \
+                  discriminators from)"
+                .into(),
         };
         format!(
             "Of {} skills, {} move at home; of those, {} kept ({}), {} slowed, {} changed, {} stopped; {} of all fell \
