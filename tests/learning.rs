@@ -728,7 +728,7 @@ impl VecEnv for ChoiceEnv {
         }
         b.final_obs_policy.copy_from_slice(&b.obs_policy);
         b.final_obs_motion.copy_from_slice(&b.obs_motion);
-        b.truncated.fill(self.steps % 10 == 0);
+        b.truncated.fill(self.steps.is_multiple_of(10));
         self.draw_targets();
         Ok(&self.buffers)
     }

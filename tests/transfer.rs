@@ -83,7 +83,7 @@ fn a_checkpoint_of_another_iteration_is_refused_for_identity() {
     let policy = TrainedPolicy::load(&dir).unwrap();
     let eval = policy.config.eval.clone();
     let home = EvaluatedSkills::new(&policy, &policy.config.env, &eval).unwrap();
-    let err = transfer(&dir, &policy, &home, &home).err().expect("refused").to_string();
+    let err = transfer(&dir, &policy, &home, &home).expect_err("refused").to_string();
     assert!(err.contains("iteration 3") && err.contains("policy.bin at 2"), "{err}");
 }
 

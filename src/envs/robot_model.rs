@@ -300,6 +300,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::approx_constant)] // the MJCF's joint ranges, compared as written
     fn built_in_go2_has_its_spec_figures() {
         let go2 = RobotModel::load(&robot("go2"), 0.005).unwrap();
         // robots/go2-spec.md: 6.921 + 4 × (0.678 + 1.152 + 0.241352) kg.
@@ -309,7 +310,8 @@ mod tests {
             go2.total_mass()
         );
         assert_eq!((go2.model.nu(), go2.model.nq()), (12, 19));
-        // Policy order FR, FL, RR, RL × hip, thigh, calf: FR calf, RR thigh (a rear hip).
+        // Policy order FR, FL, RR, RL × hip, thigh, calf: FR calf, RR thigh (a rear hip). The
+        // figures are the MJCF's as written (−0.5236 is not π/6 there, but Unitree's rounding).
         assert_eq!(go2.joint_range[2], [-2.7227, -0.83776]);
         assert_eq!(go2.joint_range[7], [-0.5236, 4.5379]);
         assert_eq!(go2.joint_range[4], [-1.5708, 3.4907]);

@@ -86,6 +86,18 @@ pub fn difference(a: &[f64], b: &[f64]) -> (f64, Option<(f64, f64)>) {
     (diff, Some((diff - h, diff + h)))
 }
 
+/// The median of `values` (the mean of the middle two for an even count); none when empty.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(sorted[n / 2]),
+        _ => Some(0.5 * (sorted[n / 2 - 1] + sorted[n / 2])),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,17 +130,5 @@ mod tests {
         assert_eq!(d, 3.0);
         assert!((lo - (3.0 - h)).abs() < 1e-12 && (hi - (3.0 + h)).abs() < 1e-12);
         assert_eq!(difference(&[1.0], &[0.0, 1.0]), (0.5, None));
-    }
-}
-
-/// The median of `values` (the mean of the middle two for an even count); none when empty.
-pub fn median(values: &[f64]) -> Option<f64> {
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len();
-    match n {
-        0 => None,
-        _ if n % 2 == 1 => Some(sorted[n / 2]),
-        _ => Some(0.5 * (sorted[n / 2 - 1] + sorted[n / 2])),
     }
 }
