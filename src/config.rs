@@ -284,16 +284,22 @@ mod tests {
         assert_eq!(r.kd_factor.range, [0.9, 1.1]);
         assert!(r.observation_noise.enabled);
         assert_eq!(r.observation_noise.joint_velocity, 1.5);
-        let err = parse("[env.randomization.joint_damping]
+        let err = parse(
+            "[env.randomization.joint_damping]
 enabled = true
 range = [-1.0, 1.0]
-")
-            .unwrap_err()
-            .to_string();
+",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("env.randomization.joint_damping.range"), "{err}");
-        let err = parse("[env.randomization.joint_damping]
+        let err = parse(
+            "[env.randomization.joint_damping]
 enable = true
-").unwrap_err().to_string();
+",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("enable"), "{err}");
     }
 

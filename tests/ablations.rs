@@ -208,7 +208,10 @@ fn compare_with_coverage_over_training(dir: &Path, results: &Path) {
         "{table}"
     );
     // Each run's transfer: its rows in the table, its files in the run folder.
-    let transfer_rows = table.lines().filter(|l| l.starts_with("| → elliptic-impratio100: ")).count();
+    let transfer_rows = table
+        .lines()
+        .filter(|l| l.starts_with("| → elliptic-impratio100: "))
+        .count();
     assert_eq!(transfer_rows, 5, "{table}");
     for run in &runs {
         let summary = std::fs::read_to_string(run.join("sim2sim-elliptic-impratio100/transfer_summary.csv")).unwrap();
@@ -408,7 +411,11 @@ fn sim_to_sim_on_a_damped_model(run: &Path, results: &Path) {
     let (physics, transfer) = comparison.split_once("## Transfer").expect("a transfer section");
     let rows = table_rows(physics);
     assert_eq!(rows.len(), 4, "one comparison row per skill: {comparison}");
-    assert_eq!(table_rows(transfer).len(), 4, "one transfer row per skill: {comparison}");
+    assert_eq!(
+        table_rows(transfer).len(),
+        4,
+        "one transfer row per skill: {comparison}"
+    );
     assert!(dir.join("transfer.csv").exists() && dir.join("transfer_summary.csv").exists());
     assert!(comparison.contains("a1_damped.xml"), "{comparison}");
     // Damping and friction change what the same actions do: some skill's figures differ.
@@ -482,7 +489,12 @@ fn table_rows(text: &str) -> Vec<&str> {
 fn compare_over_seeds(runs: &Path, results: &Path) {
     let folder = results.join("over-seeds");
     let mut args = Vec::new();
-    for (from, to) in [("mlp", "a-seed1"), ("moe", "a-seed2"), ("omoe", "b-seed1"), ("mlp", "b-seed2")] {
+    for (from, to) in [
+        ("mlp", "a-seed1"),
+        ("moe", "a-seed2"),
+        ("omoe", "b-seed1"),
+        ("mlp", "b-seed2"),
+    ] {
         let (source, target) = (runs.join(format!("{from}-seed1")), folder.join(to));
         std::fs::create_dir_all(&target).unwrap();
         for file in ["policy.bin", "log.csv", "config.toml"] {

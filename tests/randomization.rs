@@ -7,7 +7,6 @@ mod common;
 use common::quiet_robot;
 use modskill::envs::{check_env, EnvConfig, RandomizationConfig, Randomized, RobotVecEnv, VecEnv};
 
-
 fn point(value: f64) -> Randomized {
     Randomized {
         enabled: true,
@@ -51,11 +50,21 @@ fn passive_joint_terms_are_drawn_per_env_into_its_own_model() {
         let leg = |values: &[f64]| nominal.joint_dof_adr.iter().map(|&d| values[d]).collect::<Vec<_>>();
         for (name, values, [lo, hi]) in [
             ("damping", leg(model.dof_damping()), defaults.joint_damping.range),
-            ("frictionloss", leg(model.dof_frictionloss()), defaults.joint_frictionloss.range),
+            (
+                "frictionloss",
+                leg(model.dof_frictionloss()),
+                defaults.joint_frictionloss.range,
+            ),
             ("armature", leg(model.dof_armature()), defaults.joint_armature.range),
         ] {
-            assert!(values.iter().all(|v| (lo..=hi).contains(v)), "env {i} {name} {values:?}");
-            assert!(values.windows(2).all(|w| w[0] == w[1]), "one {name} for every leg joint");
+            assert!(
+                values.iter().all(|v| (lo..=hi).contains(v)),
+                "env {i} {name} {values:?}"
+            );
+            assert!(
+                values.windows(2).all(|w| w[0] == w[1]),
+                "one {name} for every leg joint"
+            );
         }
         dampings.push(model.dof_damping()[nominal.joint_dof_adr[0]]);
         // The free joint is not a motor's: left as the file says.
@@ -68,7 +77,10 @@ fn passive_joint_terms_are_drawn_per_env_into_its_own_model() {
     dampings.dedup();
     assert_eq!(dampings.len(), 8, "each env draws its own damping");
     assert!(
-        nominal.joint_dof_adr.iter().all(|&d| nominal.model.dof_damping()[d] == 0.0),
+        nominal
+            .joint_dof_adr
+            .iter()
+            .all(|&d| nominal.model.dof_damping()[d] == 0.0),
         "the shared nominal model is not written"
     );
 }
@@ -117,25 +129,44 @@ fn observation_noise_reaches_the_policy_and_not_the_discriminators() {
     let mut noisy = clean.clone();
     noisy.randomization.observation_noise.enabled = true;
     let scales = noisy.randomization.observation_noise.motion_scales(12);
-    let (mut a, mut b) = (RobotVecEnv::new(&clean, 2).unwrap(), RobotVecEnv::new(&noisy, 2).unwrap());
+    let (mut a, mut b) = (
+        RobotVecEnv::new(&clean, 2).unwrap(),
+        RobotVecEnv::new(&noisy, 2).unwrap(),
+    );
     let (nm, np) = (a.motion_obs_size(), a.policy_obs_size());
     let actions = vec![0.2f32; 4 * 12];
     let mut largest = vec![0.0f32; nm];
     for _ in 0..30 {
         let (x, y) = (a.step(&actions).unwrap(), b.step(&actions).unwrap());
-        assert_eq!(x.obs_motion, y.obs_motion, "o^m, which the discriminators see, stays clean");
+        assert_eq!(
+            x.obs_motion, y.obs_motion,
+            "o^m, which the discriminators see, stays clean"
+        );
         for env in 0..4 {
             let (motion, policy) = (&y.obs_motion[env * nm..][..nm], &y.obs_policy[env * np..][..np]);
             for k in 0..nm {
                 let noise = (policy[k] - motion[k]).abs();
-                assert!(noise <= scales[k] * 1.0001 + 1e-6, "value {k}: noise {noise} over {}", scales[k]);
+                assert!(
+                    noise <= scales[k] * 1.0001 + 1e-6,
+                    "value {k}: noise {noise} over {}",
+                    scales[k]
+                );
                 largest[k] = largest[k].max(noise);
             }
-            assert_eq!(&policy[nm..], &x.obs_policy[env * np + nm..][..np - nm], "the previous action has none");
+            assert_eq!(
+                &policy[nm..],
+                &x.obs_policy[env * np + nm..][..np - nm],
+                "the previous action has none"
+            );
         }
     }
     for k in 0..nm {
-        assert!(largest[k] > 0.5 * scales[k], "value {k}: noise up to {} of {}", largest[k], scales[k]);
+        assert!(
+            largest[k] > 0.5 * scales[k],
+            "value {k}: noise up to {} of {}",
+            largest[k],
+            scales[k]
+        );
     }
 }
 

@@ -4,11 +4,12 @@
 mod common;
 
 use common::quiet_robot;
-use modskill::envs::{built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotVecEnv, VecEnv, REWARD_TERMS};
+use modskill::envs::{
+    built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotVecEnv, VecEnv, REWARD_TERMS,
+};
 
 const MOTION_OBS: usize = 33;
 const POLICY_OBS: usize = 45;
-
 
 fn quiet_config(num_envs: usize) -> EnvConfig {
     quiet_robot("a1", num_envs)

@@ -4,7 +4,7 @@
 use modskill::algo::RunDir;
 use modskill::config::Config;
 use modskill::envs::FrictionCone;
-use modskill::eval::{EvaluatedSkills, Outcome, OtherPhysics, TrainedPolicy};
+use modskill::eval::{EvaluatedSkills, OtherPhysics, Outcome, TrainedPolicy};
 use modskill::experiments::{evaluate_run, transfer};
 use modskill::robot_training::robot_trainer;
 use std::path::{Path, PathBuf};
@@ -47,7 +47,10 @@ fn the_same_physics_keeps_every_skill_and_its_identity() {
     let (transfers, summary) = transfer(&dir, &policy, &home, &there).unwrap();
     assert_eq!(transfers.len(), 4);
     for t in &transfers {
-        assert!(matches!(t.outcome, Outcome::Kept | Outcome::NotAMover | Outcome::Fell), "{t:?}");
+        assert!(
+            matches!(t.outcome, Outcome::Kept | Outcome::NotAMover | Outcome::Fell),
+            "{t:?}"
+        );
         assert_eq!(t.height_change, 0.0);
     }
     assert_eq!(summary.kept, summary.moving_home);
@@ -73,7 +76,10 @@ fn eval_on_other_physics_writes_the_transfer_files() {
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[0].split(',').count(), rows[1].split(',').count());
     let comparison = std::fs::read_to_string(folder.join("comparison.md")).unwrap();
-    assert!(comparison.contains("## Transfer") && comparison.contains("discriminators tell"), "{comparison}");
+    assert!(
+        comparison.contains("## Transfer") && comparison.contains("discriminators tell"),
+        "{comparison}"
+    );
     assert!(text.contains("## Transfer"));
 }
 
@@ -99,5 +105,9 @@ fn a_checkpoint_of_an_older_format_leaves_identity_unmeasured() {
     let home = EvaluatedSkills::new(&policy, &policy.config.env, &eval).unwrap();
     let (_, summary) = transfer(&dir, &policy, &home, &home).unwrap();
     assert_eq!((summary.identity_home, summary.identity_there), (None, None));
-    assert!(summary.sentence().contains("skill identity: none"), "{}", summary.sentence());
+    assert!(
+        summary.sentence().contains("skill identity: none"),
+        "{}",
+        summary.sentence()
+    );
 }

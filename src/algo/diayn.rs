@@ -110,7 +110,13 @@ impl SkillObjective for Diayn {
     /// Each discriminator's accuracy on o^m_{t+1}, normalized by the statistics it trained with.
     fn identify(&self, transitions: &Transitions, device: &Device) -> Vec<(String, f64)> {
         let input = self.discriminator_input(transitions.after, transitions.d_motion);
-        let (_, stats) = judge_batch(&self.set.valid(), &input, transitions.d_motion, transitions.skills, device);
+        let (_, stats) = judge_batch(
+            &self.set.valid(),
+            &input,
+            transitions.d_motion,
+            transitions.skills,
+            device,
+        );
         stats
             .accuracy
             .into_iter()

@@ -93,7 +93,9 @@ pub fn sample_episode(
         leg_dofs.iter().for_each(|&d| model.dof_damping_mut()[d] = damping);
     }
     if let Some(frictionloss) = draw(&config.joint_frictionloss, rng) {
-        leg_dofs.iter().for_each(|&d| model.dof_frictionloss_mut()[d] = frictionloss);
+        leg_dofs
+            .iter()
+            .for_each(|&d| model.dof_frictionloss_mut()[d] = frictionloss);
     }
     if let Some(armature) = draw(&config.joint_armature, rng) {
         leg_dofs.iter().for_each(|&d| model.dof_armature_mut()[d] = armature);

@@ -290,9 +290,13 @@ impl RobotEnv {
             if sizes != (snapshot.geom_friction.len(), snapshot.body_mass.len())
                 || snapshot.geom_solref.len() != sizes.0
                 || snapshot.body_inertia.len() != sizes.1
-                || [&snapshot.dof_damping, &snapshot.dof_frictionloss, &snapshot.dof_armature]
-                    .iter()
-                    .any(|dofs| dofs.len() != model.dof_damping().len())
+                || [
+                    &snapshot.dof_damping,
+                    &snapshot.dof_frictionloss,
+                    &snapshot.dof_armature,
+                ]
+                .iter()
+                .any(|dofs| dofs.len() != model.dof_damping().len())
                 || snapshot.action_queue.len() != self.action_queue.len()
                 || snapshot.prev_joint_vel.len() != self.prev_joint_vel.len()
                 || snapshot.last_torque.len() != self.last_torque.len()

@@ -76,7 +76,12 @@ impl RunObjective {
                 code_width: code.len(),
             };
             let covered = (rows - 1) as f64 / steps.max(rows - 1) as f64;
-            for (k, (name, accuracy)) in self.objective.identify(&transitions, &self.device).into_iter().enumerate() {
+            for (k, (name, accuracy)) in self
+                .objective
+                .identify(&transitions, &self.device)
+                .into_iter()
+                .enumerate()
+            {
                 if sums.len() <= k {
                     sums.push((name, 0.0));
                 }

@@ -19,15 +19,15 @@ pub use audit::{
 pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
 pub use files::write_file;
+pub use identity::{mean_accuracy, RunObjective};
 pub use report::{
     all_samples, bounds_description, coverage_row, read_log_columns, skill_summary, table_bounds, upright_samples,
     write_qpos_csv, write_trajectory_csv, CoverageField, CoverageRow, COVERAGE_FIELDS,
 };
 pub use rollout::{evaluation_env, rollout_skills, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
 pub use skills::{comparison_markdown, EvaluatedSkills, OtherPhysics};
-pub use identity::{mean_accuracy, RunObjective};
 pub use stats::{difference, median, t_975, SeedStats};
 pub use transfer::{
-    identity_pair, read_transfer_summaries, skill_transfers, transfer_csv, transfer_markdown, velocity_kept, Outcome, SkillTransfer,
-    TransferRow, TransferSummary, KEPT_ABSOLUTE, KEPT_RELATIVE, TRANSFER_ROWS,
+    identity_pair, read_transfer_summaries, skill_transfers, transfer_csv, transfer_markdown, velocity_kept, Outcome,
+    SkillTransfer, TransferRow, TransferSummary, KEPT_ABSOLUTE, KEPT_RELATIVE, TRANSFER_ROWS,
 };

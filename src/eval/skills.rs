@@ -168,7 +168,9 @@ impl OtherPhysics {
         };
         let mut other = Self::default();
         for pair in spec.split(',').filter(|p| !p.trim().is_empty()) {
-            let (key, value) = pair.split_once('=').ok_or_else(|| bad(format!("{pair:?} has no `=`")))?;
+            let (key, value) = pair
+                .split_once('=')
+                .ok_or_else(|| bad(format!("{pair:?} has no `=`")))?;
             match key.trim() {
                 "model" => other.model = Some(PathBuf::from(value.trim())),
                 "cone" => {
@@ -179,7 +181,10 @@ impl OtherPhysics {
                     })
                 }
                 "impratio" => {
-                    let r: f64 = value.trim().parse().map_err(|_| bad(format!("impratio {value:?} is not a number")))?;
+                    let r: f64 = value
+                        .trim()
+                        .parse()
+                        .map_err(|_| bad(format!("impratio {value:?} is not a number")))?;
                     if !(r.is_finite() && r >= 1.0) {
                         return Err(bad(format!("impratio {r} is below 1")));
                     }

@@ -212,8 +212,7 @@ median_speed_ratio,median_height_change_m,identity_home,identity_there,identity_
             self.fell,
             self.fell_home,
             self.median_speed_ratio.map_or("–".into(), |r| format!("{r:.2}")),
-            self.median_height_change
-                .map_or("–".into(), |h| format!("{:+.3} m", h)),
+            self.median_height_change.map_or("–".into(), |h| format!("{:+.3} m", h)),
         )
     }
 }
@@ -329,9 +328,8 @@ pub fn transfer_markdown(transfers: &[SkillTransfer], summary: &TransferSummary)
 
 /// transfer.csv: one row per skill.
 pub fn transfer_csv(transfers: &[SkillTransfer]) -> String {
-    let mut csv = String::from(
-        "skill,outcome,home_vx,home_vy,home_wz,there_vx,there_vy,there_wz,speed_ratio,height_change_m\n",
-    );
+    let mut csv =
+        String::from("skill,outcome,home_vx,home_vy,home_wz,there_vx,there_vy,there_wz,speed_ratio,height_change_m\n");
     for t in transfers {
         let [a, b, c] = t.home_velocity;
         let [d, e, f] = t.there_velocity;
@@ -369,9 +367,15 @@ mod tests {
     fn kept_is_within_thirty_percent_or_the_slow_floor() {
         assert!(velocity_kept([1.0, 0.0, 0.0], [0.75, 0.05, -0.15]));
         assert!(!velocity_kept([1.0, 0.0, 0.0], [0.65, 0.0, 0.0]), "35 % slower");
-        assert!(velocity_kept([0.05, 0.0, 0.0], [0.14, 0.0, 0.0]), "slow: 0.09 m/s off is within 0.1");
+        assert!(
+            velocity_kept([0.05, 0.0, 0.0], [0.14, 0.0, 0.0]),
+            "slow: 0.09 m/s off is within 0.1"
+        );
         assert!(!velocity_kept([0.05, 0.0, 0.0], [0.16, 0.0, 0.0]));
-        assert!(!velocity_kept([0.0, 0.0, 1.0], [0.0, 0.0, -1.0]), "turning the other way");
+        assert!(
+            !velocity_kept([0.0, 0.0, 1.0], [0.0, 0.0, -1.0]),
+            "turning the other way"
+        );
         assert!(velocity_kept([0.0, 0.0, 1.0], [0.0, 0.0, 1.25]));
     }
 
@@ -401,7 +405,11 @@ mod tests {
         let home = mover([-1.0, 0.0, 0.2], 1.0);
         assert_eq!(outcome(&home, &mover([-0.9, 0.1, 0.1], 0.9), false), Outcome::Kept);
         assert_eq!(outcome(&home, &mover([-0.3, 0.0, 0.2], 0.3), false), Outcome::Slowed);
-        assert_eq!(outcome(&home, &mover([1.0, 0.0, 0.2], 1.0), false), Outcome::Changed, "reversed");
+        assert_eq!(
+            outcome(&home, &mover([1.0, 0.0, 0.2], 1.0), false),
+            Outcome::Changed,
+            "reversed"
+        );
         assert_eq!(outcome(&home, &SkillAudit::default(), false), Outcome::Stopped);
         assert_eq!(outcome(&home, &mover([-1.0, 0.0, 0.2], 1.0), true), Outcome::Fell);
         let pose = SkillAudit::default();

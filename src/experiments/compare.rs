@@ -13,8 +13,8 @@ use crate::eval::write_file;
 use crate::eval::Bounds;
 use crate::eval::EvalConfig;
 use crate::eval::EvaluatedSkills;
-use crate::eval::{difference, SeedStats};
 use crate::eval::{bounds_description, read_log_columns, CoverageRow};
+use crate::eval::{difference, SeedStats};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::eval::{OtherPhysics, SkillAudit, TransferSummary, MIN_SWING_S, TRANSFER_ROWS};
 use crate::publish::{plot_panels, plot_transfer_outcomes, seed_table_header, variant_label, Curve, OutcomeBar, Panel};
@@ -161,7 +161,11 @@ fn over_seeds_markdown(runs: &[ComparedRun], others: &[OtherPhysics], bounds: &B
         names[0], names[0]
     );
     let _ = writeln!(md, "| | {} |", names[1..].join(" | "));
-    let _ = writeln!(md, "|---|{}|", names[1..].iter().map(|_| "---:").collect::<Vec<_>>().join("|"));
+    let _ = writeln!(
+        md,
+        "|---|{}|",
+        names[1..].iter().map(|_| "---:").collect::<Vec<_>>().join("|")
+    );
     for (name, decimals, values) in &rows {
         let d = *decimals;
         let cells: Vec<String> = values[1..]
@@ -312,8 +316,12 @@ pub fn compare_into(
     ));
     if !others.is_empty() {
         let stem = out.with_file_name(format!("{name}-transfer"));
-        plot_transfer_outcomes(&stem, "What became of the skills in other physics", &comparison.transfer_bars)
-            .map_err(EvalError::Usage)?;
+        plot_transfer_outcomes(
+            &stem,
+            "What became of the skills in other physics",
+            &comparison.transfer_bars,
+        )
+        .map_err(EvalError::Usage)?;
         text.push_str(&format!("transfer: {}.png\n", stem.display()));
     }
     if let Some(panels) = comparison.coverage_panels {

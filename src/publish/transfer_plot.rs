@@ -85,8 +85,12 @@ pub fn plot_transfer_outcomes(stem: &Path, title: &str, bars: &[OutcomeBar]) -> 
     register_font();
     let height = 120 + 46 * bars.len() as u32;
     let png = stem.with_extension("png");
-    draw(BitMapBackend::new(&png, (1000, height)).into_drawing_area(), title, bars)
-        .map_err(|e| format!("{}: {e}", png.display()))?;
+    draw(
+        BitMapBackend::new(&png, (1000, height)).into_drawing_area(),
+        title,
+        bars,
+    )
+    .map_err(|e| format!("{}: {e}", png.display()))?;
     let svg = stem.with_extension("svg");
     draw(SVGBackend::new(&svg, (1000, height)).into_drawing_area(), title, bars)
         .map_err(|e| format!("{}: {e}", svg.display()))
