@@ -32,18 +32,23 @@ fn run(name: &str, policy_at: usize, checkpoint_at: usize) -> PathBuf {
     dir
 }
 
+/// The run's policy, and its skills evaluated at home.
+fn at_home(dir: &Path) -> (TrainedPolicy, EvaluatedSkills) {
+    let policy = TrainedPolicy::load(dir).unwrap();
+    let home = EvaluatedSkills::new(&policy, &policy.config.env, &policy.config.eval).unwrap();
+    (policy, home)
+}
+
 #[test]
 fn the_same_physics_keeps_every_skill_and_its_identity() {
     let dir = run("same", 3, 3);
-    let policy = TrainedPolicy::load(&dir).unwrap();
-    let eval = policy.config.eval.clone();
-    let home = EvaluatedSkills::new(&policy, &policy.config.env, &eval).unwrap();
+    let (policy, home) = at_home(&dir);
     // The built-in A1 already has the pyramidal cone: the same physics, named otherwise.
     let same = OtherPhysics {
         cone: Some(FrictionCone::Pyramidal),
         ..OtherPhysics::default()
     };
-    let there = EvaluatedSkills::new(&policy, &same.env(&policy.config.env), &eval).unwrap();
+    let there = EvaluatedSkills::new(&policy, &same.env(&policy.config.env), &policy.config.eval).unwrap();
     let (transfers, summary) = transfer(&dir, &policy, &home, &there).unwrap();
     assert_eq!(transfers.len(), 4);
     for t in &transfers {
@@ -86,9 +91,7 @@ fn eval_on_other_physics_writes_the_transfer_files() {
 #[test]
 fn a_checkpoint_of_another_iteration_is_refused_for_identity() {
     let dir = run("stale", 2, 3);
-    let policy = TrainedPolicy::load(&dir).unwrap();
-    let eval = policy.config.eval.clone();
-    let home = EvaluatedSkills::new(&policy, &policy.config.env, &eval).unwrap();
+    let (policy, home) = at_home(&dir);
     let err = transfer(&dir, &policy, &home, &home).expect_err("refused").to_string();
     assert!(err.contains("iteration 3") && err.contains("policy.bin at 2"), "{err}");
 }
@@ -100,9 +103,7 @@ fn a_checkpoint_of_an_older_format_leaves_identity_unmeasured() {
     let mut bytes = std::fs::read(&path).unwrap();
     bytes[11] = 2; // the format byte of the magic: an older modskill's checkpoint
     std::fs::write(&path, bytes).unwrap();
-    let policy = TrainedPolicy::load(&dir).unwrap();
-    let eval = policy.config.eval.clone();
-    let home = EvaluatedSkills::new(&policy, &policy.config.env, &eval).unwrap();
+    let (policy, home) = at_home(&dir);
     let (_, summary) = transfer(&dir, &policy, &home, &home).unwrap();
     assert_eq!((summary.identity_home, summary.identity_there), (None, None));
     assert!(

@@ -6,13 +6,14 @@ use burn::prelude::*;
 use std::path::Path;
 
 use super::rollout::{EvalError, SkillTrajectory, TrainedPolicy};
-use crate::algo::{Checkpoint, CheckpointError, RunDir, SkillObjective, Transitions};
+use crate::algo::{Checkpoint, CheckpointError, RunDir, SkillObjective, SkillsConfig, Transitions};
 
 /// A run's objective, restored from its checkpoint, ready to classify rollouts.
 pub struct RunObjective {
     objective: Box<dyn SkillObjective>,
     device: Device,
-    code: Box<dyn Fn(usize) -> Vec<f32>>,
+    /// The run's skills, whose codes its objective was trained with.
+    skills: SkillsConfig,
 }
 
 impl RunObjective {
@@ -44,11 +45,10 @@ impl RunObjective {
             .objective
             .build(config, &policy.robot.motion_layout(), &device, &device)?;
         objective.restore(&checkpoint.objective, &path)?;
-        let skills = config.skills.clone();
         Ok(Some(Self {
             objective,
             device,
-            code: Box::new(move |k| skills.code(k)),
+            skills: config.skills.clone(),
         }))
     }
 
@@ -64,7 +64,7 @@ impl RunObjective {
             if rows < 2 {
                 continue;
             }
-            let code = (self.code)(t.skill);
+            let code = self.skills.code(t.skill);
             let skills = vec![t.skill; rows - 1];
             let codes: Vec<f32> = (1..rows).flat_map(|_| code.iter().copied()).collect();
             let transitions = Transitions {

@@ -119,16 +119,15 @@ fn over_seeds_markdown(runs: &[ComparedRun], others: &[OtherPhysics], bounds: &B
     }
     // Each row: its name, its decimals, and per group the values of its runs (coverage in %).
     let mut rows: Vec<(String, usize, Vec<Vec<f64>>)> = Vec::new();
+    let coverage: Vec<Vec<CoverageRow>> = groups
+        .iter()
+        .map(|(_, members)| members.iter().map(|r| r.skills.coverage(bounds, eval)).collect())
+        .collect();
     let fields = CoverageRow::default().fields(eval).map(|f| f.name);
     for (m, name) in fields.iter().enumerate() {
-        let values = groups
+        let values = coverage
             .iter()
-            .map(|(_, members)| {
-                members
-                    .iter()
-                    .map(|r| 100.0 * r.skills.coverage(bounds, eval).fields(eval)[m].value)
-                    .collect()
-            })
+            .map(|rows| rows.iter().map(|row| 100.0 * row.fields(eval)[m].value).collect())
             .collect();
         rows.push((name.to_string(), 1, values));
     }
