@@ -6,9 +6,9 @@ mod ablation;
 mod compare;
 mod coverage_curves;
 mod evaluate;
+mod variants;
 
 pub use ablation::{report, train_cells, Ablation, AblationPlan};
-pub use compare::{
-    compare_into, compare_runs, plot_reward_curves, reward_balance, variant_of, ComparedRuns, RewardBalance,
-};
+pub use compare::{compare_into, compare_runs, plot_reward_curves, reward_balance, ComparedRuns, RewardBalance};
 pub use evaluate::{coverage_text, evaluate_run, evaluation_folder, transfer, with_settle, write_transfer};
+pub use variants::variant_of;
