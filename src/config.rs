@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-use crate::algo::{PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
+use crate::algo::{MetraConfig, PolicyConfig, PpoConfig, SkillsConfig, TrainConfig};
 use crate::envs::{EnvConfig, PointMassConfig};
 use crate::eval::EvalConfig;
 use crate::models::DiscriminatorSpec;
@@ -41,6 +41,8 @@ pub struct Config {
     pub skills: SkillsConfig,
     /// Which o^m slices each discriminator sees (paper Section V-A), and their training.
     pub discriminator: DiscriminatorSpec,
+    /// METRA's distance objective (`[skills] objective = "metra"` or `"factorized"`).
+    pub metra: MetraConfig,
     /// Skill rollouts and the coverage metric.
     pub eval: EvalConfig,
 }
@@ -56,6 +58,7 @@ impl Default for Config {
             policy: PolicyConfig::default(),
             skills: SkillsConfig::default(),
             discriminator: DiscriminatorSpec::default(),
+            metra: MetraConfig::default(),
             eval: EvalConfig::default(),
         }
     }
@@ -147,6 +150,7 @@ impl Config {
         // The groups are checked against the env's observation layout when a trainer is built.
         self.discriminator.resolved_groups()?;
         self.discriminator.validate_training()?;
+        self.metra.validate()?;
         self.eval.validate()
     }
 

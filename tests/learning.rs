@@ -3,8 +3,8 @@
 //! a run interrupted and resumed continues exactly.
 
 use modskill::algo::{
-    train_resumably, Checkpoint, CheckpointError, IterationStats, NamedValues, RunDir, SkillObjective, TrainError,
-    Trainer, Transitions,
+    train_resumably, Checkpoint, CheckpointError, IterationStats, NamedValues, RunDir, SkillObjective, SkillReward,
+    TrainError, Trainer, Transitions,
 };
 use modskill::config::Config;
 use modskill::envs::{PointMassConfig, PointMassVecEnv, RobotVecEnv, VecEnv};
@@ -270,6 +270,10 @@ fn bad_configs_name_the_field() {
         ("[ppo]\nminibatchs = 4\n", "minibatchs"),
         ("[discriminator]\npreset = \"sd7\"\n", "discriminator.preset"),
         ("[train]\niterations = 0\n", "train.iterations"),
+        ("[skills]\nbalance = true\n", "skills.clip_total_at_zero"),
+        ("[skills]\nfactor_weights = [1.0]\n", "skills.factor_weights"),
+        ("[metra]\ndual_init = 0.0\n", "metra.dual_init"),
+        ("[metra]\ninput = [\"planar_position\", \"lin_vel\"]\n", "metra.input"),
     ];
     for (text, field) in cases {
         let err = Config::from_toml(text, std::path::Path::new("bad.toml"))
@@ -286,6 +290,44 @@ fn bad_configs_name_the_field() {
         err.contains("discriminator.groups[0]") && err.contains("lin_vel"),
         "{err}"
     );
+    // So is a METRA input that is neither the planar position nor a slice of o^m.
+    let mut config = metra_config();
+    config.metra.input = vec!["feet".into()];
+    let env = PointMassVecEnv::new(&config.point_mass, 1).unwrap();
+    let err = Trainer::new(&config, env, vec![]).err().unwrap().to_string();
+    assert!(
+        err.contains("metra.input") && err.contains("feet") && err.contains("velocity"),
+        "{err}"
+    );
+    // A balanced run of a custom objective whose factors the critic was not sized for.
+    let mut config = point_mass_config(false, 4);
+    config.skills.balance = true;
+    let env = PointMassVecEnv::new(&config.point_mass, 1).unwrap();
+    let err = Trainer::with_objective(&config, env, vec![], |_, _, _| Ok(Box::new(TwoFactors)))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("2 reward factors") && err.contains("critic head"), "{err}");
+}
+
+/// An objective of two factors, both zero.
+struct TwoFactors;
+
+impl SkillObjective for TwoFactors {
+    fn reward(&mut self, t: &Transitions, _: &burn::prelude::Device) -> (SkillReward, NamedValues) {
+        let zeros = vec![0.0; t.skills.len()];
+        let reward = SkillReward {
+            total: zeros.clone(),
+            factors: vec![zeros.clone(), zeros],
+        };
+        (reward, Vec::new())
+    }
+    fn factor_names(&self) -> Vec<String> {
+        vec!["a".into(), "b".into()]
+    }
+    fn stat_names(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// An empty temporary run folder for test `name`.
@@ -524,7 +566,7 @@ struct Directional {
 }
 
 impl SkillObjective for Directional {
-    fn reward(&mut self, t: &Transitions, _device: &burn::prelude::Device) -> (Vec<f32>, NamedValues) {
+    fn reward(&mut self, t: &Transitions, _device: &burn::prelude::Device) -> (SkillReward, NamedValues) {
         let d = t.d_motion;
         let r: Vec<f32> = (0..t.skills.len())
             .map(|i| {
@@ -534,7 +576,7 @@ impl SkillObjective for Directional {
             })
             .collect();
         let progress = r.iter().map(|&x| x as f64).sum::<f64>() / r.len() as f64;
-        (r, vec![("progress".into(), progress)])
+        (SkillReward::single(r), vec![("progress".into(), progress)])
     }
 
     fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &mut rand_chacha::ChaCha8Rng) {
@@ -605,7 +647,7 @@ fn an_objective_of_ones_own_plugs_into_the_trainer_and_its_skills_follow_it() {
 struct AlongZ;
 
 impl SkillObjective for AlongZ {
-    fn reward(&mut self, t: &Transitions, _device: &burn::prelude::Device) -> (Vec<f32>, NamedValues) {
+    fn reward(&mut self, t: &Transitions, _device: &burn::prelude::Device) -> (SkillReward, NamedValues) {
         let (d, w) = (t.d_motion, t.code_width);
         let r: Vec<f32> = (0..t.skills.len())
             .map(|i| {
@@ -614,7 +656,7 @@ impl SkillObjective for AlongZ {
             })
             .collect();
         let progress = r.iter().map(|&x| x as f64).sum::<f64>() / r.len() as f64;
-        (r, vec![("progress".into(), progress)])
+        (SkillReward::single(r), vec![("progress".into(), progress)])
     }
     fn stat_names(&self) -> Vec<String> {
         vec!["progress".into()]
@@ -747,8 +789,8 @@ impl VecEnv for ChoiceEnv {
 struct NoObjective;
 
 impl SkillObjective for NoObjective {
-    fn reward(&mut self, t: &Transitions, _: &burn::prelude::Device) -> (Vec<f32>, NamedValues) {
-        (vec![0.0; t.skills.len()], Vec::new())
+    fn reward(&mut self, t: &Transitions, _: &burn::prelude::Device) -> (SkillReward, NamedValues) {
+        (SkillReward::single(vec![0.0; t.skills.len()]), Vec::new())
     }
     fn stat_names(&self) -> Vec<String> {
         Vec::new()
@@ -775,4 +817,105 @@ fn ppo_with_a_categorical_head_learns_a_discrete_choice() {
         entropy < 4f64.ln() - 0.3,
         "the choice sharpened: entropy {entropy} (uniform: ln 4)"
     );
+}
+
+/// METRA on the point mass: continuous unit-length skills, φ on the privileged position.
+fn metra_config() -> Config {
+    let mut config = point_mass_config(false, 8);
+    config.skills.objective = modskill::algo::ObjectiveKind::Metra;
+    config.skills.prior = modskill::algo::SkillPrior::UnitSphere;
+    config.skills.dims = 2;
+    config.metra.hidden = vec![64, 64];
+    config.metra.learning_rate = 1e-3;
+    config
+}
+
+/// How far the skills' mean end points lie from the start, averaged over the skills.
+fn mean_reach(ends: &[([f64; 2], f64)]) -> f64 {
+    ends.iter().map(|(end, _)| end[0].hypot(end[1])).sum::<f64>() / ends.len() as f64
+}
+
+#[test]
+fn a_distance_objective_spreads_its_skills_over_the_plane_more_than_diayn() {
+    const ITERATIONS: usize = 100;
+    // Walls far enough (the mass covers at most ~9 m in an episode) that reach is the skills' own.
+    let open = |mut config: Config| {
+        config.point_mass.arena = 20.0;
+        config
+    };
+    let metra = open(metra_config());
+    let (trainer, stats) = train(&metra, ITERATIONS);
+    let reward = |i: usize| stats[i].value("metra_reward").unwrap();
+    assert!(
+        reward(ITERATIONS - 1) > reward(0) + 0.05,
+        "Δφᵀz per step {} → {}",
+        reward(0),
+        reward(ITERATIONS - 1)
+    );
+    let metra_ends = final_positions(&trainer, &metra, 8);
+    let diayn = open(point_mass_config(false, 8));
+    let (trainer, _) = train(&diayn, ITERATIONS);
+    let diayn_ends = final_positions(&trainer, &diayn, 8);
+    let (far, near) = (mean_reach(&metra_ends), mean_reach(&diayn_ends));
+    println!("mean reach over 8 skills after {ITERATIONS} iterations: METRA {far:.2} m, DIAYN {near:.2} m");
+    assert!(far > 5.0 && far > 1.5 * near, "METRA {far:.2} m, DIAYN {near:.2} m");
+    // φ may rotate or mirror the plane, so z_k need not point where skill k goes. At this budget
+    // φ is still close to one-dimensional (the skills leave along the diagonal, the fastest way
+    // under a per-axis force limit, in both senses); both senses are used.
+    let sectors: std::collections::HashSet<usize> = metra_ends
+        .iter()
+        .map(|(end, _)| modskill::eval::sector(end[0], end[1]))
+        .collect();
+    assert!(
+        sectors.len() >= 2,
+        "METRA's 8 skills end in {} of 8 directions: {metra_ends:?}",
+        sectors.len()
+    );
+}
+
+#[test]
+fn balanced_discriminators_each_get_a_critic_head_and_still_separate_the_skills() {
+    let mut config = point_mass_config(false, 4);
+    config.skills.balance = true;
+    config.discriminator.groups = vec![vec!["position".into()], vec!["velocity".into()]];
+    let (trainer, stats) = train(&config, 60);
+    let last = stats.last().unwrap();
+    assert!(last.value("return_std_disc0").unwrap() > 0.0 && last.value("return_std_disc1").unwrap() > 0.0);
+    let accuracy = last.value("disc0_accuracy").unwrap();
+    assert!(accuracy > 0.8, "position discriminator accuracy {accuracy}");
+    let width = trainer.policy_input().width();
+    let x = burn::prelude::Tensor::<2>::zeros([1, width], &burn::prelude::Device::flex());
+    let heads = burn::module::Module::valid(trainer.model()).values(x).dims()[1];
+    assert_eq!(heads, 3, "two factors and the regularization");
+}
+
+#[test]
+fn balanced_and_distance_runs_resume_exactly() {
+    let mut factorized = metra_config();
+    factorized.skills.objective = modskill::algo::ObjectiveKind::Factorized;
+    factorized.skills.prior = modskill::algo::SkillPrior::Discrete;
+    factorized.skills.balance = true;
+    factorized.discriminator.groups = vec![vec!["velocity".into()]];
+    for config in [metra_config(), factorized] {
+        let (straight, expected) = train(&config, 4);
+        let (halfway, _) = train(&config, 2);
+        let env = PointMassVecEnv::new(&config.point_mass, config.seed).unwrap();
+        let mut resumed = Trainer::new(&config, env, Vec::new()).unwrap();
+        resumed
+            .restore(halfway.checkpoint(), std::path::Path::new("in-memory"))
+            .unwrap();
+        for want in &expected[2..] {
+            let got = resumed.train_iteration().unwrap();
+            for name in straight.log_columns() {
+                if name != "wall_time_s" && !name.ends_with("_per_s") {
+                    assert_eq!(
+                        got.value(&name),
+                        want.value(&name),
+                        "{:?}: {name}",
+                        config.skills.objective
+                    );
+                }
+            }
+        }
+    }
 }

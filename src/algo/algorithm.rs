@@ -31,7 +31,7 @@ pub trait OnPolicyAlgorithm {
     fn finish_rollout(&self, policy: &ActorCritic, last_inputs: Vec<f32>, rollout: &mut Rollout);
 
     /// Once the rewards are in the rollout: the returns and advantages the update learns from.
-    fn compute_returns(&self, rollout: &mut Rollout);
+    fn compute_returns(&mut self, rollout: &mut Rollout);
 
     /// The update of the policy and value function on the rollout, and its statistics by name
     /// (the names of `stat_names`, in that order).

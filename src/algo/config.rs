@@ -24,6 +24,11 @@ pub enum ObjectiveKind {
     /// DIAYN with the discriminator set of `[discriminator]`: the paper's SD1–SD3 and MD (Eq. 6).
     #[default]
     Diayn,
+    /// METRA's distance objective on `[metra] input` (Park et al., ICLR 2024).
+    Metra,
+    /// D3's factorized layout: METRA on `[metra] input` (the planar position) beside DIAYN's
+    /// discriminators of `[discriminator]` (the bounded factors: gravity, joints), each a factor.
+    Factorized,
 }
 
 /// `[skills] prior`: how skills are drawn and given to the policy.
@@ -304,6 +309,14 @@ pub struct SkillsConfig {
     /// Added to the reward of a step that ends in a fall (after the clip, as legged_gym adds
     /// its termination term), in the units of the per-step reward; 0: none.
     pub termination_penalty: f64,
+    /// Balance r^S's factors as ETH's D3: each factor's reward divided by the running std of
+    /// its discounted return, one critic head per factor and one for the regularization, the
+    /// advantages normalized per head and summed with `factor_weights`. Off: the paper's single
+    /// reward and critic.
+    pub balance: bool,
+    /// With `balance`: the weight of each factor's advantage, in `factor_names` order, then the
+    /// regularization's; empty: all 1.
+    pub factor_weights: Vec<f64>,
 }
 
 impl Default for SkillsConfig {
@@ -319,6 +332,8 @@ impl Default for SkillsConfig {
             scale_by_dt: true,
             clip_total_at_zero: true,
             termination_penalty: 0.0,
+            balance: false,
+            factor_weights: Vec::new(),
         }
     }
 }
@@ -374,6 +389,86 @@ impl SkillsConfig {
             self.termination_penalty.is_finite() && self.termination_penalty <= 0.0,
             "skills.termination_penalty",
             "must be zero or a negative number (a penalty)",
+        )?;
+        check(
+            !(self.balance && self.clip_total_at_zero),
+            "skills.clip_total_at_zero",
+            "clips the sum of the reward's parts, which `balance` keeps apart (one critic head each): set it \
+             false and use termination_penalty against falls",
+        )?;
+        check(
+            self.factor_weights.iter().all(|w| w.is_finite() && *w >= 0.0),
+            "skills.factor_weights",
+            "must be non-negative numbers",
+        )?;
+        check(
+            self.balance || self.factor_weights.is_empty(),
+            "skills.factor_weights",
+            "is only read with balance = true",
         )
+    }
+}
+
+/// METRA's distance objective (`[metra]`): maximize (φ(s′) − φ(s))ᵀ z subject to
+/// ‖φ(s′) − φ(s)‖ ≤ 1 for every transition, by dual gradient descent (Park et al., ICLR 2024).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MetraConfig {
+    /// What φ sees: `["planar_position"]`, the trunk's (x, y) in the world frame (D3's choice;
+    /// privileged, no policy observes it), or o^m slice names such as `["lin_vel"]`.
+    pub input: Vec<String>,
+    /// Hidden sizes of φ.
+    pub hidden: Vec<usize>,
+    /// Adam's learning rate for φ and for the dual variable (METRA: 1e-4).
+    pub learning_rate: f64,
+    /// The dual variable λ's initial value (METRA: 30).
+    pub dual_init: f64,
+    /// The slack ε of the constraint term min(ε, 1 − ‖φ(s′) − φ(s)‖²) (METRA: 1e-3).
+    pub dual_slack: f64,
+    /// Passes over each rollout's transitions per iteration.
+    pub epochs: usize,
+    /// Minibatches per pass.
+    pub minibatches: usize,
+}
+
+impl Default for MetraConfig {
+    fn default() -> Self {
+        Self {
+            input: vec![PLANAR_POSITION.to_string()],
+            hidden: vec![256, 256],
+            learning_rate: 1e-4,
+            dual_init: 30.0,
+            dual_slack: 1e-3,
+            epochs: 1,
+            minibatches: 4,
+        }
+    }
+}
+
+/// The name of the privileged planar-position input of `[metra] input`.
+pub const PLANAR_POSITION: &str = "planar_position";
+
+impl MetraConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(!self.input.is_empty(), "metra.input", "must name at least one input")?;
+        check(
+            !self.input.iter().any(|i| i == PLANAR_POSITION) || self.input.len() == 1,
+            "metra.input",
+            "`planar_position` is an input of its own and cannot be mixed with o^m slices",
+        )?;
+        check(
+            self.hidden.iter().all(|&w| w > 0),
+            "metra.hidden",
+            "widths must be positive",
+        )?;
+        check(self.learning_rate > 0.0, "metra.learning_rate", "must be positive")?;
+        check(
+            self.dual_init > 0.0,
+            "metra.dual_init",
+            "must be positive (λ = exp(log λ))",
+        )?;
+        check(self.dual_slack >= 0.0, "metra.dual_slack", "must be zero or positive")?;
+        check(self.epochs > 0, "metra.epochs", "must be at least 1")?;
+        check(self.minibatches > 0, "metra.minibatches", "must be at least 1")
     }
 }

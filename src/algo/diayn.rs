@@ -15,7 +15,7 @@ use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_byt
 use super::config::SkillPrior;
 use super::log::NamedValues;
 use super::normalizer::RunningNorm;
-use super::objective::{SkillObjective, Transitions};
+use super::objective::{SkillObjective, SkillReward, Transitions};
 use super::tensors::{first_non_finite, gather_rows, skill_tensor, tensor2};
 use crate::config::{check, Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -90,7 +90,7 @@ impl Diayn {
 
 impl SkillObjective for Diayn {
     /// Eq. 6, scored by the discriminators in one batched pass per discriminator.
-    fn reward(&mut self, transitions: &Transitions, device: &Device) -> (Vec<f32>, NamedValues) {
+    fn reward(&mut self, transitions: &Transitions, device: &Device) -> (SkillReward, NamedValues) {
         let (motion, d_m) = (transitions.after, transitions.d_motion);
         if self.normalize_input {
             self.motion_norm.update(motion, d_m);
@@ -104,7 +104,16 @@ impl SkillObjective for Diayn {
             .enumerate()
             .flat_map(|(i, (acc, loss))| [(format!("disc{i}_accuracy"), *acc), (format!("disc{i}_loss"), *loss)])
             .collect();
-        (skill_reward(&log_q, self.skills), named)
+        let reward = SkillReward {
+            total: skill_reward(&log_q, self.skills),
+            factors: discriminator_rewards(&log_q, self.skills),
+        };
+        (reward, named)
+    }
+
+    /// One factor per discriminator.
+    fn factor_names(&self) -> Vec<String> {
+        (0..self.set.len()).map(|i| format!("disc{i}")).collect()
     }
 
     /// Each discriminator's accuracy on o^m_{t+1}, normalized by the statistics it trained with.
@@ -180,6 +189,16 @@ pub fn skill_reward(log_q: &[Vec<f32>], n_skills: usize) -> Vec<f32> {
     let log_p = -(n_skills as f64).ln();
     (0..log_q[0].len())
         .map(|s| (log_q.iter().map(|q| q[s] as f64).sum::<f64>() / n_d - log_p) as f32)
+        .collect()
+}
+
+/// Each discriminator's own term of Eq. 6, log q_i(k | o^{d_i}) − log p(k): the factors a
+/// balanced run gives a critic head each.
+pub fn discriminator_rewards(log_q: &[Vec<f32>], n_skills: usize) -> Vec<Vec<f32>> {
+    let log_p = -(n_skills as f64).ln();
+    log_q
+        .iter()
+        .map(|q| q.iter().map(|&x| (x as f64 - log_p) as f32).collect())
         .collect()
 }
 

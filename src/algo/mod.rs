@@ -3,13 +3,16 @@
 //! paper's Algorithm 1).
 
 mod algorithm;
+mod balance;
 mod checkpoint;
 mod config;
 mod device;
 mod diayn;
 mod episodes;
+mod factorized;
 mod grad_clip;
 mod log;
+mod metra;
 mod normalizer;
 mod objective;
 mod policy_input;
@@ -23,20 +26,24 @@ mod tensors;
 mod trainer;
 
 pub use algorithm::OnPolicyAlgorithm;
+pub use balance::HeadBalance;
 pub use checkpoint::{check_resumable, Checkpoint, CheckpointError, PolicySnapshot};
 pub use config::{
-    unit_vector, AlgorithmKind, DeviceKind, ObjectiveKind, PolicyConfig, PpoConfig, SkillPrior, SkillsConfig,
-    TrainConfig,
+    unit_vector, AlgorithmKind, DeviceKind, MetraConfig, ObjectiveKind, PolicyConfig, PpoConfig, SkillPrior,
+    SkillsConfig, TrainConfig, PLANAR_POSITION,
 };
 pub use device::DeviceError;
-pub use diayn::{judge_batch, skill_reward, Diayn, DiscriminatorStats, DiscriminatorTrainer};
+pub use diayn::{discriminator_rewards, judge_batch, skill_reward, Diayn, DiscriminatorStats, DiscriminatorTrainer};
 pub use episodes::EpisodeTracker;
+pub use factorized::Factorized;
 pub use grad_clip::clip_global_grad_norm;
 pub use log::{log_columns, log_fields, IterationStats, LogError, MetricsLog, NamedValues};
+pub use metra::Metra;
 pub use normalizer::RunningNorm;
-pub use objective::{SkillObjective, Transitions};
+pub use objective::{SkillObjective, SkillReward, Transitions};
 pub use policy_input::PolicyInput;
 pub use ppo::{Ppo, PpoStats};
+pub use registry::value_heads;
 pub use run::train_resumably;
 pub use run_dir::{RunDir, TrainingLock};
 pub use skills::{RewardMix, Skills};

@@ -11,10 +11,35 @@ use super::checkpoint::CheckpointError;
 use super::log::NamedValues;
 pub use super::storage::Transitions;
 
+/// What an objective gives each transition of a rollout.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SkillReward {
+    /// r^S: what Eq. 3 weighs and adds to the regularization.
+    pub total: Vec<f32>,
+    /// r^S's factors, one per `factor_names` (DIAYN: each discriminator's log q_i(k | o^{d_i}) − log p(k)):
+    /// what a balanced run (`[skills] balance`) normalizes, each with its own critic head.
+    pub factors: Vec<Vec<f32>>,
+}
+
+impl SkillReward {
+    /// A reward of one factor, the total itself.
+    pub fn single(total: Vec<f32>) -> Self {
+        Self {
+            factors: vec![total.clone()],
+            total,
+        }
+    }
+}
+
 pub trait SkillObjective {
-    /// r^S of every transition, and how the objective did on this rollout (before learning from
-    /// it), by name: the names of `stat_names`, in that order.
-    fn reward(&mut self, transitions: &Transitions, device: &Device) -> (Vec<f32>, NamedValues);
+    /// r^S of every transition and its factors, and how the objective did on this rollout
+    /// (before learning from it), by name: the names of `stat_names`, in that order.
+    fn reward(&mut self, transitions: &Transitions, device: &Device) -> (SkillReward, NamedValues);
+
+    /// The names of r^S's factors (by default one, r^S itself).
+    fn factor_names(&self) -> Vec<String> {
+        vec!["skill".to_string()]
+    }
 
     /// Learns from the rollout whose transitions `reward` scored last (by default: nothing to learn).
     fn train(&mut self, _transitions: &Transitions, _device: &Device, _rng: &mut ChaCha8Rng) {}

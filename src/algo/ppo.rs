@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use super::algorithm::OnPolicyAlgorithm;
+use super::balance::HeadBalance;
 use super::checkpoint::{load_optimizer, optimizer_bytes, CheckpointError};
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
@@ -80,6 +81,15 @@ struct PpoState {
     optimizer: Vec<u8>,
     /// The learning rate after the adaptive schedule's steps.
     learning_rate: f64,
+    /// A balanced run's reward normalizers.
+    balance: Option<HeadBalance>,
+}
+
+/// `PpoState` as checkpoints of format 4 wrote it, before balanced runs.
+#[derive(Deserialize)]
+struct PpoStateBeforeBalance {
+    optimizer: Vec<u8>,
+    learning_rate: f64,
 }
 
 pub struct Ppo {
@@ -88,6 +98,8 @@ pub struct Ppo {
     pub space: ActionSpace,
     pub optimizer: ModuleOptimizer,
     pub learning_rate: f64,
+    /// With a critic of several heads: how their rewards and advantages are balanced.
+    pub balance: Option<HeadBalance>,
 }
 
 /// Normalizes the advantages to zero mean and unit std over the whole batch.
@@ -142,7 +154,14 @@ impl Ppo {
             space,
             optimizer: AdamConfig::new().with_epsilon(config.adam_epsilon as f32).init(),
             learning_rate: config.learning_rate,
+            balance: None,
         }
+    }
+
+    /// PPO over a critic of one head per reward factor and one for the regularization.
+    pub fn balanced(mut self, balance: HeadBalance) -> Self {
+        self.balance = Some(balance);
+        self
     }
 }
 
@@ -164,7 +183,7 @@ impl OnPolicyAlgorithm for Ppo {
         r.inputs[rows.start * d_in..rows.end * d_in].copy_from_slice(&inputs);
         let x = tensor2(inputs, n, d_in, &policy.log_std.val().device());
         let mean = to_vec(policy.action_mean(x.clone()));
-        let value = to_vec(policy.value(x));
+        let value = to_vec(policy.values(x));
         let actions = &mut r.actions[rows.start * na..rows.end * na];
         match self.space {
             ActionSpace::Continuous(_) => {
@@ -177,7 +196,7 @@ impl OnPolicyAlgorithm for Ppo {
         }
         let d_out = r.d_output;
         r.means[rows.start * d_out..rows.end * d_out].copy_from_slice(&mean);
-        r.values[rows].copy_from_slice(&value);
+        r.values[rows.start * r.heads..rows.end * r.heads].copy_from_slice(&value);
         &r.actions[t * n * na..(t + 1) * n * na]
     }
 
@@ -185,16 +204,16 @@ impl OnPolicyAlgorithm for Ppo {
     /// `cut` (time-outs and skill switches) end without a failure, so GAE bootstraps them from
     /// V of the observation they ended on, whose policy inputs are `cut_inputs`.
     fn process_step(&self, policy: &ActorCritic, t: usize, cut: &[usize], cut_inputs: Vec<f32>, rollout: &mut Rollout) {
-        let n = rollout.envs;
-        let bootstrap = &mut rollout.bootstrap[t * n..(t + 1) * n];
+        let (n, h) = (rollout.envs, rollout.heads);
+        let bootstrap = &mut rollout.bootstrap[t * n * h..(t + 1) * n * h];
         bootstrap.fill(0.0);
         if cut.is_empty() {
             return;
         }
         let device = policy.log_std.val().device();
-        let values = to_vec(policy.value(tensor2(cut_inputs, cut.len(), rollout.d_input, &device)));
-        for (&i, v) in cut.iter().zip(values) {
-            bootstrap[i] = v;
+        let values = to_vec(policy.values(tensor2(cut_inputs, cut.len(), rollout.d_input, &device)));
+        for (&i, v) in cut.iter().zip(values.chunks(h)) {
+            bootstrap[i * h..(i + 1) * h].copy_from_slice(v);
         }
     }
 
@@ -202,7 +221,7 @@ impl OnPolicyAlgorithm for Ppo {
     fn finish_rollout(&self, policy: &ActorCritic, last_inputs: Vec<f32>, rollout: &mut Rollout) {
         let device = policy.log_std.val().device();
         let x = tensor2(last_inputs, rollout.envs, rollout.d_input, &device);
-        rollout.last_values = to_vec(policy.value(x));
+        rollout.last_values = to_vec(policy.values(x));
     }
 
     /// `epochs` passes over `minibatches` shuffled minibatches of the rollout.
@@ -216,7 +235,7 @@ impl OnPolicyAlgorithm for Ppo {
         let c = self.config.clone();
         let n = rollout.len();
         let size = n / c.minibatches;
-        let (d_in, d_act, d_out) = (rollout.d_input, rollout.d_action, rollout.d_output);
+        let (d_in, d_act, d_out, heads) = (rollout.d_input, rollout.d_action, rollout.d_output, rollout.heads);
         let old_std = tensor1(rollout.std.clone(), device).unsqueeze_dim::<2>(0);
         let mut sums = PpoStats::default();
         let mut count = 0.0;
@@ -230,12 +249,12 @@ impl OnPolicyAlgorithm for Ppo {
                 let actions = tensor2(gather_rows(&rollout.actions, d_act, ids), b, d_act, device);
                 let old_mean = tensor2(gather_rows(&rollout.means, d_out, ids), b, d_out, device);
                 let old_log_prob = tensor1(pick(&rollout.log_probs), device);
-                let old_value = tensor1(pick(&rollout.values), device);
+                let old_value = tensor1(gather_rows(&rollout.values, heads, ids), device);
                 let advantage = tensor1(pick(&rollout.advantages), device);
-                let target = tensor1(pick(&rollout.returns), device);
+                let target = tensor1(gather_rows(&rollout.returns, heads, ids), device);
 
                 let mean = model.action_mean(inputs.clone());
-                let value = model.value(inputs);
+                let value = model.values(inputs).reshape([b * heads]);
                 let log_std = model.log_std.val();
 
                 // KL(π_old ‖ π), the adaptive schedule's signal.
@@ -262,6 +281,12 @@ impl OnPolicyAlgorithm for Ppo {
                 };
                 let policy_loss = surrogate_loss(log_prob, old_log_prob, advantage, c.clip);
                 let value_loss = value_loss(value, old_value, target, c.clip_value_loss.then_some(c.clip));
+                // Several heads: the sum of their losses (each a mean over the minibatch).
+                let value_loss = if heads > 1 {
+                    value_loss.mul_scalar(heads as f64)
+                } else {
+                    value_loss
+                };
                 let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
                     - entropy.clone().mul_scalar(c.entropy_coef);
 
@@ -286,20 +311,33 @@ impl OnPolicyAlgorithm for Ppo {
             learning_rate: self.learning_rate,
             action_std: rollout.std.iter().map(|&s| s as f64).sum::<f64>() / rollout.std.len() as f64,
         };
-        (model, stats.named(self.space))
+        let mut named = stats.named(self.space);
+        named.extend(self.balance.iter().flat_map(|b| b.stats()));
+        (model, named)
     }
 
     fn stat_names(&self) -> Vec<String> {
-        PpoStats::NAMES
+        let mut names: Vec<String> = PpoStats::NAMES
             .iter()
             .filter(|name| PpoStats::reported(name, self.space))
             .map(|n| n.to_string())
-            .collect()
+            .collect();
+        names.extend(self.balance.iter().flat_map(|b| b.stat_names()));
+        names
     }
 
-    /// GAE(γ, λ), then the advantages normalized over the batch when so configured.
-    fn compute_returns(&self, rollout: &mut Rollout) {
-        rollout.compute_gae(self.config.gamma, self.config.lambda);
+    /// GAE(γ, λ) (with several heads: each head's on its normalized rewards, their advantages
+    /// balanced into one), then the advantages normalized over the batch when so configured.
+    fn compute_returns(&mut self, rollout: &mut Rollout) {
+        let (gamma, lambda) = (self.config.gamma, self.config.lambda);
+        match &mut self.balance {
+            None => rollout.compute_gae(gamma, lambda),
+            Some(balance) => {
+                balance.normalize_rewards(rollout, gamma);
+                let per_head = rollout.compute_head_gae(gamma, lambda);
+                rollout.advantages = balance.combine(&per_head);
+            }
+        }
         if self.config.normalize_advantages {
             normalize_advantages(&mut rollout.advantages);
         }
@@ -309,17 +347,35 @@ impl OnPolicyAlgorithm for Ppo {
         let state = PpoState {
             optimizer: optimizer_bytes(&self.optimizer),
             learning_rate: self.learning_rate,
+            balance: self.balance.clone(),
         };
         bincode::serialize(&state).expect("PPO's state serializes")
     }
 
     fn restore(&mut self, state: &[u8], origin: &Path) -> Result<(), CheckpointError> {
-        let state: PpoState = bincode::deserialize(state).map_err(|e| CheckpointError::Format {
-            path: origin.to_path_buf(),
-            message: format!("PPO's state: {e}"),
-        })?;
+        let state: PpoState = bincode::deserialize(state)
+            .or_else(|e| {
+                bincode::deserialize::<PpoStateBeforeBalance>(state)
+                    .map(|old| PpoState {
+                        optimizer: old.optimizer,
+                        learning_rate: old.learning_rate,
+                        balance: None,
+                    })
+                    .map_err(|_| e)
+            })
+            .map_err(|e| CheckpointError::Format {
+                path: origin.to_path_buf(),
+                message: format!("PPO's state: {e}"),
+            })?;
+        if state.balance.is_some() != self.balance.is_some() {
+            return Err(CheckpointError::Format {
+                path: origin.to_path_buf(),
+                message: "PPO's state: the checkpoint and this run differ in `[skills] balance`".into(),
+            });
+        }
         self.optimizer = load_optimizer(state.optimizer, self.config.adam_epsilon, "PPO optimizer", origin)?;
         self.learning_rate = state.learning_rate;
+        self.balance = state.balance;
         Ok(())
     }
 }

@@ -133,6 +133,25 @@ impl RewardMix {
         }
     }
 
+    /// Each critic head's reward of every step (`r.head_rewards`): ω^S times each factor of r^S
+    /// (none for a step that diverged), then ω^R r^R with the fall penalty, unclipped.
+    pub fn apply_heads(&self, r: &mut Rollout, factors: &[Vec<f32>]) {
+        let h = r.heads;
+        debug_assert_eq!(factors.len() + 1, h);
+        for k in 0..r.len() {
+            let row = &mut r.head_rewards[k * h..(k + 1) * h];
+            for (x, factor) in row.iter_mut().zip(factors) {
+                *x = if r.diverged[k] {
+                    0.0
+                } else {
+                    (self.skill_weight * factor[k] as f64) as f32
+                };
+            }
+            let fell = r.terminated[k] && !r.diverged[k];
+            row[h - 1] = (r.regularization[k] as f64 + if fell { self.termination_penalty } else { 0.0 }) as f32;
+        }
+    }
+
     /// The reward of one step from its weighted skill reward ω^S r^S, its weighted
     /// regularization ω^R r^R, and whether it ended in a fall.
     pub fn total(&self, weighted_skill: f64, weighted_regularization: f64, fell: bool) -> f64 {

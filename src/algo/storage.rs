@@ -22,11 +22,18 @@ pub struct Rollout {
     /// The policy's std at collection time (state-independent): d_action.
     pub std: Vec<f32>,
     pub log_probs: Vec<f32>,
+    /// The critic's heads: 1, or one per reward factor of a balanced objective.
+    pub heads: usize,
+    /// V(x) of every head at collection time: T·N × heads.
     pub values: Vec<f32>,
     /// o^m before each step, raw: T·N × d_motion.
     pub motion_before: Vec<f32>,
     /// o^m that each action led to, raw (what the discriminators score): T·N × d_motion.
     pub motion: Vec<f32>,
+    /// The planar position (privileged, world frame) before each step: T·N × 2.
+    pub planar_before: Vec<f32>,
+    /// The planar position each action led to, before any reset: T·N × 2.
+    pub planar: Vec<f32>,
     /// Each transition's discrete skill k (0 for continuous skills).
     pub skills: Vec<usize>,
     /// Each transition's skill code (one_hot(k), or z): T·N × `skill_width`.
@@ -44,15 +51,20 @@ pub struct Rollout {
     /// The env diverged and was reset: no skill reward for this step.
     pub diverged: Vec<bool>,
     /// V(final o^p) (with the skill in effect) of steps that hit the time limit or switched
-    /// skill; 0 elsewhere.
+    /// skill; 0 elsewhere: T·N × heads.
     pub bootstrap: Vec<f32>,
-    /// V(s_T) of the observation after the last step: N.
+    /// V(s_T) of the observation after the last step: N × heads.
     pub last_values: Vec<f32>,
     /// r^S (Eq. 6), filled after the rollout.
     pub skill_rewards: Vec<f32>,
     /// r = ω^S r^S + ω^R r^R (Eq. 3).
     pub rewards: Vec<f32>,
+    /// With several heads, each head's reward (its factor of ω^S r^S, then ω^R r^R with the
+    /// fall penalty): T·N × heads. Empty with one head, whose reward is `rewards`.
+    pub head_rewards: Vec<f32>,
+    /// The advantages the policy learns from (with several heads: their weighted sum).
     pub advantages: Vec<f32>,
+    /// Each head's return, the critic's targets: T·N × heads.
     pub returns: Vec<f32>,
 }
 
@@ -63,6 +75,10 @@ pub struct Transitions<'a> {
     /// o^m_{t+1}, the observation each action led to (a reset's is the episode's last): T·N × d_motion.
     pub after: &'a [f32],
     pub d_motion: usize,
+    /// The planar position (x, y, world frame) before and after each step: T·N × 2 each.
+    /// Privileged: the policy never sees it.
+    pub planar_before: &'a [f32],
+    pub planar_after: &'a [f32],
     /// The discrete skill k each transition was collected under (0 for continuous skills).
     pub skills: &'a [usize],
     /// Its skill's code: one_hot(k), or the continuous z (T·N × `code_width`).
@@ -93,9 +109,12 @@ impl Rollout {
             means: vec![0.0; n * d_output],
             std: vec![1.0; d_action],
             log_probs: vec![0.0; n],
+            heads: 1,
             values: vec![0.0; n],
             motion_before: vec![0.0; n * d_motion],
             motion: vec![0.0; n * d_motion],
+            planar_before: vec![0.0; n * 2],
+            planar: vec![0.0; n * 2],
             skills: vec![0; n],
             skill_codes: vec![0.0; n * skill_width],
             skill_width,
@@ -109,9 +128,22 @@ impl Rollout {
             last_values: vec![0.0; envs],
             skill_rewards: vec![0.0; n],
             rewards: vec![0.0; n],
+            head_rewards: Vec::new(),
             advantages: vec![0.0; n],
             returns: vec![0.0; n],
         }
+    }
+
+    /// The same storage with a critic of `heads` outputs.
+    pub fn with_value_heads(mut self, heads: usize) -> Self {
+        let n = self.len();
+        self.heads = heads;
+        self.values = vec![0.0; n * heads];
+        self.bootstrap = vec![0.0; n * heads];
+        self.last_values = vec![0.0; self.envs * heads];
+        self.returns = vec![0.0; n * heads];
+        self.head_rewards = if heads > 1 { vec![0.0; n * heads] } else { Vec::new() };
+        self
     }
 
     /// Every env's skill during step `t`: its index k and its code (envs × `skill_width`).
@@ -121,10 +153,11 @@ impl Rollout {
         self.skill_codes[t * n * w..(t + 1) * n * w].copy_from_slice(codes);
     }
 
-    /// Every env's o^m before step `t`.
-    pub fn record_motion_before(&mut self, t: usize, motion: &[f32]) {
+    /// Every env's o^m and planar position before step `t`.
+    pub fn record_motion_before(&mut self, t: usize, motion: &[f32], planar: &[f32]) {
         let (n, d_m) = (self.envs, self.d_motion);
         self.motion_before[t * n * d_m..(t + 1) * n * d_m].copy_from_slice(motion);
+        self.planar_before[t * n * 2..(t + 1) * n * 2].copy_from_slice(planar);
     }
 
     /// The env's answer to step `t`: o^m reached, how each episode ended, and each reward term
@@ -133,6 +166,7 @@ impl Rollout {
         let (n, d_m, n_terms) = (self.envs, self.d_motion, term_weights.len());
         let rows = t * n..(t + 1) * n;
         self.motion[rows.start * d_m..rows.end * d_m].copy_from_slice(&step.final_obs_motion);
+        self.planar[rows.start * 2..rows.end * 2].copy_from_slice(&step.final_planar_position);
         self.terminated[rows.clone()].copy_from_slice(&step.terminated);
         self.truncated[rows.clone()].copy_from_slice(&step.truncated);
         self.diverged[rows.clone()].copy_from_slice(&step.diverged);
@@ -156,6 +190,8 @@ impl Rollout {
             before: &self.motion_before,
             after: &self.motion,
             d_motion: self.d_motion,
+            planar_before: &self.planar_before,
+            planar_after: &self.planar,
             skills: &self.skills,
             codes: &self.skill_codes,
             code_width: self.skill_width,
@@ -166,14 +202,18 @@ impl Rollout {
         self.len() == 0
     }
 
-    /// Fills `advantages` and `returns` from `rewards` and the values.
-    pub fn compute_gae(&mut self, gamma: f64, lambda: f64) {
-        let cut: Vec<bool> = self
-            .truncated
+    /// Where a trajectory ends without a failure: time-outs and skill switches.
+    fn cuts(&self) -> Vec<bool> {
+        self.truncated
             .iter()
             .zip(&self.switched)
             .map(|(t, s)| *t || *s)
-            .collect();
+            .collect()
+    }
+
+    /// Fills `advantages` and `returns` from `rewards` and the values (one head).
+    pub fn compute_gae(&mut self, gamma: f64, lambda: f64) {
+        let cut = self.cuts();
         let (advantages, returns) = gae(
             &GaeInputs {
                 steps: self.steps,
@@ -190,6 +230,35 @@ impl Rollout {
         );
         self.advantages = advantages;
         self.returns = returns;
+    }
+
+    /// GAE of every head on its own rewards and values: each head's advantages (heads lists of
+    /// T·N), and its returns into `returns`.
+    pub fn compute_head_gae(&mut self, gamma: f64, lambda: f64) -> Vec<Vec<f32>> {
+        let (h, cut) = (self.heads, self.cuts());
+        let column = |data: &[f32], head: usize| data.iter().skip(head).step_by(h).copied().collect::<Vec<f32>>();
+        let mut advantages = Vec::with_capacity(h);
+        for head in 0..h {
+            let (a, returns) = gae(
+                &GaeInputs {
+                    steps: self.steps,
+                    envs: self.envs,
+                    rewards: &column(&self.head_rewards, head),
+                    values: &column(&self.values, head),
+                    terminated: &self.terminated,
+                    truncated: &cut,
+                    bootstrap: &column(&self.bootstrap, head),
+                    last_values: &column(&self.last_values, head),
+                },
+                gamma,
+                lambda,
+            );
+            for (k, r) in returns.into_iter().enumerate() {
+                self.returns[k * h + head] = r;
+            }
+            advantages.push(a);
+        }
+        advantages
     }
 }
 

@@ -26,6 +26,7 @@ use super::log::{log_columns, IterationStats, LogError};
 use super::normalizer::RunningNorm;
 use super::objective::SkillObjective;
 use super::policy_input::PolicyInput;
+use super::registry::value_heads;
 use super::skills::{RewardMix, Skills};
 use super::storage::Rollout;
 use super::tensors::first_non_finite;
@@ -83,6 +84,8 @@ pub struct Trainer<E: VecEnv> {
     obs: Vec<f32>,
     /// The current o^m of every env: what the next transition starts from.
     motion: Vec<f32>,
+    /// The current planar position of every env (privileged, N × 2).
+    planar: Vec<f32>,
     rollout: Rollout,
     iteration: usize,
     env_steps: u64,
@@ -125,9 +128,11 @@ impl<E: VecEnv> Trainer<E> {
         if !precision.runs_here() {
             eprintln!("note: [train] precision = \"bf16\" needs AVX-512-BF16, which this CPU lacks: computing in f32");
         }
+        let heads = value_heads(config, env.motion_layout())?;
         let model_config = config
             .policy
             .model(d_obs, skill_width, d_output)
+            .with_value_heads(heads)
             .with_precision(precision);
         let (model, objective) = {
             // burn draws parameters from one stream per backend, shared by the process, and
@@ -143,11 +148,25 @@ impl<E: VecEnv> Trainer<E> {
             let objective = make(env.motion_layout(), &draw, &device)?;
             (model.fork(&device), objective)
         };
+        let factors = objective.factor_names();
+        if heads > 1 && factors.len() + 1 != heads {
+            return Err(TrainError::Mismatch(format!(
+                "the objective has {} reward factors ({}), but `{:?}` has {}: a balanced run gives each a critic head",
+                factors.len(),
+                factors.join(", "),
+                config.skills.objective,
+                heads - 1
+            )));
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(u64::MAX); // apart from the envs' streams
         let skills = Skills::new(n, &config.skills, &mut rng);
         let first = env.reset();
-        let (obs, motion) = (first.obs_policy.clone(), first.obs_motion.clone());
+        let (obs, motion, planar) = (
+            first.obs_policy.clone(),
+            first.obs_motion.clone(),
+            first.planar_position.clone(),
+        );
         let n_terms = env.reward_terms().len();
         Ok(Self {
             rollout: Rollout::new(
@@ -157,14 +176,15 @@ impl<E: VecEnv> Trainer<E> {
                 (d_action, d_output),
                 d_motion,
                 n_terms,
-            ),
+            )
+            .with_value_heads(heads),
             episodes: EpisodeTracker::new(n, 2 + n_terms),
             input: PolicyInput::new(
                 RunningNorm::new(d_obs),
                 config.policy.normalize_observations,
                 skill_width,
             ),
-            algorithm: config.train.algorithm.build(config, space),
+            algorithm: config.train.algorithm.build(config, space, &factors, n),
             objective,
             term_weights: term_weights
                 .iter()
@@ -179,6 +199,7 @@ impl<E: VecEnv> Trainer<E> {
             skills,
             obs,
             motion,
+            planar,
             iteration: 0,
             env_steps: 0,
             wall_time_s: 0.0,
@@ -273,7 +294,7 @@ impl<E: VecEnv> Trainer<E> {
                 self.input.obs_norm.update(&self.obs, self.input.obs_dims());
             }
             let inputs = self.inputs_of(&self.obs, &all_envs);
-            self.rollout.record_motion_before(t, &self.motion);
+            self.rollout.record_motion_before(t, &self.motion, &self.planar);
             let actions = self.algorithm.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
             let step = self.env.step(actions)?;
             self.rollout.record_env_step(t, step, &self.term_weights);
@@ -288,6 +309,7 @@ impl<E: VecEnv> Trainer<E> {
             let cut_inputs = inputs_of(&self.input, &self.skills, &step.final_obs_policy, &cut);
             self.obs.copy_from_slice(&step.obs_policy);
             self.motion.copy_from_slice(&step.obs_motion);
+            self.planar.copy_from_slice(&step.planar_position);
             self.rollout.switched[t * n..(t + 1) * n].copy_from_slice(&switched);
             self.algorithm
                 .process_step(&policy, t, &cut, cut_inputs, &mut self.rollout);
@@ -298,12 +320,17 @@ impl<E: VecEnv> Trainer<E> {
         Ok((falls, timeouts))
     }
 
-    /// The objective's r^S of every transition (Eq. 6 for DIAYN), then Eq. 3.
+    /// The objective's r^S of every transition (Eq. 6 for DIAYN), then Eq. 3 (and with several
+    /// critic heads, each head's reward).
     fn assign_rewards(&mut self) -> NamedValues {
         let plain = self.device.clone().without_autodiff();
-        let (skill_rewards, stats) = self.objective.reward(&self.rollout.transitions(), &plain);
-        self.rollout.skill_rewards = skill_rewards;
-        RewardMix::new(&self.config.skills, self.env.step_dt()).apply(&mut self.rollout, &mut self.episodes);
+        let (reward, stats) = self.objective.reward(&self.rollout.transitions(), &plain);
+        self.rollout.skill_rewards = reward.total;
+        let mix = RewardMix::new(&self.config.skills, self.env.step_dt());
+        mix.apply(&mut self.rollout, &mut self.episodes);
+        if self.rollout.heads > 1 {
+            mix.apply_heads(&mut self.rollout, &reward.factors);
+        }
         stats
     }
 
@@ -376,7 +403,9 @@ impl<E: VecEnv> Trainer<E> {
         )?;
         self.algorithm.restore(&checkpoint.algorithm, origin)?;
         self.objective.restore(&checkpoint.objective, origin)?;
-        self.motion = self.env.restore(&checkpoint.env)?.obs_motion.clone();
+        let restored = self.env.restore(&checkpoint.env)?;
+        self.motion = restored.obs_motion.clone();
+        self.planar = restored.planar_position.clone();
         self.input.obs_norm = checkpoint.obs_norm;
         self.rng = checkpoint.rng;
         self.skills = checkpoint.skills;

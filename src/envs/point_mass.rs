@@ -112,6 +112,7 @@ fn step_body(c: &PointMassConfig, body: &mut Body, rng: &mut ChaCha8Rng, force: 
         body.steps += 1;
     }
     body.write_obs(c.goal_reward, row.final_obs_policy, row.final_obs_motion);
+    body.write_position(row.final_planar_position);
     if c.goal_reward {
         let distance = ((body.goal[0] - body.p[0]).powi(2) + (body.goal[1] - body.p[1]).powi(2)).sqrt();
         row.reward_terms[0] = if *row.diverged { 0.0 } else { -distance as f32 };
@@ -121,13 +122,20 @@ fn step_body(c: &PointMassConfig, body: &mut Body, rng: &mut ChaCha8Rng, force: 
     if *row.truncated {
         reset_body(body, rng, c);
         body.write_obs(c.goal_reward, row.obs_policy, row.obs_motion);
+        body.write_position(row.planar_position);
     } else {
         row.obs_policy.copy_from_slice(row.final_obs_policy);
         row.obs_motion.copy_from_slice(row.final_obs_motion);
+        row.planar_position.copy_from_slice(row.final_planar_position);
     }
 }
 
 impl Body {
+    fn write_position(&self, out: &mut [f32]) {
+        out[0] = self.p[0] as f32;
+        out[1] = self.p[1] as f32;
+    }
+
     fn write_obs(&self, with_goal: bool, policy: &mut [f32], motion: &mut [f32]) {
         let b = self;
         let m = [b.p[0], b.p[1], b.v[0], b.v[1]];
@@ -183,6 +191,8 @@ impl VecEnv for PointMassVecEnv {
             );
             b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
             b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
+            self.bodies[i].write_position(&mut b.planar_position[2 * i..2 * i + 2]);
+            b.final_planar_position[2 * i..2 * i + 2].copy_from_slice(&b.planar_position[2 * i..2 * i + 2]);
         }
         let b = &mut self.buffers;
         b.reward_terms.fill(0.0);
@@ -230,6 +240,7 @@ impl VecEnv for PointMassVecEnv {
             let (p, m) = self.rows(i);
             let b = &mut self.buffers;
             self.bodies[i].write_obs(self.config.goal_reward, &mut b.obs_policy[p], &mut b.obs_motion[m]);
+            self.bodies[i].write_position(&mut b.planar_position[2 * i..2 * i + 2]);
         }
         Ok(&self.buffers)
     }

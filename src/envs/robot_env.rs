@@ -514,6 +514,14 @@ impl RobotEnv {
     fn write_reset_obs(&mut self, ctx: &RobotContext, row: &mut StepRow) {
         self.write_motion_obs(ctx, row.obs_motion);
         self.write_policy_obs(ctx, row.obs_motion, row.obs_policy);
+        self.write_planar_position(&ctx.model, row.planar_position);
+    }
+
+    /// The trunk's planar position (x, y) in the world frame into `out`.
+    pub fn write_planar_position(&self, robot: &RobotModel, out: &mut [f32]) {
+        let p = robot.free_qpos_adr;
+        out[0] = self.data.qpos()[p] as f32;
+        out[1] = self.data.qpos()[p + 1] as f32;
     }
 
     /// Writes the first observation of the current episode into the `obs_*` rows.
@@ -564,6 +572,7 @@ impl RobotEnv {
 
         self.write_motion_obs(ctx, row.final_obs_motion);
         self.write_policy_obs(ctx, row.final_obs_motion, row.final_obs_policy);
+        self.write_planar_position(robot_model, row.final_planar_position);
         let base = self.base_state(robot_model);
         self.read_joints(robot_model);
         let contacts = self.ground_contacts(robot_model);
@@ -589,6 +598,7 @@ impl RobotEnv {
         } else {
             row.obs_motion.copy_from_slice(row.final_obs_motion);
             row.obs_policy.copy_from_slice(row.final_obs_policy);
+            row.planar_position.copy_from_slice(row.final_planar_position);
         }
     }
 
@@ -658,6 +668,7 @@ impl RobotEnv {
         self.divergences += 1;
         self.reset(ctx);
         self.write_reset_obs(ctx, row);
+        row.final_planar_position.copy_from_slice(row.planar_position);
         row.final_obs_motion.copy_from_slice(row.obs_motion);
         row.final_obs_policy.copy_from_slice(row.obs_policy);
         row.reward_terms.fill(0.0);

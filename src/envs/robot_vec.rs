@@ -149,6 +149,8 @@ impl RobotVecEnv {
             observe(env, ctx, &mut b.obs_policy[p.clone()], &mut b.obs_motion[m.clone()]);
             b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
             b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
+            env.write_planar_position(&ctx.model, &mut b.planar_position[2 * i..2 * i + 2]);
+            b.final_planar_position[2 * i..2 * i + 2].copy_from_slice(&b.planar_position[2 * i..2 * i + 2]);
         }
     }
 }

@@ -21,6 +21,11 @@ pub struct StepBuffers {
     pub final_obs_policy: Vec<f32>,
     /// N × motion_obs_size: o^m reached by the action, before any reset.
     pub final_obs_motion: Vec<f32>,
+    /// N × 2: the trunk's (or the body's) planar position in the world frame, after the step
+    /// and any reset. Privileged: no policy observes it; a distance objective may.
+    pub planar_position: Vec<f32>,
+    /// N × 2: the planar position the action led to, before any reset.
+    pub final_planar_position: Vec<f32>,
     /// N × reward_terms().len(): each reward term, unweighted, for this step.
     pub reward_terms: Vec<f32>,
     /// The episode ended in a failure state (a fall): no bootstrapping.
@@ -38,6 +43,8 @@ pub struct StepRow<'a> {
     pub obs_motion: &'a mut [f32],
     pub final_obs_policy: &'a mut [f32],
     pub final_obs_motion: &'a mut [f32],
+    pub planar_position: &'a mut [f32],
+    pub final_planar_position: &'a mut [f32],
     pub reward_terms: &'a mut [f32],
     pub terminated: &'a mut bool,
     pub truncated: &'a mut bool,
@@ -58,6 +65,8 @@ impl StepBuffers {
             self.obs_motion.par_chunks_mut(m),
             self.final_obs_policy.par_chunks_mut(p),
             self.final_obs_motion.par_chunks_mut(m),
+            self.planar_position.par_chunks_mut(2),
+            self.final_planar_position.par_chunks_mut(2),
             // An env without reward terms still has one (empty) row per env.
             match r {
                 0 => Either::Left((0..n).into_par_iter().map(|_| <&mut [f32]>::default())),
@@ -74,6 +83,8 @@ impl StepBuffers {
                     obs_motion,
                     final_obs_policy,
                     final_obs_motion,
+                    planar_position,
+                    final_planar_position,
                     reward_terms,
                     terminated,
                     truncated,
@@ -84,6 +95,8 @@ impl StepBuffers {
                         obs_motion,
                         final_obs_policy,
                         final_obs_motion,
+                        planar_position,
+                        final_planar_position,
                         reward_terms,
                         terminated,
                         truncated,
@@ -99,6 +112,8 @@ impl StepBuffers {
             obs_motion: vec![0.0; num_envs * motion_obs],
             final_obs_policy: vec![0.0; num_envs * policy_obs],
             final_obs_motion: vec![0.0; num_envs * motion_obs],
+            planar_position: vec![0.0; num_envs * 2],
+            final_planar_position: vec![0.0; num_envs * 2],
             reward_terms: vec![0.0; num_envs * reward_terms],
             terminated: vec![false; num_envs],
             truncated: vec![false; num_envs],

@@ -67,10 +67,16 @@ impl RunObjective {
             let code = self.skills.code(t.skill);
             let skills = vec![t.skill; rows - 1];
             let codes: Vec<f32> = (1..rows).flat_map(|_| code.iter().copied()).collect();
+            let planar: Vec<f32> = std::iter::once(&t.start_position)
+                .chain(&t.base_position)
+                .flat_map(|p| [p[0] as f32, p[1] as f32])
+                .collect();
             let transitions = Transitions {
                 before: &t.motion_obs[..(rows - 1) * width],
                 after: &t.motion_obs[width..],
                 d_motion: width,
+                planar_before: &planar[..(rows - 1) * 2],
+                planar_after: &planar[2..],
                 skills: &skills,
                 codes: &codes,
                 code_width: code.len(),

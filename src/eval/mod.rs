@@ -7,6 +7,7 @@ mod config;
 mod coverage;
 mod files;
 mod identity;
+mod locomotion;
 mod report;
 mod rollout;
 mod skills;
@@ -20,9 +21,11 @@ pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
 pub use files::write_file;
 pub use identity::{mean_accuracy, RunObjective};
+pub use locomotion::{moving_height_range, planar_cells, sector, travel_directions, PLANAR_CELL_M, TRAVEL_SECTORS};
 pub use report::{
-    all_samples, bounds_description, coverage_row, read_log_columns, skill_summary, table_bounds, upright_samples,
-    write_qpos_csv, write_trajectory_csv, CoverageField, CoverageRow, COVERAGE_FIELDS,
+    all_samples, bounds_description, coverage_row, field_scale, read_log_columns, skill_summary, table_bounds,
+    upright_samples, write_qpos_csv, write_trajectory_csv, CoverageField, CoverageRow, COVERAGE_FIELDS,
+    PAPER_COVERAGE_FIELDS,
 };
 pub use rollout::{evaluation_env, rollout_skills, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
 pub use skills::{comparison_markdown, EvaluatedSkills, OtherPhysics};

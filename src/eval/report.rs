@@ -8,10 +8,11 @@ use super::audit::SkillAudit;
 use super::config::{CoverageBounds, EvalConfig};
 use super::coverage::{coverage, joint_coverage, marginal_coverage, Bounds};
 use super::files::write_file;
+use super::locomotion::{moving_height_range, planar_cells, travel_directions, PLANAR_CELL_M, TRAVEL_SECTORS};
 use super::rollout::{EvalError, SkillTrajectory};
 use crate::envs::Robot;
 
-/// A run's coverage figures (fractions in [0, 1]).
+/// A run's coverage figures (fractions in [0, 1], but for the locomotion metrics' counts and heights).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct CoverageRow {
     /// The paper's metric over every sample of every skill (falling ones up to their fall).
@@ -31,16 +32,40 @@ pub struct CoverageRow {
     pub moving: f64,
     /// Fraction of skills that stay up with a net world speed above `eval.moving_speed`.
     pub travelling: f64,
+    /// Distinct 0.5 × 0.5 m cells the trunk visited over all skills (`locomotion::planar_cells`).
+    pub planar_cells: f64,
+    /// Of the 8 directions, how many the travelling skills travel in.
+    pub travel_directions: f64,
+    /// The lowest and highest mean trunk height of the moving skills (m; 0 when none moves).
+    pub moving_height: [f64; 2],
 }
 
 /// How many figures a coverage row has.
-pub const COVERAGE_FIELDS: usize = 11;
+pub const COVERAGE_FIELDS: usize = 15;
+/// Of them, the first ones: what coverage files written before the locomotion metrics hold.
+pub const PAPER_COVERAGE_FIELDS: usize = 11;
 
 /// One figure of a coverage row: its name in tables, its CSV column, its value.
 pub struct CoverageField {
     pub name: String,
     pub column: &'static str,
     pub value: f64,
+}
+
+impl CoverageField {
+    /// The value as tables show it: a fraction in percent, a count or a height as it is.
+    pub fn shown(&self) -> f64 {
+        field_scale(self.column) * self.value
+    }
+}
+
+/// What a coverage column's values are multiplied by in tables: 100 for fractions, 1 for the
+/// locomotion metrics' counts and heights.
+pub fn field_scale(column: &str) -> f64 {
+    match column {
+        "planar_cells" | "travel_directions" | "moving_height_min_m" | "moving_height_max_m" => 1.0,
+        _ => 100.0,
+    }
 }
 
 impl CoverageRow {
@@ -87,6 +112,26 @@ impl CoverageRow {
                 "travelling_fraction",
                 self.travelling,
             ),
+            field(
+                format!("planar coverage (distinct {PLANAR_CELL_M} m cells the trunk visited, all skills)"),
+                "planar_cells",
+                self.planar_cells,
+            ),
+            field(
+                format!("directions of travel (of {TRAVEL_SECTORS} sectors, travelling skills)"),
+                "travel_directions",
+                self.travel_directions,
+            ),
+            field(
+                "lowest mean trunk height of a moving skill (m)".into(),
+                "moving_height_min_m",
+                self.moving_height[0],
+            ),
+            field(
+                "highest mean trunk height of a moving skill (m)".into(),
+                "moving_height_max_m",
+                self.moving_height[1],
+            ),
         ]
     }
 }
@@ -104,6 +149,9 @@ impl CoverageRow {
             flagged: v[8],
             moving: v[9],
             travelling: v[10],
+            planar_cells: v[11],
+            travel_directions: v[12],
+            moving_height: [v[13], v[14]],
         }
     }
 }
@@ -168,6 +216,9 @@ pub fn coverage_row(
         flagged: fraction(audits.iter().filter(|a| !a.flags.is_empty()).count()),
         moving: fraction(audits.iter().filter(|a| a.moves).count()),
         travelling: fraction(audits.iter().filter(|a| a.travels).count()),
+        planar_cells: planar_cells(trajectories) as f64,
+        travel_directions: travel_directions(trajectories, audits) as f64,
+        moving_height: moving_height_range(audits),
     }
 }
 

@@ -31,6 +31,57 @@ pub enum Ablation {
     Discriminator,
     /// MLP, MoE and OMoE policies, MD discriminators (paper Section V-B, Fig. 5).
     Policy,
+    /// Skill objectives, MLP policy: the paper's SD1 and MD, MD balanced, METRA on the planar
+    /// position, and D3's factorized layout (`objective_variant`).
+    Objective,
+}
+
+/// The objective ablation's variants.
+pub const OBJECTIVE_VARIANTS: [&str; 5] = ["sd1", "md", "md-balanced", "metra", "factorized"];
+
+/// The fall penalty of the balanced variants, in the regularization head's units: the
+/// regularization costs about 0.01 a step (Table I × dt, the quick runs' logs), so a fall that
+/// spares ~100 discounted steps of it would otherwise pay (`[skills] clip_total_at_zero`,
+/// which guards the paper's runs against this, clips a sum that balancing keeps apart).
+const BALANCED_FALL_PENALTY: f64 = -2.0;
+
+/// `config` with the objective variant `variant` (one of `OBJECTIVE_VARIANTS`).
+fn objective_variant(config: &mut Config, base: &Config, variant: &str) -> Result<(), EvalError> {
+    use crate::algo::{ObjectiveKind, SkillPrior};
+    use crate::models::DiscriminatorSpec;
+    let balanced = |config: &mut Config| {
+        config.skills.balance = true;
+        config.skills.clip_total_at_zero = false;
+        config.skills.termination_penalty = BALANCED_FALL_PENALTY;
+    };
+    let preset = |name: &str| base.discriminator.with_preset(name);
+    match variant {
+        "sd1" | "md" => config.discriminator = preset(variant)?,
+        "md-balanced" => {
+            config.discriminator = preset("md")?;
+            balanced(config);
+        }
+        "metra" => {
+            config.skills.objective = ObjectiveKind::Metra;
+            config.skills.prior = SkillPrior::UnitSphere;
+            config.skills.dims = 2;
+            // Balanced too: r^S = Δφᵀz starts near 0 and grows with φ, so under the paper's mix
+            // (clipped at 0 against Table I's penalties) the quick run's every step paid 0.
+            balanced(config);
+        }
+        "factorized" => {
+            config.skills.objective = ObjectiveKind::Factorized;
+            config.discriminator = DiscriminatorSpec {
+                preset: "custom".into(),
+                groups: vec![vec!["gravity".into()], vec!["joint_pos".into(), "joint_vel".into()]],
+                disjoint: true,
+                ..base.discriminator.clone()
+            };
+            balanced(config);
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 impl Ablation {
@@ -38,14 +89,15 @@ impl Ablation {
         match self {
             Ablation::Discriminator => "discriminator",
             Ablation::Policy => "policy",
+            Ablation::Objective => "objective",
         }
     }
 
-    /// The ablation beside this one.
+    /// The ablation beside this one, whose runs of the same config this one's cells reuse.
     pub fn other(&self) -> Ablation {
         match self {
             Ablation::Discriminator => Ablation::Policy,
-            Ablation::Policy => Ablation::Discriminator,
+            Ablation::Policy | Ablation::Objective => Ablation::Discriminator,
         }
     }
 
@@ -53,6 +105,7 @@ impl Ablation {
         match self {
             Ablation::Discriminator => &PRESETS,
             Ablation::Policy => &["mlp", "moe", "omoe"],
+            Ablation::Objective => &OBJECTIVE_VARIANTS,
         }
     }
 
@@ -61,7 +114,7 @@ impl Ablation {
         const TABLE_II: [(&str, f64); 4] = [("sd1", 42.9), ("sd2", 49.6), ("sd3", 22.2), ("md", 58.7)];
         match self {
             Ablation::Discriminator => TABLE_II.iter().find(|(v, _)| *v == variant).map(|(_, c)| *c),
-            Ablation::Policy => None,
+            Ablation::Policy | Ablation::Objective => None,
         }
     }
 
@@ -80,6 +133,10 @@ impl Ablation {
                 if let Some(arch) = PolicyArch::all().into_iter().find(|a| a.name() == variant) {
                     config.policy.arch = arch;
                 }
+            }
+            Ablation::Objective => {
+                config.policy.arch = PolicyArch::Mlp;
+                objective_variant(&mut config, base, variant)?;
             }
         }
         if !self.variants().contains(&variant) {
@@ -551,7 +608,7 @@ impl<'a> AblationReport<'a> {
         md.push_str(&seed_table_header(&headers));
         let names = CoverageRow::default().fields(self.eval).map(|f| f.name);
         for (m, name) in names.iter().enumerate() {
-            let value = |row: &CoverageRow| 100.0 * row.fields(self.eval)[m].value;
+            let value = |row: &CoverageRow| row.fields(self.eval)[m].shown();
             let mut cells: Vec<String> = self
                 .variants
                 .iter()

@@ -66,7 +66,7 @@ fn over_seeds_markdown(runs: &[ComparedRun], others: &[OtherPhysics], bounds: &B
     for (m, name) in fields.iter().enumerate() {
         let values = coverage
             .iter()
-            .map(|rows| rows.iter().map(|row| 100.0 * row.fields(eval)[m].value).collect())
+            .map(|rows| rows.iter().map(|row| row.fields(eval)[m].shown()).collect())
             .collect();
         rows.push((name.to_string(), 1, values));
     }
@@ -350,7 +350,7 @@ pub fn compare_runs(
     for (m, name) in names.iter().enumerate() {
         line(&format!("{name} (%)"), &|r| {
             let row = r.skills.coverage(&bounds, eval);
-            format!("{:.1}", 100.0 * row.fields(eval)[m].value)
+            format!("{:.1}", row.fields(eval)[m].shown())
         });
     }
     let max_of = |r: &ComparedRun, f: fn(&SkillAudit) -> f64| r.skills.audits.iter().map(f).fold(0.0, f64::max);

@@ -9,7 +9,7 @@ use crate::eval::write_file;
 use crate::eval::Bounds;
 use crate::eval::EvalConfig;
 use crate::eval::EvaluatedSkills;
-use crate::eval::{read_log_columns, CoverageRow, COVERAGE_FIELDS};
+use crate::eval::{read_log_columns, CoverageRow, COVERAGE_FIELDS, PAPER_COVERAGE_FIELDS};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::publish::{Curve, Panel};
 
@@ -133,7 +133,15 @@ fn read_cache(path: &Path, bounds: &Bounds) -> Result<Vec<CoveragePoint>, EvalEr
     }
     let eval = EvalConfig::default();
     let mut names = vec!["iteration", "env_steps"];
-    names.extend(CoverageRow::default().fields(&eval).map(|f| f.column));
+    let columns = CoverageRow::default().fields(&eval).map(|f| f.column);
+    // A cache written before the locomotion metrics lacks their columns: they read as NaN.
+    let has_locomotion = read_log_columns(path, &columns[PAPER_COVERAGE_FIELDS..]).is_ok();
+    let present = if has_locomotion {
+        COVERAGE_FIELDS
+    } else {
+        PAPER_COVERAGE_FIELDS
+    };
+    names.extend(&columns[..present]);
     let bound_names = bounds_columns();
     let has_bounds = read_log_columns(path, &[bound_names[0].as_str()]).is_ok();
     if has_bounds {
@@ -141,7 +149,7 @@ fn read_cache(path: &Path, bounds: &Bounds) -> Result<Vec<CoveragePoint>, EvalEr
     }
     let rows = read_log_columns(path, &names)?;
     let expected: Vec<f64> = bounds.lo.iter().chain(&bounds.hi).copied().collect();
-    let measured_under = 2 + COVERAGE_FIELDS;
+    let measured_under = 2 + present;
     // Within float noise: another CPU's kernels may round the rollouts, and so the bounds, apart.
     let near = |b: Option<f64>, e: f64| b.is_some_and(|b| (b - e).abs() <= 1e-6 * (1.0 + e.abs()));
     let same_bounds = |row: &[Option<f64>]| row[measured_under..].iter().zip(&expected).all(|(b, e)| near(*b, *e));
@@ -158,8 +166,8 @@ fn read_cache(path: &Path, bounds: &Bounds) -> Result<Vec<CoveragePoint>, EvalEr
             let value = |i: usize| {
                 row[i].ok_or_else(|| EvalError::Usage(format!("{}: a row lacks {}", path.display(), names[i])))
             };
-            let mut values = [0.0; COVERAGE_FIELDS];
-            for (i, v) in values.iter_mut().enumerate() {
+            let mut values = [f64::NAN; COVERAGE_FIELDS];
+            for (i, v) in values.iter_mut().take(present).enumerate() {
                 *v = value(i + 2)?;
             }
             Ok(CoveragePoint {

@@ -5,9 +5,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::eval::{
-    bounds_description, comparison_markdown, identity_pair, skill_transfers, transfer_csv, transfer_markdown,
-    write_file, CoverageRow, EvalConfig, EvalError, EvaluatedSkills, OtherPhysics, RunObjective, SkillTransfer,
-    TrainedPolicy, TransferSummary,
+    bounds_description, comparison_markdown, field_scale, identity_pair, skill_transfers, transfer_csv,
+    transfer_markdown, write_file, CoverageRow, EvalConfig, EvalError, EvaluatedSkills, OtherPhysics, RunObjective,
+    SkillTransfer, TrainedPolicy, TransferSummary,
 };
 
 /// `eval` with `settle` seconds of zero action before each rollout, where given (`--settle`).
@@ -27,7 +27,8 @@ pub fn with_settle(mut eval: EvalConfig, settle: Option<f64>) -> Result<EvalConf
 pub fn coverage_text(title: &str, row: &CoverageRow, eval: &EvalConfig) -> String {
     let mut text = format!("{title}; {}\n", bounds_description(eval));
     for field in row.fields(eval) {
-        let _ = writeln!(text, "  {}: {:.1}%", field.name, 100.0 * field.value);
+        let unit = if field_scale(field.column) == 100.0 { "%" } else { "" };
+        let _ = writeln!(text, "  {}: {:.1}{unit}", field.name, field.shown());
     }
     text
 }

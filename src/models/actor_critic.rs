@@ -68,6 +68,9 @@ pub struct ActorCriticConfig {
     /// Hidden sizes of the critic, whatever the actor (paper: [256, 256, 128]).
     #[config(default = "vec![256, 256, 128]")]
     pub critic_hidden: Vec<usize>,
+    /// Outputs of the critic: 1, or one value per reward factor (a balanced objective's).
+    #[config(default = 1)]
+    pub value_heads: usize,
     /// MoE / OMoE: N_e experts (paper: 6).
     #[config(default = 6)]
     pub n_experts: usize,
@@ -137,7 +140,7 @@ impl ActorCriticConfig {
             ),
             Some(moe) => PolicyTrunk::Moe(moe.init(device)),
         };
-        let critic = MlpConfig::new(self.d_input(), 1)
+        let critic = MlpConfig::new(self.d_input(), self.value_heads)
             .with_hidden(self.critic_hidden.clone())
             .with_activation(self.activation)
             .with_precision(self.precision)
@@ -165,10 +168,20 @@ impl ActorCritic {
         }
     }
 
-    /// V(o^p, k): [B, d_input] → [B].
+    /// V(o^p, k): [B, d_input] → [B] (the first head's, the only one unless balanced).
     pub fn value(&self, input: Tensor<2>) -> Tensor<1> {
         let [batch, _] = input.dims();
-        self.critic.forward(input).reshape([batch])
+        let values = self.values(input);
+        let heads = values.dims()[1];
+        match heads {
+            1 => values.reshape([batch]),
+            _ => values.slice([0..batch, 0..1]).reshape([batch]),
+        }
+    }
+
+    /// Every head's value: [B, d_input] → [B, heads].
+    pub fn values(&self, input: Tensor<2>) -> Tensor<2> {
+        self.critic.forward(input)
     }
 
     pub fn std(&self) -> Tensor<1> {

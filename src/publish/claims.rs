@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 
 use super::plots::variant_label;
 use crate::algo::RunDir;
-use crate::eval::read_log_columns;
 use crate::eval::EvalError;
 use crate::eval::{difference, SeedStats};
+use crate::eval::{field_scale, read_log_columns};
 
 /// One run of an ablation's table: its figures by coverage.csv column, and two of its log.
 #[derive(Debug, Clone)]
@@ -125,6 +125,9 @@ enum Direction {
     Positive,
     /// … below zero.
     Negative,
+    /// … not below minus this margin (non-inferiority): it holds when the whole interval lies
+    /// above −margin, fails when it lies below it.
+    NotBelow(f64),
 }
 
 /// A difference of seed means a − b, with Welch's 95 % interval (none for a single seed).
@@ -145,8 +148,9 @@ impl Direction {
         let (holds, opposite) = match self {
             Direction::Positive => (lo > 0.0, hi < 0.0),
             Direction::Negative => (hi < 0.0, lo > 0.0),
+            Direction::NotBelow(margin) => (lo > -margin, hi < -margin),
         };
-        if lo == 0.0 && hi == 0.0 {
+        if lo == 0.0 && hi == 0.0 && !matches!(self, Direction::NotBelow(_)) {
             Side::Equal
         } else if holds {
             Side::Holds
@@ -325,7 +329,7 @@ impl Bound<'_> {
 }
 
 fn figure(name: &str) -> impl Fn(&Run) -> Option<f64> + '_ {
-    move |r: &Run| r.figures.get(name).map(|v| 100.0 * v)
+    move |r: &Run| r.figures.get(name).map(|v| field_scale(name) * v)
 }
 
 /// The paper's claims, as data (`paper_claims.toml`).
@@ -350,16 +354,20 @@ struct ClaimSpec {
     #[serde(default)]
     against: Vec<String>,
     bound: Option<f64>,
+    /// With `test = "not_below"`: how far below the others the variant may be (in `unit`).
+    #[serde(default)]
+    margin: f64,
     measure: String,
     unit: String,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 enum Test {
     Above,
     Below,
     Under,
+    NotBelow,
 }
 
 /// A run's value of the measure `name`: a figure of its logs, or a coverage.csv column in %.
@@ -389,6 +397,7 @@ impl ClaimSpec {
         match self.test {
             Test::Above => comparison(true, Direction::Positive).on(runs),
             Test::Below => comparison(false, Direction::Negative).on(runs),
+            Test::NotBelow => comparison(true, Direction::NotBelow(self.margin)).on(runs),
             Test::Under => Bound {
                 claim: &self.claim,
                 paper: &self.paper,
@@ -413,6 +422,7 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
     let tables = [
         ("discriminator", read_table(&results.join("discriminator"))?),
         ("policy", read_table(&results.join("policy"))?),
+        ("objective", read_table(&results.join("objective"))?),
     ];
     let claims: Vec<Claim> = paper_claims()
         .iter()
@@ -434,6 +444,8 @@ pub fn claims_markdown(results: &Path, command_note: &str) -> Result<String, Eva
          interval lies on the claim's side of zero, not reproduced when one lies on the other side (or the two \
          variants are equal in every seed), inconclusive otherwise or with one seed. Each row is its own 95 % test, \
          uncorrected for the others: among this many rows, one resolved by chance is to be expected\n\
+         - a claim that a variant is not below others (non-inferiority): it holds when the interval lies above \
+         minus its margin, fails when the interval lies below it\n\
          - a claim against a fixed value (\"under half\"): the variant's seed mean minus that value, with the \
          Student's t interval of the mean\n\
          - skill reward: the mean episode sum of ω^S r^S over the last tenth of training; coverage as in \
@@ -458,12 +470,17 @@ mod tests {
     #[test]
     fn every_paper_claim_names_a_table_a_test_and_what_it_needs() {
         let claims = paper_claims();
-        assert_eq!(claims.len(), 12);
+        assert_eq!(claims.len(), 18);
         for c in &claims {
-            assert!(["discriminator", "policy"].contains(&c.table.as_str()), "{}", c.claim);
+            assert!(
+                ["discriminator", "policy", "objective"].contains(&c.table.as_str()),
+                "{}",
+                c.claim
+            );
             match c.test {
                 Test::Under => assert!(c.bound.is_some() && c.against.is_empty(), "{}", c.claim),
                 Test::Above | Test::Below => assert!(!c.against.is_empty() && c.bound.is_none(), "{}", c.claim),
+                Test::NotBelow => assert!(!c.against.is_empty() && c.margin > 0.0, "{}", c.claim),
             }
         }
     }
@@ -573,6 +590,34 @@ mod tests {
             "a NaN iteration is left out"
         );
         assert_eq!(half_rise(&[1.0]), None, "too short");
+    }
+
+    #[test]
+    fn not_below_holds_within_its_margin_and_fails_beyond_it() {
+        let claim = |mine: [f64; 3]| {
+            ClaimSpec {
+                table: "objective".into(),
+                claim: "new's coverage is not below MD's".into(),
+                paper: "–".into(),
+                variant: "sd2".into(),
+                test: Test::NotBelow,
+                against: vec!["md".into()],
+                bound: None,
+                margin: 5.0,
+                measure: "coverage".into(),
+                unit: "pp".into(),
+            }
+            .on(&md_sd1_and_sd2(mine))
+            .verdict()
+        };
+        // MD's coverage is 0.60, 0.62, 0.61 in md_sd1_and_sd2.
+        assert_eq!(
+            claim([0.59, 0.60, 0.61]),
+            "reproduced",
+            "1 pp below, tightly: within 5 pp"
+        );
+        assert!(claim([0.40, 0.41, 0.42]).starts_with("not reproduced"), "20 pp below");
+        assert_eq!(claim([0.30, 0.60, 0.90]), "inconclusive at this budget");
     }
 
     #[test]

@@ -7,7 +7,7 @@ use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
 use std::path::{Path, PathBuf};
 
-use crate::algo::{CheckpointError, PolicyInput, PolicySnapshot, RunDir};
+use crate::algo::{value_heads, CheckpointError, PolicyInput, PolicySnapshot, RunDir};
 use crate::config::{Config, ConfigError};
 use crate::envs::Robot;
 use crate::models::ActorCritic;
@@ -58,10 +58,10 @@ impl TrainedPolicy {
         // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.
         let device = Device::flex();
         let robot = config.env.robot()?;
-        let model_config =
-            config
-                .policy
-                .model(snapshot.obs_norm.dims(), config.skills.code_width(), robot.num_joints());
+        let model_config = config
+            .policy
+            .model(snapshot.obs_norm.dims(), config.skills.code_width(), robot.num_joints())
+            .with_value_heads(value_heads(&config, &robot.motion_layout())?);
         let bad = |message: String| TrainedPolicyError::Policy {
             path: path.clone(),
             message,

@@ -164,10 +164,13 @@ impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
                         .copy_from_slice(&step.final_obs_policy[i * d_p..(i + 1) * d_p]);
                     b.final_obs_motion[i * d_m..(i + 1) * d_m]
                         .copy_from_slice(&step.final_obs_motion[i * d_m..(i + 1) * d_m]);
+                    b.final_planar_position[2 * i..2 * i + 2]
+                        .copy_from_slice(&step.final_planar_position[2 * i..2 * i + 2]);
                 }
             }
             self.inner_obs.copy_from_slice(&step.obs_policy);
             self.inner_motion.copy_from_slice(&step.obs_motion);
+            b.planar_position.copy_from_slice(&step.planar_position);
         }
         let b = &mut self.buffers;
         b.obs_policy.copy_from_slice(&self.inner_obs);
@@ -175,6 +178,7 @@ impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
         for i in (0..n).filter(|&i| !self.ended[i]) {
             b.final_obs_policy[i * d_p..(i + 1) * d_p].copy_from_slice(&self.inner_obs[i * d_p..(i + 1) * d_p]);
             b.final_obs_motion[i * d_m..(i + 1) * d_m].copy_from_slice(&self.inner_motion[i * d_m..(i + 1) * d_m]);
+            b.final_planar_position[2 * i..2 * i + 2].copy_from_slice(&b.planar_position[2 * i..2 * i + 2]);
         }
         Ok(&self.buffers)
     }
