@@ -57,6 +57,19 @@ impl CoverageField {
     pub fn shown(&self) -> f64 {
         field_scale(self.column) * self.value
     }
+
+    pub fn decimals(&self) -> usize {
+        field_decimals(self.column)
+    }
+}
+
+/// The decimals a coverage column is shown with: heights to the millimetre, the rest to a tenth.
+pub fn field_decimals(column: &str) -> usize {
+    if column.ends_with("_m") {
+        3
+    } else {
+        1
+    }
 }
 
 /// What a coverage column's values are multiplied by in tables: 100 for fractions, 1 for the

@@ -40,9 +40,10 @@ pub enum Ablation {
 pub const OBJECTIVE_VARIANTS: [&str; 5] = ["sd1", "md", "md-balanced", "metra", "factorized"];
 
 /// The fall penalty of the balanced variants, in the regularization head's units: the
-/// regularization costs about 0.01 a step (Table I × dt, the quick runs' logs), so a fall that
-/// spares ~100 discounted steps of it would otherwise pay (`[skills] clip_total_at_zero`,
-/// which guards the paper's runs against this, clips a sum that balancing keeps apart).
+/// regularization costs about 0.01 a step (Table I × dt, the quick runs' logs), so a fall spares
+/// about 1 of discounted return (γ = 0.99: ~100 steps) and would pay without it; −2 outweighs that
+/// twice. (`[skills] clip_total_at_zero`, which guards the paper's runs against this, clips a sum
+/// that balancing keeps apart.)
 const BALANCED_FALL_PENALTY: f64 = -2.0;
 
 /// `config` with the objective variant `variant` (one of `OBJECTIVE_VARIANTS`).
@@ -606,16 +607,17 @@ impl<'a> AblationReport<'a> {
             .chain(untrained.iter().map(|(label, _)| label.clone()))
             .collect();
         md.push_str(&seed_table_header(&headers));
-        let names = CoverageRow::default().fields(self.eval).map(|f| f.name);
-        for (m, name) in names.iter().enumerate() {
+        let fields = CoverageRow::default().fields(self.eval);
+        for (m, field) in fields.iter().enumerate() {
+            let (name, decimals) = (&field.name, field.decimals());
             let value = |row: &CoverageRow| row.fields(self.eval)[m].shown();
             let mut cells: Vec<String> = self
                 .variants
                 .iter()
-                .map(|v| SeedStats::of(&self.of(v).map(|(_, row)| value(row)).collect::<Vec<_>>()).cell(1))
+                .map(|v| SeedStats::of(&self.of(v).map(|(_, row)| value(row)).collect::<Vec<_>>()).cell(decimals))
                 .collect();
             for (_, rows) in &untrained {
-                cells.push(SeedStats::of(&rows.iter().map(value).collect::<Vec<_>>()).cell(1));
+                cells.push(SeedStats::of(&rows.iter().map(value).collect::<Vec<_>>()).cell(decimals));
             }
             let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
         }
@@ -819,5 +821,46 @@ mod tests {
         let mut other_skills = base.clone();
         other_skills.skills.count += 1;
         assert!(!training_differences(&base, &other_skills).is_empty());
+    }
+
+    #[test]
+    fn the_objective_ablation_shares_the_papers_variants_and_configures_its_own() {
+        use crate::algo::{ObjectiveKind, SkillPrior};
+        let base = Config::default();
+        let objective = Ablation::Objective;
+        for paper in ["sd1", "md"] {
+            let mine = objective.configure(&base, paper, 1).unwrap();
+            let theirs = Ablation::Discriminator.configure(&base, paper, 1).unwrap();
+            assert!(
+                training_differences(&theirs, &mine).is_empty(),
+                "{paper} is the discriminator ablation's cell"
+            );
+        }
+        assert_eq!(objective.other(), Ablation::Discriminator);
+        let balanced = objective.configure(&base, "md-balanced", 0).unwrap();
+        assert!(balanced.skills.balance && !balanced.skills.clip_total_at_zero);
+        assert!(balanced.skills.termination_penalty < 0.0 && balanced.validate().is_ok());
+        let metra = objective.configure(&base, "metra", 0).unwrap();
+        assert_eq!(
+            (metra.skills.objective, metra.skills.prior, metra.skills.dims),
+            (ObjectiveKind::Metra, SkillPrior::UnitSphere, 2)
+        );
+        let factorized = objective.configure(&base, "factorized", 0).unwrap();
+        assert_eq!(factorized.skills.objective, ObjectiveKind::Factorized);
+        let groups = factorized.discriminator.resolved_groups().unwrap();
+        assert_eq!(
+            groups,
+            vec![
+                vec!["gravity".to_string()],
+                vec!["joint_pos".into(), "joint_vel".into()]
+            ]
+        );
+        for variant in OBJECTIVE_VARIANTS {
+            assert!(
+                objective.configure(&base, variant, 0).unwrap().validate().is_ok(),
+                "{variant}"
+            );
+        }
+        assert!(objective.configure(&base, "diayn-9", 0).is_err());
     }
 }

@@ -14,7 +14,7 @@ use crate::eval::write_file;
 use crate::eval::Bounds;
 use crate::eval::EvalConfig;
 use crate::eval::EvaluatedSkills;
-use crate::eval::{bounds_description, read_log_columns, CoverageRow};
+use crate::eval::{bounds_description, field_scale, read_log_columns, CoverageRow};
 use crate::eval::{difference, SeedStats};
 use crate::eval::{EvalError, TrainedPolicy};
 use crate::eval::{OtherPhysics, SkillAudit, TransferSummary, MIN_SWING_S, TRANSFER_ROWS};
@@ -62,13 +62,13 @@ fn over_seeds_markdown(runs: &[ComparedRun], others: &[OtherPhysics], bounds: &B
         .iter()
         .map(|(_, members)| members.iter().map(|r| r.skills.coverage(bounds, eval)).collect())
         .collect();
-    let fields = CoverageRow::default().fields(eval).map(|f| f.name);
-    for (m, name) in fields.iter().enumerate() {
+    let fields = CoverageRow::default().fields(eval);
+    for (m, field) in fields.iter().enumerate() {
         let values = coverage
             .iter()
             .map(|rows| rows.iter().map(|row| row.fields(eval)[m].shown()).collect())
             .collect();
-        rows.push((name.to_string(), 1, values));
+        rows.push((field.name.clone(), field.decimals(), values));
     }
     for (o, other) in others.iter().enumerate() {
         for row in TRANSFER_ROWS {
@@ -346,11 +346,11 @@ pub fn compare_runs(
         let cells: Vec<String> = runs.iter().map(cell).collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
     };
-    let names = CoverageRow::default().fields(eval).map(|f| f.name);
-    for (m, name) in names.iter().enumerate() {
-        line(&format!("{name} (%)"), &|r| {
-            let row = r.skills.coverage(&bounds, eval);
-            format!("{:.1}", row.fields(eval)[m].shown())
+    for (m, field) in CoverageRow::default().fields(eval).iter().enumerate() {
+        let unit = if field_scale(field.column) == 100.0 { " (%)" } else { "" };
+        line(&format!("{}{unit}", field.name), &|r| {
+            let shown = r.skills.coverage(&bounds, eval).fields(eval)[m].shown();
+            format!("{shown:.*}", field.decimals())
         });
     }
     let max_of = |r: &ComparedRun, f: fn(&SkillAudit) -> f64| r.skills.audits.iter().map(f).fold(0.0, f64::max);

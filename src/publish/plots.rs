@@ -53,6 +53,8 @@ pub fn variant_label(name: &str) -> String {
     let label = match variant {
         "moe" => "MoE".to_string(),
         "omoe" => "OMoE".to_string(),
+        "md-balanced" => "MD balanced".to_string(),
+        "metra" => "METRA".to_string(),
         v if ABLATION_VARIANTS.contains(&v) => v.to_uppercase(),
         other => other.to_string(),
     };
