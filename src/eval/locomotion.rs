@@ -103,4 +103,29 @@ mod tests {
         assert_eq!(sector(0.0, -1.0), 6);
         assert_eq!(sector(1.0, -1.0), 7);
     }
+
+    #[test]
+    fn only_travelling_skills_count_for_directions_and_only_movers_for_heights() {
+        let audit = |moves: bool, travels: bool, mean_height: f64| SkillAudit {
+            moves,
+            travels,
+            mean_height,
+            ..Default::default()
+        };
+        let trajectories = [
+            path(&[[3.0, 0.1]]),   // +x
+            path(&[[2.9, -0.2]]),  // +x again
+            path(&[[-0.1, -2.0]]), // −y
+            path(&[[0.0, 4.0]]),   // +y, but it does not travel (say, it fell)
+        ];
+        let audits = [
+            audit(true, true, 0.30),
+            audit(true, true, 0.22),
+            audit(true, true, 0.26),
+            audit(false, false, 0.05),
+        ];
+        assert_eq!(travel_directions(&trajectories, &audits), 2);
+        assert_eq!(moving_height_range(&audits), [0.22, 0.30]);
+        assert_eq!(moving_height_range(&audits[3..]), [0.0, 0.0], "no mover");
+    }
 }

@@ -611,13 +611,21 @@ impl<'a> AblationReport<'a> {
         for (m, field) in fields.iter().enumerate() {
             let (name, decimals) = (&field.name, field.decimals());
             let value = |row: &CoverageRow| row.fields(self.eval)[m].shown();
+            // A figure some rows lack (read from a file older than it) is left out of its cell.
+            let cell = |values: Vec<f64>| {
+                let known: Vec<f64> = values.into_iter().filter(|v| v.is_finite()).collect();
+                match known.is_empty() {
+                    true => "–".to_string(),
+                    false => SeedStats::of(&known).cell(decimals),
+                }
+            };
             let mut cells: Vec<String> = self
                 .variants
                 .iter()
-                .map(|v| SeedStats::of(&self.of(v).map(|(_, row)| value(row)).collect::<Vec<_>>()).cell(decimals))
+                .map(|v| cell(self.of(v).map(|(_, row)| value(row)).collect()))
                 .collect();
             for (_, rows) in &untrained {
-                cells.push(SeedStats::of(&rows.iter().map(value).collect::<Vec<_>>()).cell(decimals));
+                cells.push(cell(rows.iter().map(value).collect()));
             }
             let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
         }

@@ -470,7 +470,7 @@ mod tests {
     #[test]
     fn every_paper_claim_names_a_table_a_test_and_what_it_needs() {
         let claims = paper_claims();
-        assert_eq!(claims.len(), 18);
+        assert_eq!(claims.len(), 21);
         for c in &claims {
             assert!(
                 ["discriminator", "policy", "objective"].contains(&c.table.as_str()),
