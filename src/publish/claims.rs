@@ -497,7 +497,11 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(table(&rebuilt), table(&committed));
-        assert_eq!(table(&committed).len(), 2 + 21, "twelve claims of the paper, nine of the objectives study");
+        assert_eq!(
+            table(&committed).len(),
+            2 + 21,
+            "twelve claims of the paper, nine of the objectives study"
+        );
     }
 
     fn run(variant: &str, coverage: f64) -> Run {
