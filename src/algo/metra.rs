@@ -44,6 +44,16 @@ enum Input {
     Motion(Vec<usize>),
 }
 
+impl Input {
+    /// The width of φ's input.
+    fn width(&self) -> usize {
+        match self {
+            Input::Planar => 2,
+            Input::Motion(columns) => columns.len(),
+        }
+    }
+}
+
 /// How a transition's skill becomes the direction z.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Direction {
@@ -79,10 +89,7 @@ impl Metra {
     pub fn new(config: &Config, motion: &ObsLayout, draw: &Device, device: &Device) -> Result<Self, ConfigError> {
         let metra = &config.metra;
         let input = resolve_input(metra, motion)?;
-        let d_input = match &input {
-            Input::Planar => 2,
-            Input::Motion(columns) => columns.len(),
-        };
+        let d_input = input.width();
         let (direction, dims) = match config.skills.prior {
             SkillPrior::Discrete => (
                 Direction::Circle {
@@ -153,10 +160,7 @@ impl Metra {
     }
 
     fn d_input(&self) -> usize {
-        match &self.input {
-            Input::Planar => 2,
-            Input::Motion(columns) => columns.len(),
-        }
+        self.input.width()
     }
 
     /// φ(s′) − φ(s) of every transition, in chunks, without gradients.

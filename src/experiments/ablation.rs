@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::coverage_curves::{coverage_over_training, coverage_panels, CoveragePoint};
+use super::objectives::{objective_variant, OBJECTIVE_VARIANTS};
 use crate::algo::{RunDir, TrainingLock};
 use crate::bench::{machine_description, today};
 use crate::config::{Config, NOT_TRAINING};
@@ -32,57 +33,8 @@ pub enum Ablation {
     /// MLP, MoE and OMoE policies, MD discriminators (paper Section V-B, Fig. 5).
     Policy,
     /// Skill objectives, MLP policy: the paper's SD1 and MD, MD balanced, METRA on the planar
-    /// position, and D3's factorized layout (`objective_variant`).
+    /// position, and D3's factorized layout (`objectives.rs`).
     Objective,
-}
-
-/// The objective ablation's variants.
-pub const OBJECTIVE_VARIANTS: [&str; 5] = ["sd1", "md", "md-balanced", "metra", "factorized"];
-
-/// The fall penalty of the balanced variants, in the regularization head's units: the
-/// regularization costs about 0.01 a step (Table I × dt, the quick runs' logs), so a fall spares
-/// about 1 of discounted return (γ = 0.99: ~100 steps) and would pay without it; −2 outweighs that
-/// twice. (`[skills] clip_total_at_zero`, which guards the paper's runs against this, clips a sum
-/// that balancing keeps apart.)
-const BALANCED_FALL_PENALTY: f64 = -2.0;
-
-/// `config` with the objective variant `variant` (one of `OBJECTIVE_VARIANTS`).
-fn objective_variant(config: &mut Config, base: &Config, variant: &str) -> Result<(), EvalError> {
-    use crate::algo::{ObjectiveKind, SkillPrior};
-    use crate::models::DiscriminatorSpec;
-    let balanced = |config: &mut Config| {
-        config.skills.balance = true;
-        config.skills.clip_total_at_zero = false;
-        config.skills.termination_penalty = BALANCED_FALL_PENALTY;
-    };
-    let preset = |name: &str| base.discriminator.with_preset(name);
-    match variant {
-        "sd1" | "md" => config.discriminator = preset(variant)?,
-        "md-balanced" => {
-            config.discriminator = preset("md")?;
-            balanced(config);
-        }
-        "metra" => {
-            config.skills.objective = ObjectiveKind::Metra;
-            config.skills.prior = SkillPrior::UnitSphere;
-            config.skills.dims = 2;
-            // Balanced too: r^S = Δφᵀz starts near 0 and grows with φ, so under the paper's mix
-            // (clipped at 0 against Table I's penalties) the quick run's every step paid 0.
-            balanced(config);
-        }
-        "factorized" => {
-            config.skills.objective = ObjectiveKind::Factorized;
-            config.discriminator = DiscriminatorSpec {
-                preset: "custom".into(),
-                groups: vec![vec!["gravity".into()], vec!["joint_pos".into(), "joint_vel".into()]],
-                disjoint: true,
-                ..base.discriminator.clone()
-            };
-            balanced(config);
-        }
-        _ => {}
-    }
-    Ok(())
 }
 
 impl Ablation {
@@ -240,7 +192,7 @@ impl AblationPlan {
 /// Where a run trained with `saved` differs from the cell `wanted`: every changed field but those
 /// of `NOT_TRAINING`. Empty when it is that cell. Its budget, precision and device count too: a
 /// longer, bf16 or GPU run is another cell, and resuming it to this cell's budget would change it.
-fn training_differences(saved: &Config, wanted: &Config) -> Vec<String> {
+pub(super) fn training_differences(saved: &Config, wanted: &Config) -> Vec<String> {
     saved
         .changed_fields(wanted)
         .into_iter()
@@ -829,46 +781,5 @@ mod tests {
         let mut other_skills = base.clone();
         other_skills.skills.count += 1;
         assert!(!training_differences(&base, &other_skills).is_empty());
-    }
-
-    #[test]
-    fn the_objective_ablation_shares_the_papers_variants_and_configures_its_own() {
-        use crate::algo::{ObjectiveKind, SkillPrior};
-        let base = Config::default();
-        let objective = Ablation::Objective;
-        for paper in ["sd1", "md"] {
-            let mine = objective.configure(&base, paper, 1).unwrap();
-            let theirs = Ablation::Discriminator.configure(&base, paper, 1).unwrap();
-            assert!(
-                training_differences(&theirs, &mine).is_empty(),
-                "{paper} is the discriminator ablation's cell"
-            );
-        }
-        assert_eq!(objective.other(), Ablation::Discriminator);
-        let balanced = objective.configure(&base, "md-balanced", 0).unwrap();
-        assert!(balanced.skills.balance && !balanced.skills.clip_total_at_zero);
-        assert!(balanced.skills.termination_penalty < 0.0 && balanced.validate().is_ok());
-        let metra = objective.configure(&base, "metra", 0).unwrap();
-        assert_eq!(
-            (metra.skills.objective, metra.skills.prior, metra.skills.dims),
-            (ObjectiveKind::Metra, SkillPrior::UnitSphere, 2)
-        );
-        let factorized = objective.configure(&base, "factorized", 0).unwrap();
-        assert_eq!(factorized.skills.objective, ObjectiveKind::Factorized);
-        let groups = factorized.discriminator.resolved_groups().unwrap();
-        assert_eq!(
-            groups,
-            vec![
-                vec!["gravity".to_string()],
-                vec!["joint_pos".into(), "joint_vel".into()]
-            ]
-        );
-        for variant in OBJECTIVE_VARIANTS {
-            assert!(
-                objective.configure(&base, variant, 0).unwrap().validate().is_ok(),
-                "{variant}"
-            );
-        }
-        assert!(objective.configure(&base, "diayn-9", 0).is_err());
     }
 }

@@ -6,6 +6,7 @@ mod ablation;
 mod compare;
 mod coverage_curves;
 mod evaluate;
+mod objectives;
 mod variants;
 
 pub use ablation::{report, train_cells, Ablation, AblationPlan};
