@@ -308,6 +308,16 @@ fn bad_configs_name_the_field() {
         .unwrap()
         .to_string();
     assert!(err.contains("2 reward factors") && err.contains("critic head"), "{err}");
+    // Weights for the balanced heads, one too few.
+    let mut config = point_mass_config(false, 4);
+    config.skills.balance = true;
+    config.skills.factor_weights = vec![1.0];
+    let env = PointMassVecEnv::new(&config.point_mass, 1).unwrap();
+    let err = Trainer::new(&config, env, vec![]).err().unwrap().to_string();
+    assert!(
+        err.contains("skills.factor_weights") && err.contains("2 heads"),
+        "{err}"
+    );
 }
 
 /// An objective of two factors, both zero.

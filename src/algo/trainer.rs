@@ -158,6 +158,18 @@ impl<E: VecEnv> Trainer<E> {
                 heads - 1
             )));
         }
+        let weights = &config.skills.factor_weights;
+        if !weights.is_empty() && weights.len() != heads {
+            return Err(ConfigError::Invalid {
+                field: "skills.factor_weights".into(),
+                problem: format!(
+                    "has {} weights; the balanced run has {heads} heads ({}, regularization), one weight each",
+                    weights.len(),
+                    factors.join(", ")
+                ),
+            }
+            .into());
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(u64::MAX); // apart from the envs' streams
         let skills = Skills::new(n, &config.skills, &mut rng);
