@@ -8,6 +8,7 @@ use crate::algo::{MetraConfig, PolicyConfig, PpoConfig, SkillsConfig, TrainConfi
 use crate::envs::{EnvConfig, PointMassConfig};
 use crate::eval::EvalConfig;
 use crate::models::DiscriminatorSpec;
+use crate::tasks::TaskConfig;
 pub use crate::validate::{check, ConfigError};
 
 /// Config fields that change neither what a run learns nor its numbers: how often it saves and
@@ -45,6 +46,9 @@ pub struct Config {
     pub metra: MetraConfig,
     /// Skill rollouts and the coverage metric.
     pub eval: EvalConfig,
+    /// A task over the robot (`modskill task`): velocity commands or goals, solved flat, over
+    /// frozen skills, or by a skill library.
+    pub task: TaskConfig,
 }
 
 impl Default for Config {
@@ -60,6 +64,7 @@ impl Default for Config {
             discriminator: DiscriminatorSpec::default(),
             metra: MetraConfig::default(),
             eval: EvalConfig::default(),
+            task: TaskConfig::default(),
         }
     }
 }
@@ -151,6 +156,7 @@ impl Config {
         self.discriminator.resolved_groups()?;
         self.discriminator.validate_training()?;
         self.metra.validate()?;
+        self.task.validate()?;
         self.eval.validate()
     }
 

@@ -169,6 +169,12 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Puts skills to use: trains a task policy (velocity commands or goal reaching; flat, or a
+    /// high-level policy over a run's frozen skills) or measures one, or a zero-shot skill library.
+    Task {
+        #[command(subcommand)]
+        what: TaskCommand,
+    },
     /// Prints facts about the project's pieces.
     Info {
         #[command(subcommand)]
@@ -177,6 +183,41 @@ enum Command {
     /// Measures throughput (physics, networks, the whole training loop, per backend) in one
     /// run and writes the tables to results/bench.md.
     Bench(BenchArgs),
+}
+
+#[derive(Subcommand)]
+enum TaskCommand {
+    /// Trains the task policy of a config's [task] (method flat or hierarchical) into a run
+    /// folder, resumably, as `train` does.
+    Train {
+        #[command(flatten)]
+        env: EnvArgs,
+        #[arg(long)]
+        seed: Option<u64>,
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// Run folder (default: runs/task-<kind>-<method>-seed<seed>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue the task run in this folder from its checkpoint, with its config.
+        #[arg(long, conflicts_with = "out")]
+        resume: Option<PathBuf>,
+    },
+    /// Measures a task over whole episodes: a trained task run (--run), or the zero-shot skill
+    /// library of a config whose [task] method is "library". Writes task.md to the run folder
+    /// (or --out) and prints it.
+    Eval {
+        /// A trained task run.
+        #[arg(long, conflicts_with = "config")]
+        run: Option<PathBuf>,
+        #[command(flatten)]
+        env: EnvArgs,
+        /// Episodes, one env each.
+        #[arg(long, default_value_t = 64)]
+        episodes: usize,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(clap::Args)]
@@ -352,6 +393,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             println!("written {} and {}", onnx.display(), spec.display());
             Ok(())
         }
+        Command::Task { what } => task(what),
         Command::Info {
             what: InfoWhat::Models { skills, robot },
         } => info_models(skills, &robot),
@@ -432,6 +474,76 @@ fn train(args: TrainArgs) -> Result<()> {
     }
     println!("done: {}", dir.display());
     Ok(())
+}
+
+fn task(what: TaskCommand) -> Result<()> {
+    use modskill::task_training::{default_task_dir, evaluate_task, train_task};
+    match what {
+        TaskCommand::Train {
+            env,
+            seed,
+            iterations,
+            out,
+            resume,
+        } => {
+            if resume.is_some() && !env.overrides.is_empty() {
+                bail!("--set cannot change a run being resumed: it continues with its own config.toml");
+            }
+            let mut config = match (&resume, &env.config) {
+                (Some(dir), None) => Config::from_file(&RunDir::new(dir).config())?,
+                _ => env.load()?,
+            };
+            if let Some(seed) = seed {
+                config.seed = seed;
+            }
+            if let Some(iterations) = iterations {
+                config.train.iterations = iterations;
+            }
+            config.validate()?;
+            let dir = resume.or(out).unwrap_or_else(|| default_task_dir(&config));
+            let stop = stop_on_signal()?;
+            train_task(&config, &dir, &stop, &dir.display().to_string())?;
+            if stop.load(Ordering::SeqCst) {
+                println!(
+                    "interrupted: checkpoint written; continue with `modskill task train --resume {}`",
+                    dir.display()
+                );
+                std::process::exit(EXIT_INTERRUPTED);
+            }
+            println!("done: {}", dir.display());
+            Ok(())
+        }
+        TaskCommand::Eval {
+            run,
+            env,
+            episodes,
+            out,
+        } => {
+            if episodes == 0 {
+                bail!("--episodes must be at least 1");
+            }
+            let config = match &run {
+                Some(dir) => Config::from_file(&RunDir::new(dir).config())?,
+                None => env.load()?,
+            };
+            let summary = evaluate_task(&config, run.as_deref(), episodes)?;
+            let title = match &run {
+                Some(dir) => format!("{:?} task, {}", config.task.kind, dir.display()),
+                None => format!(
+                    "{:?} task, the skill library of {:?}",
+                    config.task.kind, config.task.skills
+                ),
+            };
+            let text = summary.markdown(&title);
+            let dir = out
+                .or(run)
+                .ok_or_else(|| anyhow::anyhow!("--out is needed for a library's measurement"))?;
+            std::fs::create_dir_all(&dir)?;
+            std::fs::write(dir.join("task.md"), &text)?;
+            print!("{text}");
+            Ok(())
+        }
+    }
 }
 
 fn ablation(args: AblationArgs) -> Result<()> {

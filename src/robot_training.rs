@@ -15,6 +15,8 @@ pub enum RobotTrainError {
     Env(#[from] RobotEnvError),
     #[error(transparent)]
     Train(#[from] TrainError),
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
     #[error("{0}")]
     Other(String),
 }

@@ -1,7 +1,7 @@
 //! The frozen skill policy as a component: wrapped as a `VecEnv` whose action is a skill held for
 //! a number of steps, it steps the policy exactly as evaluation does (the same actions, so the
-//! same states, for the same skill), sums the inner rewards over the hold, and refuses a policy
-//! of another env's shape.
+//! same states, for the same skill, also under a task that extends o^p), sums the inner rewards
+//! over the hold, and refuses a policy of another env's shape.
 
 mod common;
 
@@ -50,6 +50,22 @@ fn a_held_skill_steps_the_frozen_policy_as_evaluation_does() {
                 "skill {i}, held step {held} (step {t})"
             );
         }
+    }
+
+    // With a task between them, the skill policy reads its own part of o^p (the task's goal
+    // follows it, for the high level): the same states again.
+    let inner = RobotVecEnv::new(&env_config, policy.config.seed).unwrap();
+    let goal = modskill::tasks::GoalTask::new(&Default::default());
+    let with_task = modskill::tasks::TaskVecEnv::new(inner, goal, 1).unwrap();
+    assert_eq!(with_task.policy_obs_size(), 45 + 2);
+    let mut env = SkillVecEnv::new(with_task, TrainedPolicy::load(&run).unwrap(), hold).unwrap();
+    let step = env.step(&actions).unwrap();
+    for (i, trajectory) in evaluated.iter().enumerate() {
+        let ours: Vec<f64> = step.final_obs_motion[i * d_m..i * d_m + 9]
+            .iter()
+            .map(|&v| v as f64)
+            .collect();
+        assert_eq!(ours, trajectory.motion[hold - 1].to_vec(), "skill {i} under a task");
     }
 
     // The reward terms are the inner env's, summed over the hold: against three single steps.

@@ -29,6 +29,8 @@ pub enum ObjectiveKind {
     /// D3's factorized layout: METRA on `[metra] input` (the planar position) beside DIAYN's
     /// discriminators of `[discriminator]` (the bounded factors: gravity, joints), each a factor.
     Factorized,
+    /// No intrinsic reward (r^S = 0): a task's policy, trained on the env's reward alone.
+    None,
 }
 
 /// `[skills] prior`: how skills are drawn and given to the policy.

@@ -13,6 +13,7 @@ mod factorized;
 mod grad_clip;
 mod log;
 mod metra;
+mod no_objective;
 mod normalizer;
 mod objective;
 mod policy_input;
@@ -27,7 +28,7 @@ mod trainer;
 
 pub use algorithm::OnPolicyAlgorithm;
 pub use balance::HeadBalance;
-pub use checkpoint::{check_resumable, Checkpoint, CheckpointError, PolicySnapshot};
+pub use checkpoint::{check_resumable, module_bytes, Checkpoint, CheckpointError, PolicySnapshot};
 pub use config::{
     unit_vector, AlgorithmKind, DeviceKind, MetraConfig, ObjectiveKind, PolicyConfig, PpoConfig, SkillPrior,
     SkillsConfig, TrainConfig, PLANAR_POSITION,
@@ -49,4 +50,4 @@ pub use run_dir::{RunDir, TrainingLock};
 pub use skills::{RewardMix, Skills};
 pub use storage::{gae, GaeInputs, Rollout};
 pub use tensors::{first_non_finite, gather_rows, skill_tensor, tensor1, tensor2};
-pub use trainer::{TrainError, Trainer};
+pub use trainer::{draw_parameters, TrainError, Trainer};

@@ -9,6 +9,7 @@ use super::config::{AlgorithmKind, ObjectiveKind};
 use super::diayn::Diayn;
 use super::factorized::Factorized;
 use super::metra::Metra;
+use super::no_objective::NoObjective;
 use super::objective::SkillObjective;
 use super::ppo::Ppo;
 use crate::config::{Config, ConfigError};
@@ -55,6 +56,7 @@ impl ObjectiveKind {
             ObjectiveKind::Diayn => Ok(Box::new(Diayn::new(config, motion, draw, device)?)),
             ObjectiveKind::Metra => Ok(Box::new(Metra::new(config, motion, draw, device)?)),
             ObjectiveKind::Factorized => Ok(Box::new(Factorized::new(config, motion, draw, device)?)),
+            ObjectiveKind::None => Ok(Box::new(NoObjective)),
         }
     }
 
@@ -64,7 +66,7 @@ impl ObjectiveKind {
         let discriminators = || config.discriminator.resolve(motion).map(|groups| groups.len());
         match self {
             ObjectiveKind::Diayn => discriminators(),
-            ObjectiveKind::Metra => Ok(1),
+            ObjectiveKind::Metra | ObjectiveKind::None => Ok(1),
             ObjectiveKind::Factorized => Ok(1 + discriminators()?),
         }
     }

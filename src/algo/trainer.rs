@@ -134,20 +134,13 @@ impl<E: VecEnv> Trainer<E> {
             .model(d_obs, skill_width, d_output)
             .with_value_heads(heads)
             .with_precision(precision);
-        let (model, objective) = {
-            // burn draws parameters from one stream per backend, shared by the process, and
-            // lazily: seed it and draw everything now, in a fixed order (the policy's, then the
-            // objective's), holding the stream. They are drawn on flex whatever the device, so a
-            // seed gives the same initial networks on every backend.
-            static PARAMETER_STREAM: Mutex<()> = Mutex::new(());
-            let _held = PARAMETER_STREAM.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-            let draw = Device::flex().autodiff();
-            draw.seed(config.seed);
-            let model = model_config.init(&draw);
+        // The policy's parameters first, then the objective's.
+        let (model, objective) = draw_parameters(config.seed, |draw| {
+            let model = model_config.init(draw);
             let _ = model.clone().into_record();
-            let objective = make(env.motion_layout(), &draw, &device)?;
-            (model.fork(&device), objective)
-        };
+            let objective = make(env.motion_layout(), draw, &device)?;
+            Ok::<_, ConfigError>((model.fork(&device), objective))
+        })?;
         let factors = objective.factor_names();
         if heads > 1 && factors.len() + 1 != heads {
             return Err(TrainError::Mismatch(format!(
@@ -267,7 +260,7 @@ impl<E: VecEnv> Trainer<E> {
 
         self.iteration += 1;
         let samples = self.rollout.len();
-        self.env_steps += samples as u64;
+        self.env_steps += samples as u64 * self.env.inner_steps();
         let total_time = start.elapsed().as_secs_f64();
         self.wall_time_s += total_time;
         let skill_reward = self.rollout.skill_rewards.iter().map(|&r| r as f64).sum::<f64>() / samples as f64;
@@ -429,6 +422,18 @@ impl<E: VecEnv> Trainer<E> {
         self.wall_time_s = checkpoint.wall_time_s;
         Ok(())
     }
+}
+
+/// Runs `draw` with the process's parameter stream seeded by `seed`. burn draws parameters from
+/// one stream per backend, shared by the process, and lazily: whoever initializes networks
+/// seeds it and draws everything at once, in a fixed order, holding the stream. They are drawn
+/// on flex whatever the device, so a seed gives the same initial networks on every backend.
+pub fn draw_parameters<R>(seed: u64, draw: impl FnOnce(&Device) -> R) -> R {
+    static PARAMETER_STREAM: Mutex<()> = Mutex::new(());
+    let _held = PARAMETER_STREAM.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    let device = Device::flex().autodiff();
+    device.seed(seed);
+    draw(&device)
 }
 
 /// [normalize(o^p), one_hot(k)] of the envs `envs`, each with its current skill.

@@ -110,6 +110,14 @@ pub struct BaseState {
     pub gravity: [f64; 3],
 }
 
+impl BaseState {
+    /// The trunk's yaw about the world's z axis, in (−π, π].
+    pub fn heading(&self) -> f64 {
+        let [w, x, y, z] = self.orientation;
+        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+    }
+}
+
 /// The inputs of the regularization terms for one policy step.
 pub struct RegularizationInputs<'a> {
     pub base: &'a BaseState,
@@ -515,6 +523,7 @@ impl RobotEnv {
         self.write_motion_obs(ctx, row.obs_motion);
         self.write_policy_obs(ctx, row.obs_motion, row.obs_policy);
         self.write_planar_position(&ctx.model, row.planar_position);
+        *row.heading = self.base_state(&ctx.model).heading() as f32;
     }
 
     /// The trunk's planar position (x, y) in the world frame into `out`.
@@ -574,6 +583,7 @@ impl RobotEnv {
         self.write_policy_obs(ctx, row.final_obs_motion, row.final_obs_policy);
         self.write_planar_position(robot_model, row.final_planar_position);
         let base = self.base_state(robot_model);
+        *row.final_heading = base.heading() as f32;
         self.read_joints(robot_model);
         let contacts = self.ground_contacts(robot_model);
         let terms = regularization_terms(&RegularizationInputs {
@@ -599,6 +609,7 @@ impl RobotEnv {
             row.obs_motion.copy_from_slice(row.final_obs_motion);
             row.obs_policy.copy_from_slice(row.final_obs_policy);
             row.planar_position.copy_from_slice(row.final_planar_position);
+            *row.heading = base.heading() as f32;
         }
     }
 
@@ -669,6 +680,7 @@ impl RobotEnv {
         self.reset(ctx);
         self.write_reset_obs(ctx, row);
         row.final_planar_position.copy_from_slice(row.planar_position);
+        *row.final_heading = *row.heading;
         row.final_obs_motion.copy_from_slice(row.obs_motion);
         row.final_obs_policy.copy_from_slice(row.obs_policy);
         row.reward_terms.fill(0.0);

@@ -150,6 +150,8 @@ impl RobotVecEnv {
             b.final_obs_policy[p.clone()].copy_from_slice(&b.obs_policy[p]);
             b.final_obs_motion[m.clone()].copy_from_slice(&b.obs_motion[m]);
             env.write_planar_position(&ctx.model, &mut b.planar_position[2 * i..2 * i + 2]);
+            b.heading[i] = env.base_state(&ctx.model).heading() as f32;
+            b.final_heading[i] = b.heading[i];
             b.final_planar_position[2 * i..2 * i + 2].copy_from_slice(&b.planar_position[2 * i..2 * i + 2]);
         }
     }

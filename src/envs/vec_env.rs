@@ -26,6 +26,11 @@ pub struct StepBuffers {
     pub planar_position: Vec<f32>,
     /// N × 2: the planar position the action led to, before any reset.
     pub final_planar_position: Vec<f32>,
+    /// N: the trunk's heading (yaw about the world's z, rad) after the step and any reset, for
+    /// tasks that give a goal in the robot's frame (0 for a body without one).
+    pub heading: Vec<f32>,
+    /// N: the heading the action led to, before any reset.
+    pub final_heading: Vec<f32>,
     /// N × reward_terms().len(): each reward term, unweighted, for this step.
     pub reward_terms: Vec<f32>,
     /// The episode ended in a failure state (a fall): no bootstrapping.
@@ -45,6 +50,8 @@ pub struct StepRow<'a> {
     pub final_obs_motion: &'a mut [f32],
     pub planar_position: &'a mut [f32],
     pub final_planar_position: &'a mut [f32],
+    pub heading: &'a mut f32,
+    pub final_heading: &'a mut f32,
     pub reward_terms: &'a mut [f32],
     pub terminated: &'a mut bool,
     pub truncated: &'a mut bool,
@@ -67,6 +74,8 @@ impl StepBuffers {
             self.final_obs_motion.par_chunks_mut(m),
             self.planar_position.par_chunks_mut(2),
             self.final_planar_position.par_chunks_mut(2),
+            self.heading.par_iter_mut(),
+            self.final_heading.par_iter_mut(),
             // An env without reward terms still has one (empty) row per env.
             match r {
                 0 => Either::Left((0..n).into_par_iter().map(|_| <&mut [f32]>::default())),
@@ -85,6 +94,8 @@ impl StepBuffers {
                     final_obs_motion,
                     planar_position,
                     final_planar_position,
+                    heading,
+                    final_heading,
                     reward_terms,
                     terminated,
                     truncated,
@@ -97,6 +108,8 @@ impl StepBuffers {
                         final_obs_motion,
                         planar_position,
                         final_planar_position,
+                        heading,
+                        final_heading,
                         reward_terms,
                         terminated,
                         truncated,
@@ -114,6 +127,8 @@ impl StepBuffers {
             final_obs_motion: vec![0.0; num_envs * motion_obs],
             planar_position: vec![0.0; num_envs * 2],
             final_planar_position: vec![0.0; num_envs * 2],
+            heading: vec![0.0; num_envs],
+            final_heading: vec![0.0; num_envs],
             reward_terms: vec![0.0; num_envs * reward_terms],
             terminated: vec![false; num_envs],
             truncated: vec![false; num_envs],
@@ -161,6 +176,8 @@ pub enum EnvError {
     Snapshot(String),
     #[error("cannot wrap the env in its skills: {0}")]
     SkillWrap(String),
+    #[error("cannot put the task on this env: {0}")]
+    Task(String),
 }
 
 /// N environments stepped together.
@@ -194,6 +211,12 @@ pub trait VecEnv: Send {
         self.motion_layout().len()
     }
 
+    /// How many steps of the simulated robot one `step` is (a skill held for K steps: K), so
+    /// that budgets count the same env steps at every level of a hierarchy.
+    fn inner_steps(&self) -> u64 {
+        1
+    }
+
     /// What the actions are; `action_size` values per env either way (a discrete choice is one).
     fn action_space(&self) -> ActionSpace {
         ActionSpace::Continuous(self.action_size())
@@ -209,6 +232,53 @@ pub trait VecEnv: Send {
             });
         }
         Ok(())
+    }
+}
+
+/// A boxed env is an env: what a command that picks its env at run time (a task, flat or over
+/// skills) hands the trainer.
+impl<V: VecEnv + ?Sized> VecEnv for Box<V> {
+    fn num_envs(&self) -> usize {
+        (**self).num_envs()
+    }
+    fn motion_layout(&self) -> &ObsLayout {
+        (**self).motion_layout()
+    }
+    fn policy_obs_size(&self) -> usize {
+        (**self).policy_obs_size()
+    }
+    fn action_size(&self) -> usize {
+        (**self).action_size()
+    }
+    fn reward_terms(&self) -> &[&'static str] {
+        (**self).reward_terms()
+    }
+    fn step_dt(&self) -> f64 {
+        (**self).step_dt()
+    }
+    fn reset(&mut self) -> &StepBuffers {
+        (**self).reset()
+    }
+    fn step(&mut self, actions: &[f32]) -> Result<&StepBuffers, EnvError> {
+        (**self).step(actions)
+    }
+    fn divergence_resets(&self) -> u64 {
+        (**self).divergence_resets()
+    }
+    fn snapshot(&self) -> Vec<u8> {
+        (**self).snapshot()
+    }
+    fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
+        (**self).restore(snapshot)
+    }
+    fn motion_obs_size(&self) -> usize {
+        (**self).motion_obs_size()
+    }
+    fn inner_steps(&self) -> u64 {
+        (**self).inner_steps()
+    }
+    fn action_space(&self) -> ActionSpace {
+        (**self).action_space()
     }
 }
 

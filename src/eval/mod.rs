@@ -12,6 +12,7 @@ mod report;
 mod rollout;
 mod skills;
 mod stats;
+mod task;
 mod transfer;
 
 pub use audit::{
@@ -30,6 +31,10 @@ pub use report::{
 pub use rollout::{evaluation_env, rollout_skills, rollout_skills_in, EvalError, SkillTrajectory, TrainedPolicy};
 pub use skills::{comparison_markdown, EvaluatedSkills, OtherPhysics};
 pub use stats::{difference, median, t_975, SeedStats};
+pub use task::{
+    run_task_episodes, CommandSample, Controller, LibrarySkill, PolicyController, SkillLibrary, TaskEpisode,
+    TaskSummary,
+};
 pub use transfer::{
     identity_pair, read_transfer_summaries, skill_transfers, transfer_csv, transfer_markdown, velocity_kept, Outcome,
     SkillTransfer, TransferRow, TransferSummary, KEPT_ABSOLUTE, KEPT_RELATIVE, TRANSFER_ROWS,

@@ -4,6 +4,8 @@
 
 mod policy;
 mod skill_env;
+mod skill_policy;
 
 pub use policy::{TrainedPolicy, TrainedPolicyError};
 pub use skill_env::SkillVecEnv;
+pub use skill_policy::{discrete_choice, SkillPolicy};

@@ -7,7 +7,9 @@ use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
 use std::path::{Path, PathBuf};
 
-use crate::algo::{value_heads, CheckpointError, PolicyInput, PolicySnapshot, RunDir};
+use crate::algo::{
+    draw_parameters, module_bytes, value_heads, CheckpointError, PolicyInput, PolicySnapshot, RunDir, RunningNorm,
+};
 use crate::config::{Config, ConfigError};
 use crate::envs::Robot;
 use crate::models::ActorCritic;
@@ -39,6 +41,18 @@ pub struct TrainedPolicy {
 impl TrainedPolicy {
     /// The policy of the run in `dir` (its `policy.bin`).
     pub fn load(dir: &Path) -> Result<Self, TrainedPolicyError> {
+        let path = Self::policy_file(dir)?;
+        Self::from_snapshot(&path)
+    }
+
+    /// The policy of the run in `dir` whose actions are `outputs` values wide (a task policy's:
+    /// a high-level one chooses among skills, a flat one drives the joints).
+    pub fn load_for(dir: &Path, outputs: usize) -> Result<Self, TrainedPolicyError> {
+        let path = Self::policy_file(dir)?;
+        Self::from_policy_snapshot(PolicySnapshot::load(&path)?, &path, Some(outputs))
+    }
+
+    fn policy_file(dir: &Path) -> Result<PathBuf, TrainedPolicyError> {
         let path = RunDir::new(dir).policy();
         if !path.exists() {
             return Err(TrainedPolicyError::Missing(format!(
@@ -47,20 +61,52 @@ impl TrainedPolicy {
                 path.display()
             )));
         }
-        Self::from_snapshot(&path)
+        Ok(path)
     }
 
     /// The policy saved in the snapshot file `path` (a run's policy.bin, or one of its snapshots/).
     pub fn from_snapshot(path: &Path) -> Result<Self, TrainedPolicyError> {
-        let path = path.to_path_buf();
-        let snapshot = PolicySnapshot::load(&path)?;
+        Self::from_policy_snapshot(PolicySnapshot::load(path)?, path, None)
+    }
+
+    /// The policy a run of `config` starts from, before any training: its networks as the
+    /// trainer draws them for `config.seed`, an identity observation normalizer. The control
+    /// a consumer of skills measures trained skills against.
+    pub fn untrained(config: &Config) -> Result<Self, TrainedPolicyError> {
+        let robot = config.env.robot()?;
+        let d_obs = robot.policy_obs_size();
+        let model_config = config
+            .policy
+            .model(d_obs, config.skills.code_width(), robot.num_joints())
+            .with_value_heads(value_heads(config, &robot.motion_layout())?);
+        let model = draw_parameters(config.seed, |draw| module_bytes(&model_config.init(draw)));
+        let snapshot = PolicySnapshot {
+            iteration: 0,
+            config: config.to_toml(),
+            model,
+            obs_norm: RunningNorm::new(d_obs),
+        };
+        Self::from_policy_snapshot(snapshot, Path::new("an untrained policy"), None)
+    }
+
+    /// The policy of `snapshot`, its action `outputs` wide (default: the robot's joints).
+    fn from_policy_snapshot(
+        snapshot: PolicySnapshot,
+        origin: &Path,
+        outputs: Option<usize>,
+    ) -> Result<Self, TrainedPolicyError> {
+        let path = origin.to_path_buf();
         let config = Config::from_toml(&snapshot.config, &path)?;
         // Rollouts step one env at a time: the CPU serves them best, whatever trained the policy.
         let device = Device::flex();
         let robot = config.env.robot()?;
         let model_config = config
             .policy
-            .model(snapshot.obs_norm.dims(), config.skills.code_width(), robot.num_joints())
+            .model(
+                snapshot.obs_norm.dims(),
+                config.skills.code_width(),
+                outputs.unwrap_or(robot.num_joints()),
+            )
             .with_value_heads(value_heads(&config, &robot.motion_layout())?);
         let bad = |message: String| TrainedPolicyError::Policy {
             path: path.clone(),

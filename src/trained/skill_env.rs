@@ -3,40 +3,45 @@
 //! picks skills instead of joint targets.
 //!
 //! The action of one env is the skill: for discrete skills one value, the index k (rounded to
-//! the nearest skill in 0 … N_k − 1); for continuous skills the vector z. The step's reward terms
+//! the nearest skill in 0 … N_k − 1); for continuous skills the vector z. The skill policy reads
+//! the first values of each row of o^p, its own observation: a task wrapped inside appends its
+//! observation (the command, the goal) after them, for the high-level policy. A step counts as
+//! `hold` env steps of the inner env (`inner_steps`). The step's reward terms
 //! are the inner env's summed over the held steps, up to the end of an episode; an episode that
 //! ends during the hold ends the step there (its final observation is the inner env's), and the
 //! inner env, which resets itself, goes on under the same skill for the rest of the hold.
 
 use super::policy::TrainedPolicy;
-use crate::algo::SkillPrior;
+use super::skill_policy::SkillPolicy;
 use crate::envs::{ActionSpace, EnvError, ObsLayout, StepBuffers, VecEnv};
 
-pub struct SkillVecEnv<E: VecEnv> {
+pub struct SkillVecEnv<E: VecEnv, P: SkillPolicy = TrainedPolicy> {
     inner: E,
-    policy: TrainedPolicy,
+    policy: P,
     hold: usize,
     buffers: StepBuffers,
     /// Each env's current skill code (envs × the code's width).
     codes: Vec<f32>,
     /// The inner env's current observations.
     inner_obs: Vec<f32>,
+    /// The skill policy's part of them (the first `obs_dims` values of each row).
+    skill_obs: Vec<f32>,
     inner_motion: Vec<f32>,
     /// The envs whose episode has ended within the current hold.
     ended: Vec<bool>,
 }
 
-impl<E: VecEnv> SkillVecEnv<E> {
+impl<E: VecEnv, P: SkillPolicy> SkillVecEnv<E, P> {
     /// `inner` driven by `policy`, each skill held for `hold` (≥ 1) of its steps.
-    pub fn new(mut inner: E, policy: TrainedPolicy, hold: usize) -> Result<Self, EnvError> {
+    pub fn new(mut inner: E, policy: P, hold: usize) -> Result<Self, EnvError> {
         let shape = EnvError::SkillWrap;
         if hold == 0 {
             return Err(shape("the hold must be at least one step".into()));
         }
-        if inner.policy_obs_size() != policy.input.obs_dims() {
+        if inner.policy_obs_size() < policy.obs_dims() {
             return Err(shape(format!(
                 "the skill policy takes {} observation values, the env gives {}",
-                policy.input.obs_dims(),
+                policy.obs_dims(),
                 inner.policy_obs_size()
             )));
         }
@@ -45,10 +50,12 @@ impl<E: VecEnv> SkillVecEnv<E> {
         let (inner_obs, inner_motion) = (first.obs_policy.clone(), first.obs_motion.clone());
         let mut buffers = first.clone();
         buffers.reward_terms.fill(0.0);
-        let codes = (0..n).flat_map(|_| policy.code(0)).collect();
+        let first_skill = vec![0.0; policy.skill_space().policy_outputs()];
+        let codes = (0..n).flat_map(|_| policy.code_of(&first_skill)).collect();
         Ok(Self {
             buffers,
             codes,
+            skill_obs: vec![0.0; n * policy.obs_dims()],
             inner_obs,
             inner_motion,
             ended: vec![false; n],
@@ -62,32 +69,33 @@ impl<E: VecEnv> SkillVecEnv<E> {
         &self.inner
     }
 
-    pub fn policy(&self) -> &TrainedPolicy {
+    pub fn policy(&self) -> &P {
         &self.policy
+    }
+
+    pub fn hold(&self) -> usize {
+        self.hold
     }
 
     /// Each env's skill code from its action: one_hot(round(k)) or z.
     fn set_codes(&mut self, actions: &[f32]) {
-        let w = self.policy.input.skill_width;
-        match self.policy.config.skills.prior {
-            SkillPrior::Discrete => {
-                let last = self.policy.skills() - 1;
-                for (code, &a) in self.codes.chunks_mut(w).zip(actions) {
-                    let k = if a.is_finite() {
-                        a.round().clamp(0.0, last as f32) as usize
-                    } else {
-                        0
-                    };
-                    code.fill(0.0);
-                    code[k] = 1.0;
-                }
-            }
-            SkillPrior::UnitSphere | SkillPrior::Gaussian => self.codes.copy_from_slice(actions),
+        let n = self.num_envs();
+        let (a, w) = (self.action_size(), self.codes.len() / n);
+        for (code, choice) in self.codes.chunks_mut(w).zip(actions.chunks(a)) {
+            code.copy_from_slice(&self.policy.code_of(choice));
+        }
+    }
+
+    /// The skill policy's observation: the first `obs_dims` values of each row of the inner o^p.
+    fn update_skill_obs(&mut self) {
+        let (d, inner) = (self.policy.obs_dims(), self.inner.policy_obs_size());
+        for (mine, row) in self.skill_obs.chunks_mut(d).zip(self.inner_obs.chunks(inner)) {
+            mine.copy_from_slice(&row[..d]);
         }
     }
 }
 
-impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
+impl<E: VecEnv, P: SkillPolicy> VecEnv for SkillVecEnv<E, P> {
     fn num_envs(&self) -> usize {
         self.inner.num_envs()
     }
@@ -102,18 +110,19 @@ impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
 
     /// One value (the skill index) for discrete skills, the dimension of z for continuous ones.
     fn action_size(&self) -> usize {
-        match self.policy.config.skills.prior {
-            SkillPrior::Discrete => 1,
-            SkillPrior::UnitSphere | SkillPrior::Gaussian => self.policy.input.skill_width,
+        match self.policy.skill_space() {
+            ActionSpace::Discrete(_) => 1,
+            ActionSpace::Continuous(d) => d,
         }
     }
 
     /// A choice among the N_k skills, or the vector z.
     fn action_space(&self) -> ActionSpace {
-        match self.policy.config.skills.prior {
-            SkillPrior::Discrete => ActionSpace::Discrete(self.policy.skills()),
-            SkillPrior::UnitSphere | SkillPrior::Gaussian => ActionSpace::Continuous(self.policy.input.skill_width),
-        }
+        self.policy.skill_space()
+    }
+
+    fn inner_steps(&self) -> u64 {
+        self.hold as u64 * self.inner.inner_steps()
     }
 
     fn reward_terms(&self) -> &[&'static str] {
@@ -145,7 +154,8 @@ impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
         }
         self.ended.fill(false);
         for _ in 0..self.hold {
-            let low = self.policy.act_with_codes(&self.inner_obs, &self.codes);
+            self.update_skill_obs();
+            let low = self.policy.act_with_codes(&self.skill_obs, &self.codes);
             let step = self.inner.step(&low)?;
             let b = &mut self.buffers;
             for i in 0..n {
@@ -166,11 +176,13 @@ impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
                         .copy_from_slice(&step.final_obs_motion[i * d_m..(i + 1) * d_m]);
                     b.final_planar_position[2 * i..2 * i + 2]
                         .copy_from_slice(&step.final_planar_position[2 * i..2 * i + 2]);
+                    b.final_heading[i] = step.final_heading[i];
                 }
             }
             self.inner_obs.copy_from_slice(&step.obs_policy);
             self.inner_motion.copy_from_slice(&step.obs_motion);
             b.planar_position.copy_from_slice(&step.planar_position);
+            b.heading.copy_from_slice(&step.heading);
         }
         let b = &mut self.buffers;
         b.obs_policy.copy_from_slice(&self.inner_obs);
@@ -179,6 +191,7 @@ impl<E: VecEnv> VecEnv for SkillVecEnv<E> {
             b.final_obs_policy[i * d_p..(i + 1) * d_p].copy_from_slice(&self.inner_obs[i * d_p..(i + 1) * d_p]);
             b.final_obs_motion[i * d_m..(i + 1) * d_m].copy_from_slice(&self.inner_motion[i * d_m..(i + 1) * d_m]);
             b.final_planar_position[2 * i..2 * i + 2].copy_from_slice(&b.planar_position[2 * i..2 * i + 2]);
+            b.final_heading[i] = b.heading[i];
         }
         Ok(&self.buffers)
     }

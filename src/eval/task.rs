@@ -1,0 +1,374 @@
+//! A task solved, measured: every env runs one whole episode under a controller (a trained flat
+//! or high-level policy acting with its mean, or the zero-shot skill library), and the task's
+//! own terms, summed step by step of the robot, give the success of each goal and the tracking
+//! error of each command.
+
+use std::fmt::Write as _;
+
+use super::config::EvalConfig;
+use super::locomotion::{sector, TRAVEL_SECTORS};
+use super::rollout::EvalError;
+use super::skills::EvaluatedSkills;
+use crate::envs::{ActionSpace, VecEnv};
+use crate::tasks::TaskKind;
+use crate::trained::{SkillPolicy, TrainedPolicy};
+
+/// What chooses each env's action from its observation.
+pub trait Controller {
+    /// One action per row of `obs` (`envs` × |o^p|) in `space`.
+    fn act(&mut self, obs: &[f32], envs: usize, space: ActionSpace) -> Vec<f32>;
+}
+
+/// A trained task policy, acting with its mean (a categorical one with its most likely choice).
+pub struct PolicyController(pub TrainedPolicy);
+
+impl Controller for PolicyController {
+    fn act(&mut self, obs: &[f32], envs: usize, space: ActionSpace) -> Vec<f32> {
+        let outputs = self.0.act(obs, &vec![0; envs]);
+        match space {
+            ActionSpace::Continuous(_) => outputs,
+            ActionSpace::Discrete(n) => outputs
+                .chunks(n)
+                .map(|logits| {
+                    let best = (0..n).max_by(|&a, &b| logits[a].total_cmp(&logits[b])).unwrap_or(0);
+                    best as f32
+                })
+                .collect(),
+        }
+    }
+}
+
+/// One skill of a library: how a consumer chooses it, and what it was measured to do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LibrarySkill {
+    pub skill: usize,
+    /// The action that picks it in the skill env: its index, or its z.
+    pub choice: Vec<f32>,
+    /// Its mean body-frame velocity (v_x, v_y, ω_z) over its evaluation rollout.
+    pub velocity: [f64; 3],
+}
+
+/// The zero-shot controller: for a command, the skill whose mean body-frame velocity is nearest;
+/// for a goal, the skill whose planar velocity goes fastest toward it (in the robot's frame).
+pub struct SkillLibrary {
+    pub skills: Vec<LibrarySkill>,
+    pub kind: TaskKind,
+    /// The task's observation: the last `task_obs` values of each row of o^p.
+    task_obs: usize,
+}
+
+impl SkillLibrary {
+    /// The skills of `policy` that stay up in its evaluation rollout (all of them if none does),
+    /// each with its measured velocity.
+    pub fn measure(policy: &TrainedPolicy, eval: &EvalConfig, kind: TaskKind) -> Result<Self, EvalError> {
+        let evaluated = EvaluatedSkills::new(policy, &policy.config.env, eval)?;
+        let all: Vec<LibrarySkill> = evaluated
+            .audits
+            .iter()
+            .enumerate()
+            .map(|(k, audit)| LibrarySkill {
+                skill: k,
+                choice: match policy.skill_space() {
+                    ActionSpace::Discrete(_) => vec![k as f32],
+                    ActionSpace::Continuous(_) => policy.code(k),
+                },
+                velocity: audit.body_velocity,
+            })
+            .collect();
+        let standing: Vec<LibrarySkill> = all
+            .iter()
+            .zip(&evaluated.trajectories)
+            .filter(|(_, t)| t.fell_at.is_none())
+            .map(|(s, _)| s.clone())
+            .collect();
+        Ok(Self::new(if standing.is_empty() { all } else { standing }, kind))
+    }
+
+    pub fn new(skills: Vec<LibrarySkill>, kind: TaskKind) -> Self {
+        let task_obs = match kind {
+            TaskKind::Velocity => 3,
+            TaskKind::Goal => 2,
+        };
+        Self { skills, kind, task_obs }
+    }
+
+    /// The skill for one task observation: a command (v_x, v_y, ω_z), or the goal's offset in
+    /// the robot's frame.
+    pub fn choose(&self, task: &[f32]) -> &LibrarySkill {
+        let score = |s: &LibrarySkill| -> f64 {
+            let v = s.velocity;
+            match self.kind {
+                TaskKind::Velocity => -(0..3).map(|i| (v[i] - task[i] as f64).powi(2)).sum::<f64>(),
+                TaskKind::Goal => {
+                    let (x, y) = (task[0] as f64, task[1] as f64);
+                    (v[0] * x + v[1] * y) / x.hypot(y).max(1e-9)
+                }
+            }
+        };
+        self.skills
+            .iter()
+            .max_by(|a, b| score(a).total_cmp(&score(b)))
+            .expect("a library has skills")
+    }
+}
+
+impl Controller for SkillLibrary {
+    fn act(&mut self, obs: &[f32], envs: usize, _space: ActionSpace) -> Vec<f32> {
+        let row = obs.len() / envs;
+        obs.chunks(row)
+            .flat_map(|o| self.choose(&o[row - self.task_obs..]).choice.clone())
+            .collect()
+    }
+}
+
+/// One episode of one env, as the task's terms measured it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TaskEpisode {
+    pub fell: bool,
+    /// Steps of the robot the episode lasted.
+    pub steps: f64,
+    /// Goal: whether it was reached, and the goal's direction in the robot's frame at the start (rad).
+    pub reached: bool,
+    pub goal_direction: f64,
+    /// Velocity: the summed planar speed error (m/s), yaw-rate error (rad/s) and steps within tolerance.
+    pub lin_vel_error: f64,
+    pub yaw_rate_error: f64,
+    pub within_tolerance: f64,
+}
+
+/// One command as it was tracked over one high-level step: for the per-command breakdown.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandSample {
+    pub command: [f64; 3],
+    pub lin_vel_error: f64,
+    pub steps: f64,
+}
+
+/// Every env of `env` for one whole episode under `controller`.
+pub fn run_task_episodes(
+    env: &mut dyn VecEnv,
+    controller: &mut dyn Controller,
+    kind: TaskKind,
+) -> Result<(Vec<TaskEpisode>, Vec<CommandSample>), EvalError> {
+    let terms = env.reward_terms().to_vec();
+    let column = |name: &str| {
+        terms.iter().position(|t| *t == name).ok_or_else(|| {
+            EvalError::Usage(format!(
+                "the task env has no `{name}` term (its terms: {})",
+                terms.join(", ")
+            ))
+        })
+    };
+    let steps_col = column("task_steps")?;
+    let (n, d, space) = (env.num_envs(), env.policy_obs_size(), env.action_space());
+    let task_obs = match kind {
+        TaskKind::Velocity => 3,
+        TaskKind::Goal => 2,
+    };
+    let mut obs = env.reset().obs_policy.clone();
+    let mut episodes = vec![TaskEpisode::default(); n];
+    for (episode, o) in episodes.iter_mut().zip(obs.chunks(d)) {
+        let g = &o[d - task_obs..];
+        episode.goal_direction = (g[1] as f64).atan2(g[0] as f64);
+    }
+    let mut samples = Vec::new();
+    let mut running = vec![true; n];
+    let columns = match kind {
+        TaskKind::Goal => vec![column("goal_reached")?],
+        TaskKind::Velocity => vec![
+            column("lin_vel_error")?,
+            column("yaw_rate_error")?,
+            column("within_tolerance")?,
+        ],
+    };
+    while running.iter().any(|&r| r) {
+        let actions = controller.act(&obs, n, space);
+        let step = env.step(&actions)?;
+        let width = terms.len();
+        for i in 0..n {
+            if !running[i] {
+                continue;
+            }
+            let row = &step.reward_terms[i * width..(i + 1) * width];
+            let e = &mut episodes[i];
+            e.steps += row[steps_col] as f64;
+            match kind {
+                TaskKind::Goal => e.reached |= row[columns[0]] > 0.0,
+                TaskKind::Velocity => {
+                    e.lin_vel_error += row[columns[0]] as f64;
+                    e.yaw_rate_error += row[columns[1]] as f64;
+                    e.within_tolerance += row[columns[2]] as f64;
+                    let c = &obs[(i + 1) * d - task_obs..(i + 1) * d];
+                    samples.push(CommandSample {
+                        command: [c[0] as f64, c[1] as f64, c[2] as f64],
+                        lin_vel_error: row[columns[0]] as f64,
+                        steps: row[steps_col] as f64,
+                    });
+                }
+            }
+            if step.done(i) {
+                e.fell = step.terminated[i];
+                running[i] = false;
+            }
+        }
+        obs.copy_from_slice(&step.obs_policy);
+    }
+    Ok((episodes, samples))
+}
+
+/// What a task's episodes add up to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskSummary {
+    pub kind: TaskKind,
+    pub episodes: usize,
+    pub fell: f64,
+    /// Goal: the share of episodes that reached it, and per direction of the goal at the start
+    /// (of `TRAVEL_SECTORS`, 0 = ahead, counter-clockwise): (episodes, reached).
+    pub success: f64,
+    pub by_direction: Vec<(usize, usize)>,
+    /// Velocity: the mean planar speed error per step (m/s), the mean yaw-rate error (rad/s),
+    /// the share of steps within tolerance, and the mean error per commanded v_x bin.
+    pub lin_vel_error: f64,
+    pub yaw_rate_error: f64,
+    pub within_tolerance: f64,
+    pub by_forward_command: Vec<(f64, f64, f64)>,
+}
+
+impl TaskSummary {
+    pub fn new(kind: TaskKind, episodes: &[TaskEpisode], samples: &[CommandSample]) -> Self {
+        let n = episodes.len().max(1) as f64;
+        let steps: f64 = episodes.iter().map(|e| e.steps).sum::<f64>().max(1.0);
+        let mut by_direction = vec![(0, 0); TRAVEL_SECTORS];
+        for e in episodes {
+            let s = sector(e.goal_direction.cos(), e.goal_direction.sin());
+            by_direction[s].0 += 1;
+            by_direction[s].1 += usize::from(e.reached);
+        }
+        Self {
+            kind,
+            episodes: episodes.len(),
+            fell: episodes.iter().filter(|e| e.fell).count() as f64 / n,
+            success: episodes.iter().filter(|e| e.reached).count() as f64 / n,
+            by_direction,
+            lin_vel_error: episodes.iter().map(|e| e.lin_vel_error).sum::<f64>() / steps,
+            yaw_rate_error: episodes.iter().map(|e| e.yaw_rate_error).sum::<f64>() / steps,
+            within_tolerance: episodes.iter().map(|e| e.within_tolerance).sum::<f64>() / steps,
+            by_forward_command: forward_bins(samples),
+        }
+    }
+
+    /// A markdown summary, headed by `title`.
+    pub fn markdown(&self, title: &str) -> String {
+        let mut out = format!(
+            "# {title}\n\n{} episodes of one env each; {:.1} % fell.\n\n",
+            self.episodes,
+            100.0 * self.fell
+        );
+        match self.kind {
+            TaskKind::Goal => {
+                let _ = writeln!(out, "Goals reached: **{:.1} %**\n", 100.0 * self.success);
+                out.push_str("| goal direction at the start (robot frame) | episodes | reached |\n|---|---:|---:|\n");
+                for (s, (count, reached)) in self.by_direction.iter().enumerate() {
+                    let degrees = s as f64 * 360.0 / TRAVEL_SECTORS as f64;
+                    let _ = writeln!(out, "| {degrees:.0}° | {count} | {reached} |");
+                }
+            }
+            TaskKind::Velocity => {
+                let _ = writeln!(
+                    out,
+                    "Mean planar speed error **{:.3} m/s**, yaw-rate error {:.3} rad/s; within tolerance {:.1} % of the time.\n",
+                    self.lin_vel_error,
+                    self.yaw_rate_error,
+                    100.0 * self.within_tolerance
+                );
+                out.push_str("| commanded v_x (m/s) | steps | mean planar speed error (m/s) |\n|---|---:|---:|\n");
+                for (center, steps, error) in &self.by_forward_command {
+                    let _ = writeln!(out, "| {center:+.2} | {steps:.0} | {error:.3} |");
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The mean planar speed error per bin of commanded v_x (5 bins over the commands seen):
+/// (bin centre, steps, error).
+fn forward_bins(samples: &[CommandSample]) -> Vec<(f64, f64, f64)> {
+    const BINS: usize = 5;
+    if samples.is_empty() {
+        return Vec::new();
+    }
+    let lo = samples.iter().map(|s| s.command[0]).fold(f64::INFINITY, f64::min);
+    let hi = samples.iter().map(|s| s.command[0]).fold(f64::NEG_INFINITY, f64::max);
+    let width = ((hi - lo) / BINS as f64).max(1e-9);
+    let mut bins = vec![(0.0, 0.0); BINS];
+    for s in samples {
+        let b = (((s.command[0] - lo) / width) as usize).min(BINS - 1);
+        bins[b].0 += s.steps;
+        bins[b].1 += s.lin_vel_error;
+    }
+    bins.iter()
+        .enumerate()
+        .filter(|(_, (steps, _))| *steps > 0.0)
+        .map(|(b, (steps, error))| (lo + (b as f64 + 0.5) * width, *steps, error / steps))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    fn skill(k: usize, velocity: [f64; 3]) -> LibrarySkill {
+        LibrarySkill {
+            skill: k,
+            choice: vec![k as f32],
+            velocity,
+        }
+    }
+
+    #[test]
+    fn the_library_picks_the_nearest_velocity_and_the_skill_heading_for_the_goal() {
+        let skills = vec![
+            skill(0, [1.0, 0.0, 0.0]),
+            skill(1, [-0.8, 0.0, 0.0]),
+            skill(2, [0.0, 0.5, 0.8]),
+        ];
+        let velocity = SkillLibrary::new(skills.clone(), TaskKind::Velocity);
+        assert_eq!(velocity.choose(&[0.7, 0.1, 0.0]).skill, 0);
+        assert_eq!(velocity.choose(&[0.0, 0.3, 1.0]).skill, 2);
+        let mut goal = SkillLibrary::new(skills, TaskKind::Goal);
+        assert_eq!(goal.choose(&[-2.0, 0.2]).skill, 1, "behind: the backward skill");
+        assert_eq!(goal.choose(&[0.1, 3.0]).skill, 2, "to the left");
+        // Two envs' rows, the goal in each row's last two values.
+        let obs = [9.0, 2.0, 0.0, 9.0, 0.0, 1.0];
+        assert_eq!(goal.act(&obs, 2, ActionSpace::Discrete(3)), vec![0.0, 2.0]);
+    }
+
+    #[test]
+    fn summaries_count_steps_of_the_robot_and_goals_by_direction() {
+        let episodes = [
+            TaskEpisode {
+                steps: 100.0,
+                reached: true,
+                goal_direction: 0.1,
+                lin_vel_error: 10.0,
+                within_tolerance: 50.0,
+                ..Default::default()
+            },
+            TaskEpisode {
+                steps: 300.0,
+                fell: true,
+                goal_direction: TAU / 2.0,
+                lin_vel_error: 50.0,
+                within_tolerance: 50.0,
+                ..Default::default()
+            },
+        ];
+        let s = TaskSummary::new(TaskKind::Goal, &episodes, &[]);
+        assert_eq!((s.success, s.fell), (0.5, 0.5));
+        assert_eq!((s.by_direction[0], s.by_direction[4]), ((1, 1), (1, 0)));
+        assert!((s.lin_vel_error - 0.15).abs() < 1e-12 && (s.within_tolerance - 0.25).abs() < 1e-12);
+        assert!(s.markdown("t").contains("50.0 %"));
+    }
+}

@@ -1,0 +1,240 @@
+//! Skills put to use: a high-level PPO policy over hand-made point-mass skills learns to reach
+//! goals (against a random choice of the same skills); on the A1 the flat, hierarchical and
+//! library ways of solving a task train, resume exactly and are measured over whole episodes.
+
+mod common;
+
+use modskill::algo::{train_resumably, RunDir};
+use modskill::config::Config;
+use modskill::envs::{ActionSpace, PointMassConfig, PointMassVecEnv, VecEnv};
+use modskill::eval::{run_task_episodes, Controller, PolicyController, TaskSummary};
+use modskill::task_training::{evaluate_task, task_policy_config, task_trainer, train_task};
+use modskill::tasks::{GoalTask, GoalTaskConfig, Task, TaskKind, TaskMethod, TaskVecEnv};
+use modskill::trained::{discrete_choice, SkillPolicy, SkillVecEnv, TrainedPolicy};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Eight hand-made point-mass skills: full force in direction 2πk/8.
+struct Compass;
+
+const DIRECTIONS: usize = 8;
+
+impl SkillPolicy for Compass {
+    fn obs_dims(&self) -> usize {
+        4
+    }
+    fn skill_space(&self) -> ActionSpace {
+        ActionSpace::Discrete(DIRECTIONS)
+    }
+    fn code_of(&self, choice: &[f32]) -> Vec<f32> {
+        let k = discrete_choice(choice[0], DIRECTIONS);
+        (0..DIRECTIONS).map(|j| f32::from(j == k)).collect()
+    }
+    fn act_with_codes(&self, _obs: &[f32], codes: &[f32]) -> Vec<f32> {
+        codes
+            .chunks(DIRECTIONS)
+            .flat_map(|code| {
+                let k = code.iter().position(|&c| c == 1.0).unwrap();
+                let angle = std::f32::consts::TAU * k as f32 / DIRECTIONS as f32;
+                [angle.cos(), angle.sin()]
+            })
+            .collect()
+    }
+}
+
+fn goals() -> GoalTaskConfig {
+    GoalTaskConfig {
+        radius: 1.5,
+        min_distance: 0.6,
+        success_radius: 0.25,
+        ..Default::default()
+    }
+}
+
+/// The point mass with a goal, driven by the compass skills each held 2 steps (0.2 s).
+fn compass_env(envs: usize, seed: u64) -> SkillVecEnv<TaskVecEnv<PointMassVecEnv, GoalTask>, Compass> {
+    let point_mass = PointMassConfig {
+        num_envs: envs,
+        ..Default::default()
+    };
+    let inner = PointMassVecEnv::new(&point_mass, seed).unwrap();
+    let task = TaskVecEnv::new(inner, GoalTask::new(&goals()), seed).unwrap();
+    SkillVecEnv::new(task, Compass, 2).unwrap()
+}
+
+struct RandomChoice(rand_chacha::ChaCha8Rng);
+
+impl Controller for RandomChoice {
+    fn act(&mut self, _obs: &[f32], envs: usize, _space: ActionSpace) -> Vec<f32> {
+        use rand::Rng;
+        (0..envs).map(|_| self.0.random_range(0..DIRECTIONS) as f32).collect()
+    }
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("modskill-task-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn a_high_level_policy_over_hand_made_skills_reaches_goals() {
+    let mut config = Config {
+        seed: 4,
+        ..Config::default()
+    };
+    config.train.steps_per_env = 25;
+    config.train.iterations = 60;
+    config.policy.actor_hidden = vec![64, 64];
+    config.policy.critic_hidden = vec![64, 64];
+    config.skills.clip_total_at_zero = false;
+    config.task.goal = goals();
+    let config = task_policy_config(&config);
+    let env = compass_env(32, config.seed);
+    assert_eq!(env.action_space(), ActionSpace::Discrete(DIRECTIONS));
+    assert_eq!(env.inner_steps(), 2);
+    let weights = GoalTask::new(&goals()).weights(0.1, false);
+    let mut trainer = modskill::algo::Trainer::new(&config, env, weights).unwrap();
+    let dir = fresh_dir("compass");
+    train_resumably(&mut trainer, &RunDir::new(&dir), &AtomicBool::new(false), |_| {}).unwrap();
+    let log = std::fs::read_to_string(RunDir::new(&dir).log()).unwrap();
+    let last = log.lines().last().unwrap().split(',').collect::<Vec<_>>();
+    assert_eq!(
+        last[1],
+        (60 * 25 * 32 * 2).to_string(),
+        "env steps count the held steps"
+    );
+
+    let measure = |controller: &mut dyn Controller| -> TaskSummary {
+        let mut env = compass_env(64, 11);
+        let (episodes, samples) = run_task_episodes(&mut env, controller, TaskKind::Goal).unwrap();
+        assert_eq!(episodes.len(), 64);
+        assert!(
+            episodes.iter().all(|e| e.steps == 50.0),
+            "whole episodes of the point mass"
+        );
+        TaskSummary::new(TaskKind::Goal, &episodes, &samples)
+    };
+    let policy = TrainedPolicy::load_for(&dir, DIRECTIONS).unwrap();
+    let trained = measure(&mut PolicyController(policy));
+    use rand::SeedableRng;
+    let random = measure(&mut RandomChoice(rand_chacha::ChaCha8Rng::seed_from_u64(1)));
+    eprintln!("reached: trained {:.3}, random {:.3}", trained.success, random.success);
+    assert!(
+        trained.success > 0.8 && trained.success > random.success + 0.3,
+        "reached: trained {:.2}, random {:.2}",
+        trained.success,
+        random.success
+    );
+}
+
+fn smoke_task(method: TaskMethod, kind: TaskKind, skills: Option<&Path>) -> Config {
+    let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
+    let mut config = Config::from_file(&smoke).unwrap();
+    config.train.iterations = 3;
+    config.task.method = method;
+    config.task.kind = kind;
+    config.task.skills = skills.map(Path::to_path_buf);
+    config.task.hold_steps = 3;
+    config.skills.clip_total_at_zero = false;
+    config
+}
+
+/// The log of a run without its clocks.
+fn deterministic_log(dir: &Path) -> Vec<String> {
+    let log = std::fs::read_to_string(RunDir::new(dir).log()).unwrap();
+    let mut lines = log.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines
+        .map(|row| {
+            row.split(',')
+                .zip(&header)
+                .filter(|(_, name)| !name.contains("time") && !name.contains("per_s"))
+                .map(|(v, _)| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
+    let skills = common::smoke_policy_run("task-skills", modskill::models::PolicyArch::Mlp);
+    for (method, kind) in [
+        (TaskMethod::Hierarchical, TaskKind::Goal),
+        (TaskMethod::Flat, TaskKind::Velocity),
+    ] {
+        let config = smoke_task(method, kind, Some(&skills));
+        let whole = fresh_dir(&format!("{method:?}-whole"));
+        train_task(&config, &whole, &AtomicBool::new(false), "whole").unwrap();
+        // Interrupted after its first iteration, then resumed.
+        let parts = fresh_dir(&format!("{method:?}-parts"));
+        let stop = AtomicBool::new(false);
+        let mut trainer = task_trainer(&config).unwrap();
+        train_resumably(&mut trainer, &RunDir::new(&parts), &stop, |_| {
+            stop.store(true, Ordering::SeqCst)
+        })
+        .unwrap();
+        train_task(&config, &parts, &AtomicBool::new(false), "resumed").unwrap();
+        assert_eq!(deterministic_log(&whole), deterministic_log(&parts), "{method:?}");
+
+        let summary = evaluate_task(
+            &Config::from_file(&RunDir::new(&whole).config()).unwrap(),
+            Some(&whole),
+            4,
+        )
+        .unwrap();
+        assert_eq!(summary.episodes, 4);
+        match kind {
+            TaskKind::Goal => assert!((0.0..=1.0).contains(&summary.success)),
+            TaskKind::Velocity => assert!(summary.lin_vel_error > 0.0 && summary.lin_vel_error.is_finite()),
+        }
+    }
+    // Env steps count the robot's steps: a hierarchical iteration is hold × steps_per_env × envs.
+    let hierarchical = std::env::temp_dir().join(format!("modskill-task-Hierarchical-whole-{}", std::process::id()));
+    let log = std::fs::read_to_string(RunDir::new(&hierarchical).log()).unwrap();
+    let first = log.lines().nth(1).unwrap().split(',').nth(1).unwrap().to_string();
+    assert_eq!(first, (3 * 8 * 8).to_string());
+
+    // The zero-shot library: nothing to train, measured directly.
+    let library = smoke_task(TaskMethod::Library, TaskKind::Velocity, Some(&skills));
+    let err = task_trainer(&library).err().unwrap().to_string();
+    assert!(err.contains("library") && err.contains("nothing to train"), "{err}");
+    let summary = evaluate_task(&library, None, 3).unwrap();
+    assert_eq!(summary.episodes, 3);
+    assert!(summary.within_tolerance >= 0.0 && summary.lin_vel_error.is_finite());
+
+    // Untrained skills, the control, are the run's architecture at its initialization.
+    let mut untrained = smoke_task(TaskMethod::Hierarchical, TaskKind::Goal, Some(&skills));
+    untrained.task.skills_from = modskill::tasks::SkillsFrom::Untrained;
+    assert!(task_trainer(&untrained).is_ok());
+}
+
+#[test]
+fn task_configs_name_what_is_wrong() {
+    let no_skills = smoke_task(TaskMethod::Hierarchical, TaskKind::Goal, None);
+    let err = no_skills.validate().err().unwrap().to_string();
+    assert!(err.contains("task.skills"), "{err}");
+    let missing = smoke_task(
+        TaskMethod::Hierarchical,
+        TaskKind::Goal,
+        Some(Path::new("/nonexistent/run")),
+    );
+    let err = task_trainer(&missing).err().unwrap().to_string();
+    assert!(err.contains("task.skills") && err.contains("/nonexistent/run"), "{err}");
+    let mut hold = smoke_task(TaskMethod::Flat, TaskKind::Goal, None);
+    hold.task.hold_steps = 0;
+    assert!(hold.validate().err().unwrap().to_string().contains("task.hold_steps"));
+    let text = "[task]\nkind = \"goal\"\n[task.goal]\nradius = 0.5\nmin_distance = 1.0\n";
+    let err = Config::from_toml(text, Path::new("bad.toml"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("task.goal.radius"), "{err}");
+    let text = "[task]\nkind = \"dance\"\n";
+    let err = Config::from_toml(text, Path::new("bad.toml"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("dance") && err.contains("bad.toml"), "{err}");
+}
