@@ -15,6 +15,7 @@ use modskill::eval::{
 use modskill::experiments::{compare_into, evaluate_run, report, train_cells, with_settle, Ablation, AblationPlan};
 use modskill::models::{params_markdown, ActorCriticConfig, PolicyArch, Precision};
 use modskill::robot_training::{default_run_dir, train_robot};
+use modskill::tasks::TaskKind;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -175,6 +176,10 @@ enum Command {
         #[command(subcommand)]
         what: TaskCommand,
     },
+    /// The downstream study of a task: flat PPO, a high-level policy over each skill source
+    /// (SD1, MD, METRA, untrained), each source's zero-shot library, at the same env steps;
+    /// trains what is missing, measures, writes results/downstream/<task>/.
+    Downstream(DownstreamArgs),
     /// Prints facts about the project's pieces.
     Info {
         #[command(subcommand)]
@@ -218,6 +223,29 @@ enum TaskCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+#[derive(clap::Args)]
+struct DownstreamArgs {
+    #[arg(value_enum)]
+    task: TaskKind,
+    /// The task config: the flat cell's settings (each cell sets its method and skills).
+    #[arg(long, default_value = "configs/task-quick.toml")]
+    config: PathBuf,
+    #[arg(long, default_value_t = 3)]
+    seeds: usize,
+    /// Only this way (flat, hierarchical-<source>, library-<source>).
+    #[arg(long)]
+    only: Option<String>,
+    /// With --only: only this seed index.
+    #[arg(long, requires = "only")]
+    seed: Option<usize>,
+    /// Skip training: measure and report the cells that exist.
+    #[arg(long)]
+    report: bool,
+    /// Where the skill runs are and the study goes.
+    #[arg(long, default_value = "results")]
+    results: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -394,6 +422,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Task { what } => task(what),
+        Command::Downstream(args) => downstream(args),
         Command::Info {
             what: InfoWhat::Models { skills, robot },
         } => info_models(skills, &robot),
@@ -476,6 +505,40 @@ fn train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+fn downstream(args: DownstreamArgs) -> Result<()> {
+    use modskill::experiments::{select_ways, DownstreamPlan};
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let plan = DownstreamPlan {
+        base: Config::from_file(&args.config)?,
+        kind: args.task,
+        results: args.results,
+        seeds: args.seeds,
+    };
+    let ways = select_ways(args.only.as_deref()).map_err(anyhow::Error::msg)?;
+    if !args.report {
+        let seeds: Vec<usize> = match args.seed {
+            Some(s) if s >= args.seeds => bail!("--seed {s} is not below --seeds {}", args.seeds),
+            Some(s) => vec![s],
+            None => (0..args.seeds).collect(),
+        };
+        let stop = stop_on_signal()?;
+        plan.train(&ways, &seeds, &stop)?;
+        if stop.load(Ordering::SeqCst) {
+            println!("interrupted: rerun the same command to resume");
+            std::process::exit(EXIT_INTERRUPTED);
+        }
+        if args.only.is_some() {
+            return Ok(());
+        }
+    }
+    let text = plan.report(&ways)?;
+    print!("{text}");
+    println!("written {}", plan.dir().display());
+    Ok(())
+}
+
 fn task(what: TaskCommand) -> Result<()> {
     use modskill::task_training::{default_task_dir, evaluate_task, train_task};
     match what {
@@ -526,7 +589,8 @@ fn task(what: TaskCommand) -> Result<()> {
                 Some(dir) => Config::from_file(&RunDir::new(dir).config())?,
                 None => env.load()?,
             };
-            let summary = evaluate_task(&config, run.as_deref(), episodes)?;
+            let policy = run.as_ref().map(|dir| RunDir::new(dir).policy());
+            let summary = evaluate_task(&config, policy.as_deref(), episodes)?;
             let title = match &run {
                 Some(dir) => format!("{:?} task, {}", config.task.kind, dir.display()),
                 None => format!(

@@ -147,12 +147,12 @@ pub fn train_task(config: &Config, dir: &Path, stop: &AtomicBool, label: &str) -
     Ok(())
 }
 
-/// A task measured over `episodes` whole episodes (one env each): the trained task policy of
-/// `run` (its config.toml and policy.bin), or, with `task.method = "library"`, the skill library
-/// of `config`'s skills.
+/// A task measured over `episodes` whole episodes (one env each): the trained task policy in the
+/// file `policy` (a run's policy.bin or one of its snapshots), or, with `task.method =
+/// "library"`, the skill library of `config`'s skills.
 pub fn evaluate_task(
     config: &Config,
-    run: Option<&Path>,
+    policy: Option<&Path>,
     episodes: usize,
 ) -> Result<crate::eval::TaskSummary, RobotTrainError> {
     use crate::eval::{run_task_episodes, Controller, PolicyController, SkillLibrary, TaskSummary};
@@ -172,15 +172,15 @@ pub fn evaluate_task(
     };
     drop(skills);
     let (mut env, _) = task_env(&config, &env_config)?;
-    let mut controller: Box<dyn Controller> = match (library, run) {
+    let mut controller: Box<dyn Controller> = match (library, policy) {
         (Some(library), _) => Box::new(library),
-        (None, Some(dir)) => Box::new(PolicyController(
-            TrainedPolicy::load_for(dir, env.action_space().policy_outputs())
+        (None, Some(file)) => Box::new(PolicyController(
+            TrainedPolicy::from_snapshot_for(file, env.action_space().policy_outputs())
                 .map_err(|e| RobotTrainError::Other(e.to_string()))?,
         )),
         (None, None) => {
             return Err(RobotTrainError::Other(format!(
-                "a {:?} task is measured from its trained run: give its folder",
+                "a {:?} task is measured by its trained policy: give its file",
                 config.task.method
             )))
         }

@@ -178,12 +178,8 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
         train_task(&config, &parts, &AtomicBool::new(false), "resumed").unwrap();
         assert_eq!(deterministic_log(&whole), deterministic_log(&parts), "{method:?}");
 
-        let summary = evaluate_task(
-            &Config::from_file(&RunDir::new(&whole).config()).unwrap(),
-            Some(&whole),
-            4,
-        )
-        .unwrap();
+        let run = RunDir::new(&whole);
+        let summary = evaluate_task(&Config::from_file(&run.config()).unwrap(), Some(&run.policy()), 4).unwrap();
         assert_eq!(summary.episodes, 4);
         match kind {
             TaskKind::Goal => assert!((0.0..=1.0).contains(&summary.success)),
@@ -237,4 +233,45 @@ fn task_configs_name_what_is_wrong() {
         .unwrap()
         .to_string();
     assert!(err.contains("dance") && err.contains("bad.toml"), "{err}");
+}
+
+#[test]
+fn the_downstream_study_trains_measures_and_reports_each_way() {
+    use modskill::experiments::{select_ways, DownstreamPlan};
+    let results = fresh_dir("downstream");
+    let skills = common::smoke_policy_run("downstream-skills", modskill::models::PolicyArch::Mlp);
+    let sd1 = results.join("discriminator/runs/sd1-seed1");
+    std::fs::create_dir_all(&sd1).unwrap();
+    std::fs::copy(RunDir::new(&skills).policy(), RunDir::new(&sd1).policy()).unwrap();
+    let mut base = smoke_task(TaskMethod::Flat, TaskKind::Goal, None);
+    base.env.episode_length_s = 1.0;
+    base.task.eval_episodes = 2;
+    let plan = DownstreamPlan {
+        base,
+        kind: TaskKind::Goal,
+        results: results.clone(),
+        seeds: 1,
+    };
+    let ways: Vec<_> = ["flat", "hierarchical-sd1", "hierarchical-untrained", "library-sd1"]
+        .iter()
+        .map(|w| select_ways(Some(w)).unwrap()[0])
+        .collect();
+    let hierarchical = plan.configure(&ways[1], 0);
+    assert_eq!(
+        (hierarchical.env.num_envs, hierarchical.train.iterations),
+        (2, 4),
+        "a quarter of the envs, 3 × 8 / (2 × 3) iterations: the same robot steps, rounded down"
+    );
+    plan.train(&ways, &[0], &AtomicBool::new(false)).unwrap();
+    let text = plan.report(&ways).unwrap();
+    for way in ["flat", "hierarchical-sd1", "hierarchical-untrained", "library-sd1"] {
+        assert!(text.contains(&format!("| {way} |")), "{text}");
+    }
+    assert!(plan.dir().join("curves.png").exists() && plan.dir().join("summary.md").exists());
+    let curve = std::fs::read_to_string(plan.run_dir(&ways[1], 0).join("measure.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 1 + 5, "snapshots at iterations 0 … 4:\n{curve}");
+    assert!(select_ways(Some("hierarchical-dance"))
+        .err()
+        .unwrap()
+        .contains("hierarchical-md"));
 }

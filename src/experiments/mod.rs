@@ -5,11 +5,13 @@
 mod ablation;
 mod compare;
 mod coverage_curves;
+mod downstream;
 mod evaluate;
 mod objectives;
 mod variants;
 
 pub use ablation::{report, train_cells, Ablation, AblationPlan};
 pub use compare::{compare_into, compare_runs, plot_reward_curves, reward_balance, ComparedRuns, RewardBalance};
+pub use downstream::{headline, kind_name, select_ways, DownstreamPlan, SkillSource, Way, SKILL_SOURCES};
 pub use evaluate::{coverage_text, evaluate_run, evaluation_folder, transfer, with_settle, write_transfer};
 pub use variants::variant_of;

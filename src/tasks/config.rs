@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use crate::validate::{check, ConfigError};
 
 /// `[task] kind`: what the robot is asked to do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum TaskKind {
     /// Track a body-frame velocity command (v_x, v_y, ω_z), redrawn every `velocity.resample_s`.
@@ -51,6 +51,8 @@ pub struct TaskConfig {
     pub skills_from: SkillsFrom,
     /// Policy steps each chosen skill is held (10 at 50 Hz: 0.2 s, a 5 Hz high level).
     pub hold_steps: usize,
+    /// Whole episodes (one env each) a measurement of the task runs.
+    pub eval_episodes: usize,
     pub velocity: VelocityTaskConfig,
     pub goal: GoalTaskConfig,
 }
@@ -63,6 +65,7 @@ impl Default for TaskConfig {
             skills: None,
             skills_from: SkillsFrom::Trained,
             hold_steps: 10,
+            eval_episodes: 64,
             velocity: VelocityTaskConfig::default(),
             goal: GoalTaskConfig::default(),
         }
@@ -145,6 +148,7 @@ fn check_range(range: [f64; 2], field: &str) -> Result<(), ConfigError> {
 impl TaskConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check(self.hold_steps >= 1, "task.hold_steps", "must be at least 1")?;
+        check(self.eval_episodes >= 1, "task.eval_episodes", "must be at least 1")?;
         if self.method != TaskMethod::Flat {
             check(
                 self.skills.is_some(),

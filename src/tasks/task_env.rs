@@ -15,6 +15,7 @@ pub struct TaskVecEnv<E: VecEnv, T: Task> {
     /// Each env's pose after the last step (and any reset): where the next step starts.
     poses: Vec<Pose>,
     rngs: Vec<ChaCha8Rng>,
+    seed: u64,
     terms: Vec<&'static str>,
     buffers: StepBuffers,
 }
@@ -30,13 +31,7 @@ impl<E: VecEnv, T: Task> TaskVecEnv<E, T> {
             .chain(task.reward_terms())
             .copied()
             .collect();
-        let rngs = (0..n as u64)
-            .map(|i| {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7a5c_0000_0000_0000);
-                rng.set_stream(i);
-                rng
-            })
-            .collect();
+        let rngs = task_rngs(seed, n);
         let buffers = StepBuffers::new(
             n,
             inner.policy_obs_size() + task.obs_size(),
@@ -50,6 +45,7 @@ impl<E: VecEnv, T: Task> TaskVecEnv<E, T> {
             states: Vec::with_capacity(n),
             poses: vec![Pose::default(); n],
             rngs,
+            seed,
             terms,
             buffers,
             task,
@@ -142,6 +138,17 @@ impl<E: VecEnv, T: Task> TaskVecEnv<E, T> {
     }
 }
 
+/// One stream per env, apart from the inner env's.
+fn task_rngs(seed: u64, envs: usize) -> Vec<ChaCha8Rng> {
+    (0..envs as u64)
+        .map(|i| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7a5c_0000_0000_0000);
+            rng.set_stream(i);
+            rng
+        })
+        .collect()
+}
+
 impl<E: VecEnv, T: Task> VecEnv for TaskVecEnv<E, T> {
     fn num_envs(&self) -> usize {
         self.inner.num_envs()
@@ -175,8 +182,12 @@ impl<E: VecEnv, T: Task> VecEnv for TaskVecEnv<E, T> {
         self.inner.inner_steps()
     }
 
+    /// Every env starts over, the task's draws too: the same seed gives the same goals and
+    /// commands however often the env was reset before (so every way of solving a task is
+    /// measured on the same ones).
     fn reset(&mut self) -> &StepBuffers {
         let first = self.inner.reset().clone();
+        self.rngs = task_rngs(self.seed, self.num_envs());
         self.begin_all(&first);
         &self.buffers
     }

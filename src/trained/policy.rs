@@ -48,8 +48,12 @@ impl TrainedPolicy {
     /// The policy of the run in `dir` whose actions are `outputs` values wide (a task policy's:
     /// a high-level one chooses among skills, a flat one drives the joints).
     pub fn load_for(dir: &Path, outputs: usize) -> Result<Self, TrainedPolicyError> {
-        let path = Self::policy_file(dir)?;
-        Self::from_policy_snapshot(PolicySnapshot::load(&path)?, &path, Some(outputs))
+        Self::from_snapshot_for(&Self::policy_file(dir)?, outputs)
+    }
+
+    /// The policy saved in the snapshot file `path`, its actions `outputs` values wide.
+    pub fn from_snapshot_for(path: &Path, outputs: usize) -> Result<Self, TrainedPolicyError> {
+        Self::from_policy_snapshot(PolicySnapshot::load(path)?, path, Some(outputs))
     }
 
     fn policy_file(dir: &Path) -> Result<PathBuf, TrainedPolicyError> {
