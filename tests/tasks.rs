@@ -267,7 +267,9 @@ fn the_downstream_study_trains_measures_and_reports_each_way() {
     for way in ["flat", "hierarchical-sd1", "hierarchical-untrained", "library-sd1"] {
         assert!(text.contains(&format!("| {way} |")), "{text}");
     }
-    assert!(plan.dir().join("curves.png").exists() && plan.dir().join("summary.md").exists());
+    for figure in ["curves.png", "paths.png", "summary.md"] {
+        assert!(plan.dir().join(figure).exists(), "{figure}");
+    }
     let curve = std::fs::read_to_string(plan.run_dir(&ways[1], 0).join("measure.csv")).unwrap();
     assert_eq!(curve.lines().count(), 1 + 5, "snapshots at iterations 0 … 4:\n{curve}");
     assert!(select_ways(Some("hierarchical-dance"))

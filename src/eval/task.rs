@@ -10,7 +10,7 @@ use super::locomotion::{sector, TRAVEL_SECTORS};
 use super::rollout::EvalError;
 use super::skills::EvaluatedSkills;
 use crate::envs::{ActionSpace, VecEnv};
-use crate::tasks::TaskKind;
+use crate::tasks::{into_heading_frame, TaskKind};
 use crate::trained::{SkillPolicy, TrainedPolicy};
 
 /// What chooses each env's action from its observation.
@@ -130,6 +130,10 @@ pub struct TaskEpisode {
     /// Goal: whether it was reached, and the goal's direction in the robot's frame at the start (rad).
     pub reached: bool,
     pub goal_direction: f64,
+    /// The trunk's planar path from the start (world frame, one point per step of the
+    /// controller), and the goal relative to the start.
+    pub path: Vec<[f64; 2]>,
+    pub goal: [f64; 2],
     /// Velocity: the summed planar speed error (m/s), yaw-rate error (rad/s) and steps within tolerance.
     pub lin_vel_error: f64,
     pub yaw_rate_error: f64,
@@ -165,11 +169,23 @@ pub fn run_task_episodes(
         TaskKind::Velocity => 3,
         TaskKind::Goal => 2,
     };
-    let mut obs = env.reset().obs_policy.clone();
+    let first = env.reset();
+    let mut obs = first.obs_policy.clone();
     let mut episodes = vec![TaskEpisode::default(); n];
-    for (episode, o) in episodes.iter_mut().zip(obs.chunks(d)) {
+    let mut starts = vec![[0.0; 2]; n];
+    for (i, (episode, o)) in episodes.iter_mut().zip(obs.chunks(d)).enumerate() {
         let g = &o[d - task_obs..];
         episode.goal_direction = (g[1] as f64).atan2(g[0] as f64);
+        starts[i] = [
+            first.planar_position[2 * i] as f64,
+            first.planar_position[2 * i + 1] as f64,
+        ];
+        episode.path.push([0.0; 2]);
+        if kind == TaskKind::Goal {
+            // The goal is given in the robot's frame: back into the world's.
+            let world = into_heading_frame([g[0] as f64, g[1] as f64], -first.heading[i] as f64);
+            episode.goal = world;
+        }
     }
     let mut samples = Vec::new();
     let mut running = vec![true; n];
@@ -206,6 +222,8 @@ pub fn run_task_episodes(
                     });
                 }
             }
+            let p = &step.final_planar_position[2 * i..2 * i + 2];
+            e.path.push([p[0] as f64 - starts[i][0], p[1] as f64 - starts[i][1]]);
             if step.done(i) {
                 e.fell = step.terminated[i];
                 running[i] = false;
@@ -232,6 +250,8 @@ pub struct TaskSummary {
     pub yaw_rate_error: f64,
     pub within_tolerance: f64,
     pub by_forward_command: Vec<(f64, f64, f64)>,
+    /// The episodes themselves.
+    pub measured: Vec<TaskEpisode>,
 }
 
 impl TaskSummary {
@@ -254,6 +274,7 @@ impl TaskSummary {
             yaw_rate_error: episodes.iter().map(|e| e.yaw_rate_error).sum::<f64>() / steps,
             within_tolerance: episodes.iter().map(|e| e.within_tolerance).sum::<f64>() / steps,
             by_forward_command: forward_bins(samples),
+            measured: episodes.to_vec(),
         }
     }
 

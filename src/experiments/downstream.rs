@@ -11,7 +11,7 @@ use std::sync::atomic::AtomicBool;
 use crate::algo::RunDir;
 use crate::config::Config;
 use crate::eval::{SeedStats, TaskSummary, TRAVEL_SECTORS};
-use crate::publish::{plot_panels, Curve, Panel};
+use crate::publish::{plot_episode_paths, plot_panels, Curve, EpisodePath, Panel, PathPanel};
 use crate::robot_training::RobotTrainError;
 use crate::task_training::{evaluate_task, train_task};
 use crate::tasks::{SkillsFrom, TaskKind, TaskMethod};
@@ -225,6 +225,9 @@ impl DownstreamPlan {
         std::fs::create_dir_all(self.dir()).map_err(|e| RobotTrainError::Other(e.to_string()))?;
         std::fs::write(self.dir().join("summary.md"), &text).map_err(|e| RobotTrainError::Other(e.to_string()))?;
         self.plot(&measured).map_err(RobotTrainError::Other)?;
+        if self.kind == TaskKind::Goal {
+            self.plot_paths(&measured).map_err(RobotTrainError::Other)?;
+        }
         Ok(text)
     }
 
@@ -371,6 +374,40 @@ impl DownstreamPlan {
             curves,
         };
         plot_panels(&self.dir().join("curves"), &[panel], (900, 560))
+    }
+}
+
+impl DownstreamPlan {
+    /// Each way's episodes of its first seed seen from above (paths.png): where its repertoire
+    /// goes and which goals it misses.
+    fn plot_paths(&self, measured: &[(Way, Vec<CellMeasure>)]) -> Result<(), String> {
+        const SHOWN: usize = 24;
+        let panels: Vec<PathPanel> = measured
+            .iter()
+            .map(|(way, cells)| PathPanel {
+                label: format!("{} (seed {})", way.name(), self.base.seed),
+                episodes: cells[0]
+                    .summary
+                    .measured
+                    .iter()
+                    .take(SHOWN)
+                    .map(|e| EpisodePath {
+                        path: e.path.iter().map(|p| (p[0], p[1])).collect(),
+                        goal: (e.goal[0], e.goal[1]),
+                        reached: e.reached,
+                        fell: e.fell,
+                    })
+                    .collect(),
+            })
+            .collect();
+        let goal = &self.base.task.goal;
+        plot_episode_paths(
+            &self.dir().join("paths"),
+            &panels,
+            3,
+            goal.radius + 1.0,
+            goal.success_radius,
+        )
     }
 }
 
