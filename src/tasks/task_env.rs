@@ -259,3 +259,80 @@ impl<E: VecEnv, T: Task> VecEnv for TaskVecEnv<E, T> {
         Ok(&self.buffers)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::{PointMassConfig, PointMassVecEnv};
+    use crate::tasks::{GoalTask, GoalTaskConfig};
+
+    fn env() -> TaskVecEnv<PointMassVecEnv, GoalTask> {
+        let config = PointMassConfig {
+            num_envs: 3,
+            episode_steps: 5,
+            ..Default::default()
+        };
+        let inner = PointMassVecEnv::new(&config, 2).unwrap();
+        TaskVecEnv::new(inner, GoalTask::new(&GoalTaskConfig::default()), 9).unwrap()
+    }
+
+    #[test]
+    fn the_goal_follows_the_body_and_a_new_episode_draws_a_new_one() {
+        let mut env = env();
+        assert_eq!((env.policy_obs_size(), env.reward_terms().len()), (6, 4));
+        let offset = |obs: &[f32], i: usize| [obs[6 * i + 4], obs[6 * i + 5]];
+        let once = env.reset().obs_policy.clone();
+        let first = env.reset().obs_policy.clone();
+        for i in 0..3 {
+            assert_eq!(offset(&once, i), offset(&first, i), "a reset starts the draws over");
+        }
+        let goal = env.states()[0].goal;
+        let push = [1.0, 0.0, 0.0, 1.0, -1.0, 0.0];
+        let (mut progress, mut last_told) = (0.0, [0.0; 2]);
+        for t in 1..=5 {
+            let step = env.step(&push).unwrap().clone();
+            progress += step.reward_terms[0];
+            let (p, g) = ([step.final_obs_policy[0], step.final_obs_policy[1]], goal);
+            let told = [step.final_obs_policy[4], step.final_obs_policy[5]];
+            last_told = told;
+            assert!((told[0] - (g[0] as f32 - p[0])).abs() < 1e-5 && (told[1] - (g[1] as f32 - p[1])).abs() < 1e-5);
+            if t < 5 {
+                assert_eq!(offset(&step.obs_policy, 0), told, "no episode end: the same row");
+            } else {
+                assert!(step.truncated[0]);
+                assert_ne!(env.states()[0].goal, goal, "a new episode, a new goal");
+            }
+        }
+        let start = offset(&first, 0);
+        let gained = start[0].hypot(start[1]) - last_told[0].hypot(last_told[1]);
+        assert!(
+            (progress - gained).abs() < 1e-4,
+            "progress telescopes: {progress} vs {gained}"
+        );
+    }
+
+    #[test]
+    fn a_restored_snapshot_continues_exactly() {
+        let mut env = env();
+        let push = [1.0, 0.5, -0.3, 1.0, -1.0, 0.0];
+        for _ in 0..3 {
+            env.step(&push).unwrap();
+        }
+        let snapshot = env.snapshot();
+        let ahead: Vec<StepBuffers> = (0..4).map(|_| env.step(&push).unwrap().clone()).collect();
+        let mut other = self::env();
+        other.restore(&snapshot).unwrap();
+        for expected in &ahead {
+            let step = other.step(&push).unwrap();
+            assert_eq!(step.obs_policy, expected.obs_policy);
+            assert_eq!(step.reward_terms, expected.reward_terms);
+        }
+        let short = bincode::serialize(&(
+            env.inner().snapshot(),
+            Vec::<crate::tasks::GoalState>::new(),
+            Vec::<ChaCha8Rng>::new(),
+        ))
+        .unwrap();
+        assert!(other.restore(&short).err().unwrap().to_string().contains("0 envs"));
+    }
+}
