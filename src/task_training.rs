@@ -172,6 +172,7 @@ pub fn evaluate_task(
     };
     drop(skills);
     let (mut env, _) = task_env(&config, &env_config)?;
+    let range = library.as_ref().map(SkillLibrary::velocity_range);
     let mut controller: Box<dyn Controller> = match (library, policy) {
         (Some(library), _) => Box::new(library),
         (None, Some(file)) => Box::new(PolicyController(
@@ -187,5 +188,9 @@ pub fn evaluate_task(
     };
     let (measured, samples) =
         run_task_episodes(env.as_mut(), controller.as_mut(), config.task.kind).map_err(eval_error)?;
-    Ok(TaskSummary::new(config.task.kind, &measured, &samples))
+    let summary = TaskSummary::new(config.task.kind, &measured, &samples);
+    Ok(match (range, config.task.kind) {
+        (Some(range), TaskKind::Velocity) => summary.within_range(&range, &samples),
+        _ => summary,
+    })
 }

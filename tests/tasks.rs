@@ -198,6 +198,8 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
     assert!(err.contains("library") && err.contains("nothing to train"), "{err}");
     let summary = evaluate_task(&library, None, 3).unwrap();
     assert_eq!(summary.episodes, 3);
+    let (error, share) = summary.in_range.expect("a library measures its own range");
+    assert!((0.0..=1.0).contains(&share) && (share == 0.0 || error.is_finite()));
     assert!(summary.within_tolerance >= 0.0 && summary.lin_vel_error.is_finite());
 
     // Untrained skills, the control, are the run's architecture at its initialization.

@@ -57,6 +57,10 @@ pub struct SkillLibrary {
     task_obs: usize,
 }
 
+/// The box of velocities (v_x, v_y, ω_z) a repertoire's skills span: each component's
+/// [lowest, highest] over its skills' mean velocities.
+pub type VelocityRange = [[f64; 2]; 3];
+
 impl SkillLibrary {
     /// The skills of `policy` that stay up in its evaluation rollout (all of them if none does),
     /// each with its measured velocity.
@@ -90,6 +94,17 @@ impl SkillLibrary {
             TaskKind::Goal => 2,
         };
         Self { skills, kind, task_obs }
+    }
+
+    /// What the skills span.
+    pub fn velocity_range(&self) -> VelocityRange {
+        let mut range = [[f64::INFINITY, f64::NEG_INFINITY]; 3];
+        for s in &self.skills {
+            for (r, v) in range.iter_mut().zip(s.velocity) {
+                *r = [r[0].min(v), r[1].max(v)];
+            }
+        }
+        range
     }
 
     /// The skill for one task observation: a command (v_x, v_y, ω_z), or the goal's offset in
@@ -250,6 +265,9 @@ pub struct TaskSummary {
     pub yaw_rate_error: f64,
     pub within_tolerance: f64,
     pub by_forward_command: Vec<(f64, f64, f64)>,
+    /// Velocity, measured by a repertoire: the mean planar speed error over the steps whose
+    /// command lies in the skills' velocity range, and the share of steps that do.
+    pub in_range: Option<(f64, f64)>,
     /// The episodes themselves.
     pub measured: Vec<TaskEpisode>,
 }
@@ -274,8 +292,24 @@ impl TaskSummary {
             yaw_rate_error: episodes.iter().map(|e| e.yaw_rate_error).sum::<f64>() / steps,
             within_tolerance: episodes.iter().map(|e| e.within_tolerance).sum::<f64>() / steps,
             by_forward_command: forward_bins(samples),
+            in_range: None,
             measured: episodes.to_vec(),
         }
+    }
+
+    /// With the error over the commands inside `range` (the skills' velocity range).
+    pub fn within_range(mut self, range: &VelocityRange, samples: &[CommandSample]) -> Self {
+        let inside = |c: &[f64; 3]| c.iter().zip(range).all(|(v, [lo, hi])| (lo..=hi).contains(&v));
+        let (mut steps, mut error, mut all) = (0.0, 0.0, 0.0);
+        for s in samples {
+            all += s.steps;
+            if inside(&s.command) {
+                steps += s.steps;
+                error += s.lin_vel_error;
+            }
+        }
+        self.in_range = Some((if steps > 0.0 { error / steps } else { f64::NAN }, steps / all.max(1.0)));
+        self
     }
 
     /// A markdown summary, headed by `title`.
@@ -302,6 +336,13 @@ impl TaskSummary {
                     self.yaw_rate_error,
                     100.0 * self.within_tolerance
                 );
+                if let Some((error, share)) = self.in_range {
+                    let _ = writeln!(
+                        out,
+                        "On the commands inside the skills' velocity range ({:.1} % of the steps): {error:.3} m/s.\n",
+                        100.0 * share
+                    );
+                }
                 out.push_str("| commanded v_x (m/s) | steps | mean planar speed error (m/s) |\n|---|---:|---:|\n");
                 for (center, steps, error) in &self.by_forward_command {
                     let _ = writeln!(out, "| {center:+.2} | {steps:.0} | {error:.3} |");
@@ -391,5 +432,27 @@ mod tests {
         assert_eq!((s.by_direction[0], s.by_direction[4]), ((1, 1), (1, 0)));
         assert!((s.lin_vel_error - 0.15).abs() < 1e-12 && (s.within_tolerance - 0.25).abs() < 1e-12);
         assert!(s.markdown("t").contains("50.0 %"));
+    }
+
+    #[test]
+    fn the_error_in_the_skills_range_leaves_out_the_commands_outside_it() {
+        let library = SkillLibrary::new(
+            vec![skill(0, [1.0, 0.0, -0.5]), skill(1, [-0.5, 0.2, 0.5])],
+            TaskKind::Velocity,
+        );
+        let range = library.velocity_range();
+        assert_eq!(range, [[-0.5, 1.0], [0.0, 0.2], [-0.5, 0.5]]);
+        let sample = |command, error| CommandSample {
+            command,
+            lin_vel_error: error,
+            steps: 10.0,
+        };
+        let samples = [sample([0.5, 0.1, 0.0], 1.0), sample([0.5, 0.4, 0.0], 9.0)];
+        let s = TaskSummary::new(TaskKind::Velocity, &[], &samples).within_range(&range, &samples);
+        assert_eq!(
+            s.in_range,
+            Some((0.1, 0.5)),
+            "one command of two inside, 1 m/s summed over 10 steps"
+        );
     }
 }

@@ -266,7 +266,7 @@ impl DownstreamPlan {
                 );
             }
             TaskKind::Velocity => {
-                out.push_str("| way | planar speed error (m/s) | within tolerance % | yaw-rate error (rad/s) | falls % | env steps to flat's final error (mean curve) |\n|---|---|---|---|---|---:|\n");
+                out.push_str("| way | planar speed error (m/s) | within tolerance % | yaw-rate error (rad/s) | falls % | error on commands in the skills' range (m/s; share of steps %) | env steps to flat's final error (mean curve) |\n|---|---|---|---|---|---|---:|\n");
             }
         }
         for (way, cells) in measured {
@@ -299,9 +299,19 @@ impl DownstreamPlan {
                     );
                 }
                 TaskKind::Velocity => {
+                    let in_range = if cells.iter().all(|c| c.summary.in_range.is_some()) {
+                        let range = |c: &CellMeasure| c.summary.in_range.unwrap_or((f64::NAN, 0.0));
+                        format!(
+                            "{}; {}",
+                            stat(cells.iter().map(|c| range(c).0).collect(), 1.0, 3),
+                            stat(cells.iter().map(|c| range(c).1).collect(), 100.0, 1)
+                        )
+                    } else {
+                        "–".into()
+                    };
                     let _ = writeln!(
                         out,
-                        "| {name} | {} | {} | {} | {} | {reach} |",
+                        "| {name} | {} | {} | {} | {} | {in_range} | {reach} |",
                         stat(of(|s| s.lin_vel_error), 1.0, 3),
                         stat(of(|s| s.within_tolerance), 100.0, 1),
                         stat(of(|s| s.yaw_rate_error), 1.0, 3),
