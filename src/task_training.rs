@@ -147,6 +147,9 @@ pub fn train_task(config: &Config, dir: &Path, stop: &AtomicBool, label: &str) -
     Ok(())
 }
 
+/// Added to a run's seed for its measurement's envs and draws.
+pub const EVALUATION_SEED_OFFSET: u64 = 1_000_000;
+
 /// A task measured over `episodes` whole episodes (one env each): the trained task policy in the
 /// file `policy` (a run's policy.bin or one of its snapshots), or, with `task.method =
 /// "library"`, the skill library of `config`'s skills.
@@ -159,6 +162,8 @@ pub fn evaluate_task(
     let eval_error = |e: crate::eval::EvalError| RobotTrainError::Other(e.to_string());
     let mut config = config.clone();
     config.env.num_envs = episodes.max(1);
+    // Held-out goals and commands: not the first training episodes', the same for every way.
+    config.seed = config.seed.wrapping_add(EVALUATION_SEED_OFFSET);
     let skills = match config.task.method {
         TaskMethod::Flat => None,
         _ => Some(task_skills(&config)?),

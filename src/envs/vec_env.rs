@@ -217,6 +217,12 @@ pub trait VecEnv: Send {
         1
     }
 
+    /// How many of the last values of each row of o^p a wrapper appended (a task's command or
+    /// goal): what a skill policy of the robot underneath does not read.
+    fn appended_obs_size(&self) -> usize {
+        0
+    }
+
     /// What the actions are; `action_size` values per env either way (a discrete choice is one).
     fn action_space(&self) -> ActionSpace {
         ActionSpace::Continuous(self.action_size())
@@ -276,6 +282,9 @@ impl<V: VecEnv + ?Sized> VecEnv for Box<V> {
     }
     fn inner_steps(&self) -> u64 {
         (**self).inner_steps()
+    }
+    fn appended_obs_size(&self) -> usize {
+        (**self).appended_obs_size()
     }
     fn action_space(&self) -> ActionSpace {
         (**self).action_space()

@@ -85,6 +85,11 @@ impl SkillLibrary {
             .filter(|(_, t)| t.fell_at.is_none())
             .map(|(s, _)| s.clone())
             .collect();
+        if all.is_empty() {
+            return Err(EvalError::Usage(
+                "a skill library needs at least one skill to choose from".into(),
+            ));
+        }
         Ok(Self::new(if standing.is_empty() { all } else { standing }, kind))
     }
 

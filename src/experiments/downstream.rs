@@ -132,7 +132,10 @@ impl DownstreamPlan {
             let envs = (c.env.num_envs / 4).max(1);
             let scale = |n: usize| n * c.env.num_envs / (envs * c.task.hold_steps);
             c.train.iterations = scale(c.train.iterations).max(1);
-            c.train.eval_every = scale(c.train.eval_every);
+            c.train.eval_every = match c.train.eval_every {
+                0 => 0,
+                every => scale(every).max(1),
+            };
             c.env.num_envs = envs;
         }
         c
@@ -214,6 +217,11 @@ impl DownstreamPlan {
 
     /// Every cell measured, the tables (summary.md) and the curves (curves.png/svg).
     pub fn report(&self, ways: &[Way]) -> Result<String, RobotTrainError> {
+        if self.seeds == 0 {
+            return Err(RobotTrainError::Other(
+                "a downstream report needs at least one seed".into(),
+            ));
+        }
         let mut measured: Vec<(Way, Vec<CellMeasure>)> = Vec::new();
         for way in ways {
             let cells = (0..self.seeds)
@@ -340,7 +348,7 @@ impl DownstreamPlan {
                 }
             }
             TaskKind::Velocity => {
-                out.push_str("\nPlanar speed error (m/s) by commanded v_x, seed 1's bins:\n\n");
+                out.push_str("\nPlanar speed error (m/s) by commanded v_x, the first seed's bins:\n\n");
                 for (way, cells) in measured {
                     let bins: Vec<String> = cells[0]
                         .summary

@@ -160,16 +160,38 @@ impl TaskConfig {
         check_range(v.lin_vel_x, "task.velocity.lin_vel_x")?;
         check_range(v.lin_vel_y, "task.velocity.lin_vel_y")?;
         check_range(v.yaw_rate, "task.velocity.yaw_rate")?;
-        check(v.resample_s > 0.0, "task.velocity.resample_s", "must be positive")?;
-        check(v.sigma > 0.0, "task.velocity.sigma", "must be positive")?;
+        check(
+            v.resample_s > 0.0 && v.resample_s.is_finite(),
+            "task.velocity.resample_s",
+            "must be positive",
+        )?;
+        check(
+            v.sigma > 0.0 && v.sigma.is_finite(),
+            "task.velocity.sigma",
+            "must be positive",
+        )?;
         check(v.tolerance > 0.0, "task.velocity.tolerance", "must be positive")?;
+        check(
+            v.lin_vel_weight.is_finite() && v.yaw_rate_weight.is_finite(),
+            "task.velocity.lin_vel_weight",
+            "and yaw_rate_weight must be finite",
+        )?;
         let g = &self.goal;
         check(
             g.min_distance >= 0.0 && g.radius >= g.min_distance && g.radius.is_finite(),
             "task.goal.radius",
             "must be at least task.goal.min_distance (≥ 0) and finite",
         )?;
-        check(g.success_radius > 0.0, "task.goal.success_radius", "must be positive")?;
+        check(
+            g.success_radius > 0.0 && g.success_radius.is_finite(),
+            "task.goal.success_radius",
+            "must be positive",
+        )?;
+        check(
+            g.progress_weight.is_finite() && g.arrival_bonus.is_finite(),
+            "task.goal.progress_weight",
+            "and arrival_bonus must be finite",
+        )?;
         Ok(())
     }
 }

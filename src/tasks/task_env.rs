@@ -182,6 +182,10 @@ impl<E: VecEnv, T: Task> VecEnv for TaskVecEnv<E, T> {
         self.inner.inner_steps()
     }
 
+    fn appended_obs_size(&self) -> usize {
+        self.inner.appended_obs_size() + self.task.obs_size()
+    }
+
     /// Every env starts over, the task's draws too: the same seed gives the same goals and
     /// commands however often the env was reset before (so every way of solving a task is
     /// measured on the same ones).
@@ -242,10 +246,11 @@ impl<E: VecEnv, T: Task> VecEnv for TaskVecEnv<E, T> {
     fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
         let (inner, states, rngs): (Vec<u8>, Vec<T::State>, Vec<ChaCha8Rng>) =
             bincode::deserialize(snapshot).map_err(|e| EnvError::Snapshot(format!("unreadable task snapshot: {e}")))?;
-        if states.len() != self.num_envs() {
+        if states.len() != self.num_envs() || rngs.len() != self.num_envs() {
             return Err(EnvError::Snapshot(format!(
-                "the snapshot holds the task state of {} envs, this env has {}",
+                "the snapshot holds the task state of {} envs (and {} random streams), this env has {}",
                 states.len(),
+                rngs.len(),
                 self.num_envs()
             )));
         }

@@ -79,7 +79,7 @@ impl Task for VelocityTask {
         terms[3] = yaw_error as f32;
         terms[4] = f32::from(lin_error < self.config.tolerance);
         terms[5] = 1.0;
-        state.steps_left -= 1;
+        state.steps_left = state.steps_left.saturating_sub(1);
         if state.steps_left == 0 {
             *state = self.begin(after, rng);
         }

@@ -38,11 +38,15 @@ impl<E: VecEnv, P: SkillPolicy> SkillVecEnv<E, P> {
         if hold == 0 {
             return Err(shape("the hold must be at least one step".into()));
         }
-        if inner.policy_obs_size() < policy.obs_dims() {
+        let own = inner.policy_obs_size() - inner.appended_obs_size().min(inner.policy_obs_size());
+        if own != policy.obs_dims() {
             return Err(shape(format!(
-                "the skill policy takes {} observation values, the env gives {}",
+                "the skill policy takes {} observation values, the env gives {own}{}",
                 policy.obs_dims(),
-                inner.policy_obs_size()
+                match inner.appended_obs_size() {
+                    0 => String::new(),
+                    task => format!(" (and its task {task} more)"),
+                }
             )));
         }
         let n = inner.num_envs();
@@ -200,15 +204,27 @@ impl<E: VecEnv, P: SkillPolicy> VecEnv for SkillVecEnv<E, P> {
         self.inner.divergence_resets()
     }
 
+    /// The inner env's state and the observation the skill policy acts on next: an inner
+    /// env restores its o^p without sensor noise, and the frozen policy has no trainer to keep it.
     fn snapshot(&self) -> Vec<u8> {
-        self.inner.snapshot()
+        bincode::serialize(&(self.inner.snapshot(), &self.inner_obs)).expect("skill env state serializes")
     }
 
     fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
-        let restored = self.inner.restore(snapshot)?;
-        self.inner_obs.copy_from_slice(&restored.obs_policy);
+        let (inner, obs): (Vec<u8>, Vec<f32>) = bincode::deserialize(snapshot)
+            .map_err(|e| EnvError::Snapshot(format!("unreadable skill env snapshot: {e}")))?;
+        if obs.len() != self.inner_obs.len() {
+            return Err(EnvError::Snapshot(format!(
+                "the snapshot holds {} observation values, this skill env's inner env has {}",
+                obs.len(),
+                self.inner_obs.len()
+            )));
+        }
+        let restored = self.inner.restore(&inner)?;
         self.inner_motion.copy_from_slice(&restored.obs_motion);
         self.buffers.clone_from(restored);
+        self.buffers.obs_policy.copy_from_slice(&obs);
+        self.inner_obs = obs;
         Ok(&self.buffers)
     }
 }

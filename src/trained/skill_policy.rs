@@ -55,7 +55,7 @@ impl SkillPolicy for TrainedPolicy {
 /// The skill index a value names: rounded to the nearest of 0 … n − 1 (0 for a non-finite value).
 pub fn discrete_choice(value: f32, n: usize) -> usize {
     if value.is_finite() {
-        value.round().clamp(0.0, (n - 1) as f32) as usize
+        value.round().clamp(0.0, n.saturating_sub(1) as f32) as usize
     } else {
         0
     }
