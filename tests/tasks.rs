@@ -279,3 +279,22 @@ fn the_downstream_study_trains_measures_and_reports_each_way() {
         .unwrap()
         .contains("hierarchical-md"));
 }
+
+#[test]
+fn the_go2_takes_the_same_tasks() {
+    let mut config = smoke_task(TaskMethod::Flat, TaskKind::Velocity, None);
+    config.env = modskill::envs::EnvConfig {
+        num_envs: 4,
+        episode_length_s: 0.5,
+        ..modskill::envs::EnvConfig::for_robot("go2").unwrap()
+    };
+    config.train.iterations = 1;
+    let dir = fresh_dir("go2");
+    train_task(&config, &dir, &AtomicBool::new(false), "go2").unwrap();
+    let run = RunDir::new(&dir);
+    let saved = Config::from_file(&run.config()).unwrap();
+    assert_eq!(saved.env.robot, config.env.robot);
+    let summary = evaluate_task(&saved, Some(&run.policy()), 2).unwrap();
+    assert_eq!(summary.episodes, 2);
+    assert!(summary.lin_vel_error.is_finite() && summary.measured.iter().all(|e| e.steps > 0.0));
+}
