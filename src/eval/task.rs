@@ -154,6 +154,8 @@ pub struct TaskEpisode {
     /// controller), and the goal relative to the start.
     pub path: Vec<[f64; 2]>,
     pub goal: [f64; 2],
+    /// The point of `path` at which the goal was first reached.
+    pub arrived_at: Option<usize>,
     /// Velocity: the summed planar speed error (m/s), yaw-rate error (rad/s) and steps within tolerance.
     pub lin_vel_error: f64,
     pub yaw_rate_error: f64,
@@ -229,7 +231,12 @@ pub fn run_task_episodes(
             let e = &mut episodes[i];
             e.steps += row[steps_col] as f64;
             match kind {
-                TaskKind::Goal => e.reached |= row[columns[0]] > 0.0,
+                TaskKind::Goal => {
+                    if row[columns[0]] > 0.0 && !e.reached {
+                        e.reached = true;
+                        e.arrived_at = Some(e.path.len());
+                    }
+                }
                 TaskKind::Velocity => {
                     e.lin_vel_error += row[columns[0]] as f64;
                     e.yaw_rate_error += row[columns[1]] as f64;

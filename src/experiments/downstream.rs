@@ -385,9 +385,12 @@ impl DownstreamPlan {
             TaskKind::Goal => ("Goal reaching", "goals reached (share of episodes)"),
             TaskKind::Velocity => ("Velocity commands", "planar speed error (m/s)"),
         };
+        for curve in &mut curves {
+            curve.x.iter_mut().for_each(|x| *x /= 1e6);
+        }
         let panel = Panel {
             title: title.into(),
-            x_label: "env steps (steps of the robot)".into(),
+            x_label: "env steps (millions of steps of the robot)".into(),
             y_label: y_label.into(),
             curves,
         };
@@ -396,8 +399,8 @@ impl DownstreamPlan {
 }
 
 impl DownstreamPlan {
-    /// Each way's episodes of its first seed seen from above (paths.png): where its repertoire
-    /// goes and which goals it misses.
+    /// Each way's episodes of its first seed seen from above (paths.png), each up to its
+    /// arrival: where its repertoire goes and which goals it misses.
     fn plot_paths(&self, measured: &[(Way, Vec<CellMeasure>)]) -> Result<(), String> {
         const SHOWN: usize = 24;
         let panels: Vec<PathPanel> = measured
@@ -410,7 +413,11 @@ impl DownstreamPlan {
                     .iter()
                     .take(SHOWN)
                     .map(|e| EpisodePath {
-                        path: e.path.iter().map(|p| (p[0], p[1])).collect(),
+                        // Up to the arrival: what the robot did to get there.
+                        path: e.path[..e.arrived_at.map_or(e.path.len(), |a| (a + 1).min(e.path.len()))]
+                            .iter()
+                            .map(|p| (p[0], p[1]))
+                            .collect(),
                         goal: (e.goal[0], e.goal[1]),
                         reached: e.reached,
                         fell: e.fell,
