@@ -5,12 +5,13 @@
 use std::path::Path;
 
 /// Tables each document copies, by the results file they come from.
-const QUOTED: [(&str, &str); 5] = [
+const QUOTED: [(&str, &str); 6] = [
     ("README.md", "results/claims.md"),
     ("results/README.md", "results/discriminator/coverage.md"),
     ("results/README.md", "results/policy/coverage.md"),
     ("results/README.md", "results/go2/discriminator/coverage.md"),
     ("results/README.md", "results/objective/coverage.md"),
+    ("results/README.md", "results/downstream/goal/summary.md"),
 ];
 
 fn read(path: &str) -> String {
