@@ -442,10 +442,19 @@ fn check(config: &Config, num_envs: usize) -> Result<()> {
     Ok(())
 }
 
-fn train(args: TrainArgs) -> Result<()> {
-    if args.resume.is_some() && !args.env.overrides.is_empty() {
+/// The config a run trains with: a resumed folder's own config.toml (unless --config names
+/// another), or the one --config and --set give.
+fn run_config(resume: Option<&std::path::Path>, env: &EnvArgs) -> Result<Config> {
+    if resume.is_some() && !env.overrides.is_empty() {
         bail!("--set cannot change a run being resumed: it continues with its own config.toml");
     }
+    Ok(match (resume, &env.config) {
+        (Some(dir), None) => Config::from_file(&RunDir::new(dir).config())?,
+        _ => env.load()?,
+    })
+}
+
+fn train(args: TrainArgs) -> Result<()> {
     if let Some(dir) = &args.resume {
         let run = RunDir::new(dir);
         if !run.config().exists() || !(run.checkpoint().exists() || run.previous_checkpoint().exists()) {
@@ -461,10 +470,7 @@ fn train(args: TrainArgs) -> Result<()> {
             );
         }
     }
-    let mut config = match (&args.resume, &args.env.config) {
-        (Some(dir), None) => Config::from_file(&RunDir::new(dir).config())?,
-        _ => args.env.load()?,
-    };
+    let mut config = run_config(args.resume.as_deref(), &args.env)?;
     if let Some(model) = &args.env.model {
         config.env.model = Some(model.clone());
     }
@@ -549,13 +555,7 @@ fn task(what: TaskCommand) -> Result<()> {
             out,
             resume,
         } => {
-            if resume.is_some() && !env.overrides.is_empty() {
-                bail!("--set cannot change a run being resumed: it continues with its own config.toml");
-            }
-            let mut config = match (&resume, &env.config) {
-                (Some(dir), None) => Config::from_file(&RunDir::new(dir).config())?,
-                _ => env.load()?,
-            };
+            let mut config = run_config(resume.as_deref(), &env)?;
             if let Some(seed) = seed {
                 config.seed = seed;
             }

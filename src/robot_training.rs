@@ -68,6 +68,17 @@ pub fn headline(s: &IterationStats) -> String {
     )
 }
 
+/// The progress bar of a run of `iterations`, prefixed by `label`.
+pub fn progress_bar(iterations: usize, label: &str) -> ProgressBar {
+    let bar = ProgressBar::new(iterations as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{elapsed_precise} < {eta_precise}] {bar:30} {pos}/{len} {msg}")
+            .expect("a valid template"),
+    );
+    bar.set_prefix(label.to_string());
+    bar
+}
+
 /// Trains (or resumes) a robot run in `dir` with a progress bar. A resumed run whose checkpoint
 /// was trained with other config values is refused unless `accept_config_changes`.
 pub fn train_robot(
@@ -81,12 +92,7 @@ pub fn train_robot(
     if accept_config_changes {
         trainer.accept_config_changes();
     }
-    let bar = ProgressBar::new(config.train.iterations as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{elapsed_precise} < {eta_precise}] {bar:30} {pos}/{len} {msg}")
-            .expect("a valid template"),
-    );
-    bar.set_prefix(label.to_string());
+    let bar = progress_bar(config.train.iterations, label);
     train_resumably(&mut trainer, &RunDir::new(dir), stop, |s| {
         bar.set_position(s.iteration as u64);
         bar.set_message(headline(s));

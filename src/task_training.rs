@@ -5,12 +5,10 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use indicatif::{ProgressBar, ProgressStyle};
-
 use crate::algo::{train_resumably, ObjectiveKind, RunDir, SkillPrior, Trainer};
 use crate::config::{Config, ConfigError};
 use crate::envs::{EnvConfig, RobotVecEnv, VecEnv};
-use crate::robot_training::{term_weights, RobotTrainError};
+use crate::robot_training::{progress_bar, term_weights, RobotTrainError};
 use crate::tasks::{GoalTask, SkillsFrom, Task, TaskKind, TaskMethod, TaskVecEnv, VelocityTask};
 use crate::trained::{SkillVecEnv, TrainedPolicy};
 
@@ -132,12 +130,7 @@ pub fn default_task_dir(config: &Config) -> PathBuf {
 /// Trains (or resumes) a task policy in `dir`, with a progress bar.
 pub fn train_task(config: &Config, dir: &Path, stop: &AtomicBool, label: &str) -> Result<(), RobotTrainError> {
     let mut trainer = task_trainer(config)?;
-    let bar = ProgressBar::new(config.train.iterations as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{elapsed_precise} < {eta_precise}] {bar:30} {pos}/{len} {msg}")
-            .expect("a valid template"),
-    );
-    bar.set_prefix(label.to_string());
+    let bar = progress_bar(config.train.iterations, label);
     train_resumably(&mut trainer, &RunDir::new(dir), stop, |s| {
         bar.set_position(s.iteration as u64);
         let ret = s.episode.as_ref().map_or("–".into(), |(m, _)| format!("{:.2}", m[0]));
