@@ -37,10 +37,14 @@ const PALETTE: [RGBColor; 10] = [
 /// The ablations' variants, each with its own colour of `PALETTE` in every figure.
 const ABLATION_VARIANTS: [&str; 7] = ["sd1", "sd2", "sd3", "md", "mlp", "moe", "omoe"];
 
+/// The objectives study's own variants, coloured after the ablations' (SD1 and MD keep theirs).
+const OBJECTIVE_VARIANTS: [&str; 3] = ["md-balanced", "metra", "factorized"];
+
 /// The colour of a variant: the ablations' variants keep theirs in every figure; any other
 /// variant (a `compare` of one's own runs) takes the `index`-th of the palette.
 pub fn variant_color(name: &str, index: usize) -> RGBColor {
-    match ABLATION_VARIANTS.iter().position(|&v| v == name) {
+    let coloured = ABLATION_VARIANTS.iter().chain(&OBJECTIVE_VARIANTS);
+    match coloured.into_iter().position(|&v| v == name) {
         Some(i) => PALETTE[i],
         None => PALETTE[index % PALETTE.len()],
     }
