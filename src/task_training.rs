@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use crate::algo::{train_resumably, ObjectiveKind, RunDir, SkillPrior, Trainer};
 use crate::config::{Config, ConfigError};
-use crate::envs::{EnvConfig, RobotVecEnv, VecEnv};
+use crate::envs::{EnvConfig, RobotEnvError, RobotModel, RobotVecEnv, VecEnv};
 use crate::robot_training::{progress_bar, term_weights, RobotTrainError};
 use crate::tasks::{GoalTask, SkillsFrom, Task, TaskKind, TaskMethod, TaskVecEnv, VelocityTask};
 use crate::trained::{SkillVecEnv, TrainedPolicy};
@@ -140,16 +140,29 @@ pub fn train_task(config: &Config, dir: &Path, stop: &AtomicBool, label: &str) -
     Ok(())
 }
 
+/// The robot model a task's episodes run in (to draw them), and its seconds per step of the robot.
+pub fn task_model(config: &Config) -> Result<(RobotModel, f64), RobotTrainError> {
+    let skills = match config.task.method {
+        TaskMethod::Flat => None,
+        _ => Some(task_skills(config)?),
+    };
+    let env = task_physics(config, skills.as_ref());
+    let model = RobotModel::for_config(&env.robot()?, &env).map_err(RobotEnvError::from)?;
+    Ok((model, env.policy_dt()))
+}
+
 /// Added to a run's seed for its measurement's envs and draws.
 pub const EVALUATION_SEED_OFFSET: u64 = 1_000_000;
 
 /// A task measured over `episodes` whole episodes (one env each): the trained task policy in the
 /// file `policy` (a run's policy.bin or one of its snapshots), or, with `task.method =
-/// "library"`, the skill library of `config`'s skills.
+/// "library"`, the skill library of `config`'s skills. The first `record` episodes keep their
+/// states, for drawing them.
 pub fn evaluate_task(
     config: &Config,
     policy: Option<&Path>,
     episodes: usize,
+    record: usize,
 ) -> Result<crate::eval::TaskSummary, RobotTrainError> {
     use crate::eval::{run_task_episodes, Controller, PolicyController, SkillLibrary, TaskSummary};
     let eval_error = |e: crate::eval::EvalError| RobotTrainError::Other(e.to_string());
@@ -184,8 +197,13 @@ pub fn evaluate_task(
             )))
         }
     };
-    let (measured, samples) =
-        run_task_episodes(env.as_mut(), controller.as_mut(), config.task.kind).map_err(eval_error)?;
+    let (measured, samples) = run_task_episodes(
+        env.as_mut(),
+        controller.as_mut(),
+        config.task.kind,
+        record.min(episodes),
+    )
+    .map_err(eval_error)?;
     let summary = TaskSummary::new(config.task.kind, &measured, &samples);
     Ok(match (range, config.task.kind) {
         (Some(range), TaskKind::Velocity) => summary.within_range(&range, &samples),

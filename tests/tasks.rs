@@ -90,7 +90,9 @@ fn a_high_level_policy_over_hand_made_skills_reaches_goals() {
     config.skills.clip_total_at_zero = false;
     config.task.goal = goals();
     let config = task_policy_config(&config);
-    let env = compass_env(32, config.seed);
+    let mut env = compass_env(32, config.seed);
+    let refused = env.record_states(1).unwrap_err().to_string();
+    assert!(refused.contains("no simulator state"), "{refused}");
     assert_eq!(env.action_space(), ActionSpace::Discrete(DIRECTIONS));
     assert_eq!(env.inner_steps(), 2);
     let weights = GoalTask::new(&goals()).weights(0.1, false);
@@ -107,7 +109,7 @@ fn a_high_level_policy_over_hand_made_skills_reaches_goals() {
 
     let measure = |controller: &mut dyn Controller| -> TaskSummary {
         let mut env = compass_env(64, 11);
-        let (episodes, samples) = run_task_episodes(&mut env, controller, TaskKind::Goal).unwrap();
+        let (episodes, samples) = run_task_episodes(&mut env, controller, TaskKind::Goal, 0).unwrap();
         assert_eq!(episodes.len(), 64);
         assert!(
             episodes.iter().all(|e| e.steps == 50.0),
@@ -179,8 +181,40 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
         assert_eq!(deterministic_log(&whole), deterministic_log(&parts), "{method:?}");
 
         let run = RunDir::new(&whole);
-        let summary = evaluate_task(&Config::from_file(&run.config()).unwrap(), Some(&run.policy()), 4).unwrap();
+        let saved = Config::from_file(&run.config()).unwrap();
+        let summary = evaluate_task(&saved, Some(&run.policy()), 4, 2).unwrap();
         assert_eq!(summary.episodes, 4);
+        // The first two episodes keep their states, one qpos at the start of each step of the
+        // robot: the trunk's positions there are the episode's path, point by point.
+        let per_point = if method == TaskMethod::Flat {
+            1
+        } else {
+            saved.task.hold_steps
+        };
+        for (i, e) in summary.measured.iter().enumerate() {
+            if i >= 2 {
+                assert!(
+                    e.states.is_empty() && e.commands.is_empty(),
+                    "episode {i} was not recorded"
+                );
+                continue;
+            }
+            assert_eq!(e.states.len(), e.steps as usize, "episode {i}");
+            let start = [e.states[0][0], e.states[0][1]];
+            for (k, point) in e.path.iter().enumerate().skip(1) {
+                if let Some(q) = e.states.get(k * per_point) {
+                    let recorded = [q[0] - start[0], q[1] - start[1]];
+                    assert!(
+                        (recorded[0] - point[0]).abs() < 1e-5 && (recorded[1] - point[1]).abs() < 1e-5,
+                        "{method:?} episode {i} point {k}: {recorded:?} vs {point:?}"
+                    );
+                }
+            }
+            match kind {
+                TaskKind::Velocity => assert_eq!(e.commands.len(), e.states.len()),
+                TaskKind::Goal => assert!(e.commands.is_empty()),
+            }
+        }
         match kind {
             TaskKind::Goal => assert!((0.0..=1.0).contains(&summary.success)),
             TaskKind::Velocity => assert!(summary.lin_vel_error > 0.0 && summary.lin_vel_error.is_finite()),
@@ -196,7 +230,7 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
     let library = smoke_task(TaskMethod::Library, TaskKind::Velocity, Some(&skills));
     let err = task_trainer(&library).err().unwrap().to_string();
     assert!(err.contains("library") && err.contains("nothing to train"), "{err}");
-    let summary = evaluate_task(&library, None, 3).unwrap();
+    let summary = evaluate_task(&library, None, 3, 0).unwrap();
     assert_eq!(summary.episodes, 3);
     let (error, share) = summary.in_range.expect("a library measures its own range");
     assert!((0.0..=1.0).contains(&share) && (share == 0.0 || error.is_finite()));
@@ -264,13 +298,39 @@ fn the_downstream_study_trains_measures_and_reports_each_way() {
         (2, 4),
         "a quarter of the envs, 3 × 8 / (2 × 3) iterations: the same robot steps, rounded down"
     );
+    // Part of the study trained: the report shows what is, and names what is not.
+    plan.train(&ways[..1], &[0], &AtomicBool::new(false)).unwrap();
+    let text = plan.report(&ways).unwrap();
+    assert!(text.contains("| flat |") && text.contains("| library-sd1 |"), "{text}");
+    assert!(!text.contains("| hierarchical-sd1 |"), "{text}");
+    assert!(
+        text.contains("not trained yet: hierarchical-sd1 (seed 1), hierarchical-untrained (seed 1)"),
+        "{text}"
+    );
     plan.train(&ways, &[0], &AtomicBool::new(false)).unwrap();
     let text = plan.report(&ways).unwrap();
     for way in ["flat", "hierarchical-sd1", "hierarchical-untrained", "library-sd1"] {
         assert!(text.contains(&format!("| {way} |")), "{text}");
     }
+    assert!(!text.contains("not trained yet"), "{text}");
     for figure in ["curves.png", "paths.png", "summary.md"] {
         assert!(plan.dir().join(figure).exists(), "{figure}");
+    }
+    // The gallery: flat, the best high level and the best library, their first episodes drawn.
+    if text.contains("task gallery not drawn") {
+        assert!(
+            std::env::var_os("MODSKILL_REQUIRE_RENDER").is_none(),
+            "MODSKILL_REQUIRE_RENDER is set but the report drew no gallery: {text}"
+        );
+    } else {
+        assert!(
+            text.contains("the first 2 measured episodes of flat, hierarchical-"),
+            "{text}"
+        );
+        let gif = std::fs::read(plan.dir().join("gallery.gif")).unwrap();
+        assert!(gif.starts_with(b"GIF89a") && gif.len() > 10_000);
+        let png = std::fs::read(plan.dir().join("gallery-strip.png")).unwrap();
+        assert!(png.starts_with(b"\x89PNG"));
     }
     let curve = std::fs::read_to_string(plan.run_dir(&ways[1], 0).join("measure.csv")).unwrap();
     assert_eq!(curve.lines().count(), 1 + 5, "snapshots at iterations 0 … 4:\n{curve}");
@@ -294,7 +354,7 @@ fn the_go2_takes_the_same_tasks() {
     let run = RunDir::new(&dir);
     let saved = Config::from_file(&run.config()).unwrap();
     assert_eq!(saved.env.robot, config.env.robot);
-    let summary = evaluate_task(&saved, Some(&run.policy()), 2).unwrap();
+    let summary = evaluate_task(&saved, Some(&run.policy()), 2, 0).unwrap();
     assert_eq!(summary.episodes, 2);
     assert!(summary.lin_vel_error.is_finite() && summary.measured.iter().all(|e| e.steps > 0.0));
 }

@@ -5,6 +5,8 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
+use super::phases::PhaseTimes;
+
 /// Statistics of one iteration by name, in the order of their log columns.
 pub type NamedValues = Vec<(String, f64)>;
 
@@ -29,6 +31,8 @@ pub struct IterationStats {
     pub rollout_steps_per_s: f64,
     pub update_steps_per_s: f64,
     pub total_steps_per_s: f64,
+    /// Where the iteration's time went (not logged: the bench reports it).
+    pub phases: PhaseTimes,
 }
 
 impl IterationStats {
@@ -103,6 +107,7 @@ pub fn log_columns(reward_terms: &[&str], objective: &[String], algorithm: &[Str
         rollout_steps_per_s: 0.0,
         update_steps_per_s: 0.0,
         total_steps_per_s: 0.0,
+        phases: PhaseTimes::default(),
     };
     log_fields(&template, reward_terms)
         .into_iter()

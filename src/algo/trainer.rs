@@ -25,6 +25,7 @@ use super::log::NamedValues;
 use super::log::{log_columns, IterationStats, LogError};
 use super::normalizer::RunningNorm;
 use super::objective::SkillObjective;
+use super::phases::{Phase, PhaseClock};
 use super::policy_input::PolicyInput;
 use super::registry::value_heads;
 use super::skills::{RewardMix, Skills};
@@ -91,6 +92,7 @@ pub struct Trainer<E: VecEnv> {
     env_steps: u64,
     wall_time_s: f64,
     accept_config_changes: bool,
+    clock: PhaseClock,
 }
 
 impl<E: VecEnv> Trainer<E> {
@@ -208,6 +210,7 @@ impl<E: VecEnv> Trainer<E> {
             iteration: 0,
             env_steps: 0,
             wall_time_s: 0.0,
+            clock: PhaseClock::default(),
             accept_config_changes: false,
         })
     }
@@ -252,10 +255,15 @@ impl<E: VecEnv> Trainer<E> {
         let rollout_time = start.elapsed().as_secs_f64();
 
         let update_start = Instant::now();
+        self.clock.start(Phase::Rewards);
         let objective = self.assign_rewards();
+        self.clock.start(Phase::Returns);
         self.algorithm.compute_returns(&mut self.rollout);
+        self.clock.start(Phase::Objective);
         self.train_objective();
+        self.clock.start(Phase::Policy);
         let algorithm = self.update_policy();
+        let phases = self.clock.take();
         let update_time = update_start.elapsed().as_secs_f64();
 
         self.iteration += 1;
@@ -278,6 +286,7 @@ impl<E: VecEnv> Trainer<E> {
             rollout_steps_per_s: samples as f64 / rollout_time,
             update_steps_per_s: samples as f64 / update_time,
             total_steps_per_s: samples as f64 / total_time,
+            phases,
         })
     }
 
@@ -289,6 +298,7 @@ impl<E: VecEnv> Trainer<E> {
     /// Algorithm 1, lines 5–11: T steps of every env under the current policy. Returns the
     /// number of falls and time-outs.
     fn collect_rollout(&mut self) -> Result<(usize, usize), TrainError> {
+        self.clock.start(Phase::Acting);
         let policy = self.model.valid();
         self.rollout.std = policy.std().into_data().try_into_vec::<f32>().expect("f32 std");
         let n = self.env.num_envs();
@@ -301,7 +311,9 @@ impl<E: VecEnv> Trainer<E> {
             let inputs = self.inputs_of(&self.obs, &all_envs);
             self.rollout.record_motion_before(t, &self.motion, &self.planar);
             let actions = self.algorithm.act(&policy, inputs, t, &mut self.rollout, &mut self.rng);
+            self.clock.start(Phase::Physics);
             let step = self.env.step(actions)?;
+            self.clock.start(Phase::Acting);
             self.rollout.record_env_step(t, step, &self.term_weights);
             self.rollout.record_skills(t, &self.skills.current, self.skills.codes());
             falls += step.terminated.iter().filter(|&&d| d).count();

@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use std::fmt::Write as _;
 use std::time::Instant;
 
+use crate::algo::{Phase, PhaseTimes};
 use crate::envs::{ContactConfig, EnvConfig, FrictionCone, RobotContext, RobotEnv, RobotEnvError, RobotVecEnv, VecEnv};
 use crate::models::Precision;
 
@@ -245,6 +246,10 @@ pub struct LoopRow {
     /// Floating-point operations of the networks per env step: inference, the discriminators'
     /// reward and update, PPO's epochs (see `network_flops_per_env_step`).
     pub flops_per_env_step: f64,
+    /// The measured iteration's phases, and the seconds its checkpoint and policy file take to
+    /// write (what `train` adds after each iteration at checkpoint_every = 1).
+    pub phases: PhaseTimes,
+    pub saving_s: f64,
 }
 
 /// The network work of one env step of the training loop, in FLOPs, counting a multiply-add
@@ -283,6 +288,7 @@ pub fn training_loop(
     let s = &measured[LOOP_ITERATIONS / 2];
     let policy_weights = burn::module::Module::num_params(trainer.model()) as f64;
     let disc_weights = trainer.objective().num_params() as f64;
+    let saving_s = time_saving(&trainer)?;
     Ok(LoopRow {
         backend,
         precision,
@@ -291,7 +297,27 @@ pub fn training_loop(
         update: s.update_steps_per_s,
         total: s.total_steps_per_s,
         flops_per_env_step: network_flops_per_env_step(&config, policy_weights, disc_weights),
+        phases: s.phases,
+        saving_s,
     })
+}
+
+/// Seconds to write `trainer`'s checkpoint and policy file, as `train` does, into a scratch folder.
+fn time_saving<E: VecEnv>(trainer: &crate::algo::Trainer<E>) -> Result<f64, crate::robot_training::RobotTrainError> {
+    let dir = std::env::temp_dir().join(format!("modskill-bench-saving-{}", std::process::id()));
+    let failed =
+        |e: &dyn std::fmt::Display| crate::robot_training::RobotTrainError::Other(format!("{}: {e}", dir.display()));
+    std::fs::create_dir_all(&dir).map_err(|e| failed(&e))?;
+    let run = crate::algo::RunDir::new(&dir);
+    let start = Instant::now();
+    let saved = trainer
+        .checkpoint()
+        .save(&run.checkpoint())
+        .and_then(|_| trainer.policy_snapshot().save(&run.policy()));
+    let seconds = start.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    saved.map_err(|e| failed(&e))?;
+    Ok(seconds)
 }
 
 /// The networks and training-loop tables in markdown.
@@ -371,5 +397,41 @@ pub fn networks_markdown(
         md,
         "\nThe ceiling is what the loop would reach if it cost nothing but the physics (its measured rate on all threads) and the networks' multiply-adds at the measured matrix-product rate: a bound on any implementation on this machine."
     );
+    md.push_str(&phases_markdown(loops));
+    md
+}
+
+/// Where each loop row's iteration goes: each phase's milliseconds and the cores busy during it
+/// (the process's CPU time over the phase's wall time; rayon's waiting threads spin and count).
+pub fn phases_markdown(loops: &[LoopRow]) -> String {
+    let mut md = format!(
+        "\n## Where an iteration goes (ms per iteration, and in brackets the cores busy during the phase, of {})\n\n| backend | envs |",
+        std::thread::available_parallelism().map_or(0, |n| n.get())
+    );
+    for phase in Phase::ALL {
+        let _ = write!(md, " {} |", phase.name());
+    }
+    md.push_str(" whole iteration | writing checkpoint + policy (ms) |\n|---|---:|");
+    md.push_str(&"---:|".repeat(Phase::ALL.len() + 2));
+    md.push('\n');
+    for l in loops {
+        let p = &l.phases;
+        let _ = write!(
+            md,
+            "| {} | {} |",
+            networks::variant_label(l.backend, l.precision),
+            l.num_envs
+        );
+        for phase in Phase::ALL {
+            let _ = write!(md, " {:.0} ({:.2}) |", 1e3 * p.wall(phase), p.cores(phase));
+        }
+        let _ = writeln!(
+            md,
+            " {:.0} ({:.2}) | {:.0} |",
+            1e3 * p.total_wall(),
+            p.total_cores(),
+            1e3 * l.saving_s
+        );
+    }
     md
 }

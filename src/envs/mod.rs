@@ -25,7 +25,7 @@ pub use randomization::{EpisodeParams, MAX_ACTION_DELAY};
 pub use randomization_config::{ObservationNoise, PushConfig, RandomizationConfig, Randomized};
 pub use robot::{built_in_mjcf, built_in_robots, Leg, Mjcf, Robot, RobotFile, RobotSource};
 pub use robot_env::{
-    regularization_terms, rotate_into_body, BaseState, GroundContacts, PhysicsSample, RegularizationInputs,
+    heading_of, regularization_terms, rotate_into_body, BaseState, GroundContacts, PhysicsSample, RegularizationInputs,
     RobotContext, RobotEnv, RobotEnvSnapshot, REWARD_TERMS,
 };
 pub use robot_model::{GeomRole, ModelError, RobotModel};

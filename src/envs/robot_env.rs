@@ -113,9 +113,13 @@ pub struct BaseState {
 impl BaseState {
     /// The trunk's yaw about the world's z axis, in (−π, π].
     pub fn heading(&self) -> f64 {
-        let [w, x, y, z] = self.orientation;
-        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+        heading_of(self.orientation)
     }
+}
+
+/// The yaw about the world's z axis of a body-to-world quaternion (w, x, y, z), in (−π, π].
+pub fn heading_of([w, x, y, z]: [f64; 4]) -> f64 {
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
 /// The inputs of the regularization terms for one policy step.

@@ -25,6 +25,8 @@ pub struct RobotVecEnv {
     buffers: StepBuffers,
     layout: ObsLayout,
     pool: Workers,
+    /// `VecEnv::record_states`: the kept qpos of each recorded env (none: not recording).
+    recorded: Vec<Vec<Vec<f64>>>,
 }
 
 /// The threads that step the envs: rayon's global pool, which the networks' products run on too,
@@ -91,6 +93,7 @@ impl RobotVecEnv {
             buffers,
             layout,
             pool,
+            recorded: Vec::new(),
         };
         env.write_current_obs();
         Ok(env)
@@ -133,6 +136,12 @@ impl RobotVecEnv {
 
     pub fn threads(&self) -> usize {
         self.pool.threads()
+    }
+
+    fn record(&mut self) {
+        for (kept, env) in self.recorded.iter_mut().zip(&self.envs) {
+            kept.push(env.qpos().to_vec());
+        }
     }
 
     fn write_current_obs(&mut self) {
@@ -191,6 +200,7 @@ impl VecEnv for RobotVecEnv {
         for flags in [&mut b.terminated, &mut b.truncated, &mut b.diverged] {
             flags.fill(false);
         }
+        self.record();
         self.refresh_obs()
     }
 
@@ -203,7 +213,24 @@ impl VecEnv for RobotVecEnv {
                 .into_par_iter()
                 .for_each(|(env, action, row)| env.step(ctx, action, row))
         });
+        self.record();
         Ok(&self.buffers)
+    }
+
+    fn record_states(&mut self, envs: usize) -> Result<(), EnvError> {
+        if envs > self.envs.len() {
+            return Err(EnvError::Record(format!(
+                "{envs} envs asked for, the env has {}",
+                self.envs.len()
+            )));
+        }
+        self.recorded = vec![Vec::new(); envs];
+        Ok(())
+    }
+
+    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
+        let envs = self.recorded.len();
+        std::mem::replace(&mut self.recorded, vec![Vec::new(); envs])
     }
 
     fn divergence_resets(&self) -> u64 {

@@ -178,6 +178,8 @@ pub enum EnvError {
     SkillWrap(String),
     #[error("cannot put the task on this env: {0}")]
     Task(String),
+    #[error("cannot record the env's states: {0}")]
+    Record(String),
 }
 
 /// N environments stepped together.
@@ -226,6 +228,22 @@ pub trait VecEnv: Send {
     /// What the actions are; `action_size` values per env either way (a discrete choice is one).
     fn action_space(&self) -> ActionSpace {
         ActionSpace::Continuous(self.action_size())
+    }
+
+    /// From now on, keeps the simulator's state (MuJoCo's qpos) of the first `envs` envs at the
+    /// start of every step of the robot and after each `reset`, for drawing their episodes;
+    /// `envs = 0` stops. An env of no simulator (a point mass) refuses.
+    fn record_states(&mut self, envs: usize) -> Result<(), EnvError> {
+        match envs {
+            0 => Ok(()),
+            _ => Err(EnvError::Record("this env has no simulator state to record".into())),
+        }
+    }
+
+    /// What `record_states` kept since it was called or last taken: per recorded env, one qpos
+    /// per step of the robot (after an episode's end, the next episode's).
+    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
+        Vec::new()
     }
 
     fn check_actions(&self, actions: &[f32]) -> Result<(), EnvError> {
@@ -288,6 +306,12 @@ impl<V: VecEnv + ?Sized> VecEnv for Box<V> {
     }
     fn action_space(&self) -> ActionSpace {
         (**self).action_space()
+    }
+    fn record_states(&mut self, envs: usize) -> Result<(), EnvError> {
+        (**self).record_states(envs)
+    }
+    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
+        (**self).take_states()
     }
 }
 

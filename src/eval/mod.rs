@@ -32,8 +32,8 @@ pub use rollout::{evaluation_env, rollout_skills, rollout_skills_in, EvalError, 
 pub use skills::{comparison_markdown, EvaluatedSkills, OtherPhysics};
 pub use stats::{difference, median, t_975, SeedStats};
 pub use task::{
-    run_task_episodes, CommandSample, Controller, LibrarySkill, PolicyController, SkillLibrary, TaskEpisode,
-    TaskSummary, VelocityRange,
+    range_text, run_task_episodes, CommandSample, Controller, LibrarySkill, PolicyController, SkillLibrary,
+    TaskEpisode, TaskSummary, VelocityRange,
 };
 pub use transfer::{
     identity_pair, read_transfer_summaries, skill_transfers, transfer_csv, transfer_markdown, velocity_kept, Outcome,

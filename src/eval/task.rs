@@ -160,6 +160,10 @@ pub struct TaskEpisode {
     pub lin_vel_error: f64,
     pub yaw_rate_error: f64,
     pub within_tolerance: f64,
+    /// Of a recorded episode (`run_task_episodes`' `record`), at each step of the robot: MuJoCo's
+    /// qpos, and the command (v_x, v_y, ω_z) of a velocity task.
+    pub states: Vec<Vec<f64>>,
+    pub commands: Vec<[f64; 3]>,
 }
 
 /// One command as it was tracked over one high-level step: for the per-command breakdown.
@@ -170,11 +174,13 @@ pub struct CommandSample {
     pub steps: f64,
 }
 
-/// Every env of `env` for one whole episode under `controller`.
+/// Every env of `env` for one whole episode under `controller`; the first `record` envs' states
+/// are kept in their episodes, for drawing them.
 pub fn run_task_episodes(
     env: &mut dyn VecEnv,
     controller: &mut dyn Controller,
     kind: TaskKind,
+    record: usize,
 ) -> Result<(Vec<TaskEpisode>, Vec<CommandSample>), EvalError> {
     let terms = env.reward_terms().to_vec();
     let column = |name: &str| {
@@ -191,6 +197,8 @@ pub fn run_task_episodes(
         TaskKind::Velocity => 3,
         TaskKind::Goal => 2,
     };
+    env.record_states(record).map_err(|e| EvalError::Usage(e.to_string()))?;
+    let inner_steps = env.inner_steps() as usize;
     let first = env.reset();
     let mut obs = first.obs_policy.clone();
     let mut episodes = vec![TaskEpisode::default(); n];
@@ -242,11 +250,15 @@ pub fn run_task_episodes(
                     e.yaw_rate_error += row[columns[1]] as f64;
                     e.within_tolerance += row[columns[2]] as f64;
                     let c = &obs[(i + 1) * d - task_obs..(i + 1) * d];
+                    let command = [c[0] as f64, c[1] as f64, c[2] as f64];
                     samples.push(CommandSample {
-                        command: [c[0] as f64, c[1] as f64, c[2] as f64],
+                        command,
                         lin_vel_error: row[columns[0]] as f64,
                         steps: row[steps_col] as f64,
                     });
+                    if i < record {
+                        e.commands.extend(std::iter::repeat_n(command, inner_steps));
+                    }
                 }
             }
             let p = &step.final_planar_position[2 * i..2 * i + 2];
@@ -258,6 +270,13 @@ pub fn run_task_episodes(
         }
         obs.copy_from_slice(&step.obs_policy);
     }
+    for (e, mut states) in episodes.iter_mut().zip(env.take_states()) {
+        // The state after the last step is the next episode's first.
+        states.truncate(e.steps as usize);
+        e.commands.truncate(e.steps as usize);
+        e.states = states;
+    }
+    env.record_states(0).map_err(|e| EvalError::Usage(e.to_string()))?;
     Ok((episodes, samples))
 }
 
@@ -278,8 +297,10 @@ pub struct TaskSummary {
     pub within_tolerance: f64,
     pub by_forward_command: Vec<(f64, f64, f64)>,
     /// Velocity, measured by a repertoire: the mean planar speed error over the steps whose
-    /// command lies in the skills' velocity range, and the share of steps that do.
+    /// command lies in the skills' velocity range (NaN where none does), and the share of steps
+    /// that do; and that range.
     pub in_range: Option<(f64, f64)>,
+    pub skill_range: Option<VelocityRange>,
     /// The episodes themselves.
     pub measured: Vec<TaskEpisode>,
 }
@@ -305,6 +326,7 @@ impl TaskSummary {
             within_tolerance: episodes.iter().map(|e| e.within_tolerance).sum::<f64>() / steps,
             by_forward_command: forward_bins(samples),
             in_range: None,
+            skill_range: None,
             measured: episodes.to_vec(),
         }
     }
@@ -321,6 +343,7 @@ impl TaskSummary {
             }
         }
         self.in_range = Some((if steps > 0.0 { error / steps } else { f64::NAN }, steps / all.max(1.0)));
+        self.skill_range = Some(*range);
         self
     }
 
@@ -348,12 +371,19 @@ impl TaskSummary {
                     self.yaw_rate_error,
                     100.0 * self.within_tolerance
                 );
-                if let Some((error, share)) = self.in_range {
-                    let _ = writeln!(
-                        out,
-                        "On the commands inside the skills' velocity range ({:.1} % of the steps): {error:.3} m/s.\n",
-                        100.0 * share
-                    );
+                if let Some(range) = &self.skill_range {
+                    let _ = writeln!(out, "The skills' velocity range: {}.\n", range_text(range));
+                }
+                match self.in_range {
+                    Some((error, share)) if share > 0.0 => {
+                        let _ = writeln!(
+                            out,
+                            "On the commands inside the skills' velocity range ({:.1} % of the steps): {error:.3} m/s.\n",
+                            100.0 * share
+                        );
+                    }
+                    Some(_) => out.push_str("No command fell inside the skills' velocity range.\n\n"),
+                    None => {}
                 }
                 out.push_str("| commanded v_x (m/s) | steps | mean planar speed error (m/s) |\n|---|---:|---:|\n");
                 for (center, steps, error) in &self.by_forward_command {
@@ -363,6 +393,15 @@ impl TaskSummary {
         }
         out
     }
+}
+
+/// A velocity range as its three intervals: v_x, v_y in m/s, ω_z in rad/s.
+pub fn range_text(range: &VelocityRange) -> String {
+    let [x, y, z] = range;
+    format!(
+        "v_x [{:+.2}, {:+.2}] m/s, v_y [{:+.2}, {:+.2}] m/s, ω_z [{:+.2}, {:+.2}] rad/s",
+        x[0], x[1], y[0], y[1], z[0], z[1]
+    )
 }
 
 /// The mean planar speed error per bin of commanded v_x (5 bins over the commands seen):
@@ -465,6 +504,20 @@ mod tests {
             s.in_range,
             Some((0.1, 0.5)),
             "one command of two inside, 1 m/s summed over 10 steps"
+        );
+        assert_eq!(s.skill_range, Some(range));
+        assert!(
+            s.markdown("t").contains("v_x [-0.50, +1.00] m/s"),
+            "{}",
+            s.markdown("t")
+        );
+        let outside = [sample([0.5, 0.4, 0.0], 9.0)];
+        let none = TaskSummary::new(TaskKind::Velocity, &[], &outside).within_range(&range, &outside);
+        assert!(none.in_range.unwrap().0.is_nan());
+        assert!(
+            none.markdown("t").contains("No command fell inside"),
+            "{}",
+            none.markdown("t")
         );
     }
 }

@@ -10,8 +10,9 @@ use std::sync::atomic::AtomicBool;
 
 use crate::algo::RunDir;
 use crate::config::Config;
-use crate::eval::{SeedStats, TaskSummary, TRAVEL_SECTORS};
+use crate::eval::{range_text, SeedStats, TaskEpisode, TaskSummary, TRAVEL_SECTORS};
 use crate::publish::{plot_episode_paths, plot_panels, Curve, EpisodePath, Panel, PathPanel};
+use crate::render::{Asked, TaskClip};
 use crate::robot_training::RobotTrainError;
 use crate::task_training::{evaluate_task, train_task};
 use crate::tasks::{SkillsFrom, TaskKind, TaskMethod};
@@ -193,12 +194,17 @@ impl DownstreamPlan {
                         1.0
                     };
                 for (iteration, snapshot) in run.list_snapshots() {
-                    let summary = evaluate_task(&config, Some(&snapshot), episodes)?;
+                    let summary = evaluate_task(&config, Some(&snapshot), episodes, 0)?;
                     curve.push((iteration as f64 * steps_per_iteration, headline(&summary)));
                 }
             }
         }
-        let summary = evaluate_task(&config, way.trains().then(|| run.policy()).as_deref(), episodes)?;
+        let summary = evaluate_task(
+            &config,
+            way.trains().then(|| run.policy()).as_deref(),
+            episodes,
+            GALLERY_EPISODES,
+        )?;
         std::fs::create_dir_all(&dir).map_err(|e| RobotTrainError::Other(format!("{}: {e}", dir.display())))?;
         let mut text = String::from("env_steps,measure\n");
         for (x, y) in &curve {
@@ -223,19 +229,46 @@ impl DownstreamPlan {
             ));
         }
         let mut measured: Vec<(Way, Vec<CellMeasure>)> = Vec::new();
+        let mut missing = Vec::new();
         for way in ways {
+            let untrained: Vec<String> = (0..self.seeds)
+                .filter(|&s| {
+                    way.trains()
+                        && !RunDir::new(&self.run_dir(way, s)).finished(self.configure(way, s).train.iterations)
+                })
+                .map(|s| (self.base.seed + s as u64).to_string())
+                .collect();
+            if !untrained.is_empty() {
+                missing.push(format!("{} (seed {})", way.name(), untrained.join(", ")));
+                continue;
+            }
             let cells = (0..self.seeds)
                 .map(|s| self.measure(way, s))
                 .collect::<Result<Vec<_>, _>>()?;
             measured.push((*way, cells));
         }
-        let text = self.summary_markdown(&measured);
+        if measured.is_empty() {
+            return Err(RobotTrainError::Other(format!(
+                "nothing of {} is trained yet: run the study without --report first",
+                self.dir().display()
+            )));
+        }
+        let mut text = self.summary_markdown(&measured);
+        if !missing.is_empty() {
+            let _ = writeln!(
+                text,
+                "\nNot reported, not trained yet: {}; `modskill downstream {} --only <way>` trains them.",
+                missing.join(", "),
+                kind_name(self.kind)
+            );
+        }
         std::fs::create_dir_all(self.dir()).map_err(|e| RobotTrainError::Other(e.to_string()))?;
-        std::fs::write(self.dir().join("summary.md"), &text).map_err(|e| RobotTrainError::Other(e.to_string()))?;
         self.plot(&measured).map_err(RobotTrainError::Other)?;
         if self.kind == TaskKind::Goal {
             self.plot_paths(&measured).map_err(RobotTrainError::Other)?;
         }
+        let text = text + &self.write_gallery(&measured)?;
+        std::fs::write(self.dir().join("summary.md"), &text).map_err(|e| RobotTrainError::Other(e.to_string()))?;
         Ok(text)
     }
 
@@ -309,9 +342,16 @@ impl DownstreamPlan {
                 TaskKind::Velocity => {
                     let in_range = if cells.iter().all(|c| c.summary.in_range.is_some()) {
                         let range = |c: &CellMeasure| c.summary.in_range.unwrap_or((f64::NAN, 0.0));
+                        let errors: Vec<f64> = cells.iter().map(|c| range(c).0).filter(|e| e.is_finite()).collect();
+                        let error = match errors.len() {
+                            0 => "no command inside".to_string(),
+                            n if n < cells.len() => {
+                                format!("{} (the {n} seeds with commands inside)", stat(errors, 1.0, 3))
+                            }
+                            _ => stat(errors, 1.0, 3),
+                        };
                         format!(
-                            "{}; {}",
-                            stat(cells.iter().map(|c| range(c).0).collect(), 1.0, 3),
+                            "{error}; {}",
                             stat(cells.iter().map(|c| range(c).1).collect(), 100.0, 1)
                         )
                     } else {
@@ -348,6 +388,14 @@ impl DownstreamPlan {
                 }
             }
             TaskKind::Velocity => {
+                out.push_str("\nWhat each library's skills span (their mean body-frame velocities), by seed:\n\n");
+                for (way, cells) in measured.iter().filter(|(w, _)| !w.trains()) {
+                    let ranges: Vec<String> = cells
+                        .iter()
+                        .filter_map(|c| c.summary.skill_range.as_ref().map(range_text))
+                        .collect();
+                    let _ = writeln!(out, "- {}: {}", way.name(), ranges.join("; "));
+                }
                 out.push_str("\nPlanar speed error (m/s) by commanded v_x, the first seed's bins:\n\n");
                 for (way, cells) in measured {
                     let bins: Vec<String> = cells[0]
@@ -435,6 +483,159 @@ impl DownstreamPlan {
         )
     }
 }
+
+/// Each cell's first episodes are recorded (their states kept) for the gallery.
+const GALLERY_EPISODES: usize = 3;
+/// A clip shows at most this many seconds: two commands at the default 5 s each, enough of a
+/// goal that is not reached.
+const GALLERY_CLIP_S: f64 = 10.0;
+/// A goal clip goes on this long after the arrival.
+const GALLERY_AFTER_ARRIVAL_S: f64 = 0.5;
+
+impl DownstreamPlan {
+    /// gallery.gif and gallery-strip.png: the first seed's recorded episodes of flat PPO, of the
+    /// best high level and of the best library (by the task's headline measure over the seeds),
+    /// a row each, the same goals or commands in every row; returns the summary's line for them.
+    /// A build or machine that cannot render gets a note in their place.
+    fn write_gallery(&self, measured: &[(Way, Vec<CellMeasure>)]) -> Result<String, RobotTrainError> {
+        let mean = |cells: &[CellMeasure]| cells.iter().map(|c| headline(&c.summary)).sum::<f64>() / cells.len() as f64;
+        let better = |a: f64, b: f64| match self.kind {
+            TaskKind::Goal => a.total_cmp(&b),
+            TaskKind::Velocity => b.total_cmp(&a),
+        };
+        let best = |method: TaskMethod| {
+            measured
+                .iter()
+                .filter(|(w, _)| w.method == method)
+                .max_by(|(_, a), (_, b)| better(mean(a), mean(b)))
+        };
+        let rows: Vec<&(Way, Vec<CellMeasure>)> = [TaskMethod::Flat, TaskMethod::Hierarchical, TaskMethod::Library]
+            .into_iter()
+            .filter_map(best)
+            .collect();
+        let mut clips = Vec::new();
+        let mut model = None;
+        for (way, cells) in &rows {
+            let config = self.configure(way, 0);
+            let (robot, dt) = crate::task_training::task_model(&config)?;
+            let per_point = if way.method == TaskMethod::Flat {
+                1
+            } else {
+                config.task.hold_steps
+            };
+            let title = format!("{} (seed {})", way.name(), config.seed);
+            clips.extend(
+                cells[0]
+                    .summary
+                    .measured
+                    .iter()
+                    .take(GALLERY_EPISODES)
+                    .map(|e| self.clip(e, &title, dt, per_point, robot.free_qpos_adr)),
+            );
+            model.get_or_insert(robot);
+        }
+        let Some(model) = model else { return Ok(String::new()) };
+        let columns = GALLERY_EPISODES.min(self.base.task.eval_episodes);
+        match crate::render::write_task_gallery(&model, &clips, columns, &self.dir(), "gallery") {
+            Ok(_) => {
+                let names: Vec<String> = rows.iter().map(|(w, _)| w.name()).collect();
+                Ok(format!(
+                    "\nGallery ([animation](gallery.gif), [still](gallery-strip.png): each clip's end): the \
+                     first {columns} measured episodes of {}, a row each, the same {} in every row; {}.\n",
+                    names.join(", "),
+                    match self.kind {
+                        TaskKind::Goal => "goals",
+                        TaskKind::Velocity => "commands",
+                    },
+                    match self.kind {
+                        TaskKind::Goal =>
+                            "the goal's disc is its success radius, the label its distance and how the episode ended",
+                        TaskKind::Velocity => {
+                            "green arrow: the command, blue: the trunk's planar velocity (0.6 m per m/s); labels: \
+                             the command (v_x, v_y in m/s, ω_z in rad/s), the trunk's body-frame (v_x, v_y), and \
+                             the episode's mean planar speed error"
+                        }
+                    }
+                ))
+            }
+            Err(e @ (crate::render::RenderError::NotBuilt | crate::render::RenderError::NoOpenGl(_))) => {
+                eprintln!("warning: no task gallery: {e}");
+                Ok(format!("\n- task gallery not drawn: {e}\n"))
+            }
+            Err(e) => Err(RobotTrainError::Other(format!("task gallery: {e}"))),
+        }
+    }
+
+    /// One recorded episode as the gallery draws it; `per_point` steps of the robot per point of its path.
+    fn clip(&self, e: &TaskEpisode, title: &str, dt: f64, per_point: usize, free_adr: usize) -> TaskClip {
+        let seconds = |steps: usize| steps as f64 * dt;
+        let end = e.states.len();
+        let (asked, shown, outcome, color) = match self.kind {
+            TaskKind::Goal => {
+                let start = e.states.first().map_or([0.0; 2], |q| [q[free_adr], q[free_adr + 1]]);
+                let asked = Asked::Goal {
+                    at: [start[0] + e.goal[0], start[1] + e.goal[1]],
+                    radius: self.base.task.goal.success_radius,
+                };
+                match e.arrived_at {
+                    Some(point) => {
+                        let arrival = point * per_point;
+                        let shown = (arrival + (GALLERY_AFTER_ARRIVAL_S / dt) as usize).min(end);
+                        (
+                            asked,
+                            shown,
+                            format!("reached at {:.1} s", seconds(arrival)),
+                            REACHED_COLOR,
+                        )
+                    }
+                    None if e.fell => (asked, end, format!("fell at {:.1} s", seconds(end)), FELL_COLOR),
+                    None => (
+                        asked,
+                        end.min((GALLERY_CLIP_S / dt) as usize),
+                        format!("not reached in {:.0} s", seconds(end)),
+                        MISSED_COLOR,
+                    ),
+                }
+            }
+            TaskKind::Velocity => {
+                let shown = end.min((GALLERY_CLIP_S / dt) as usize);
+                let error = e.lin_vel_error / e.steps.max(1.0);
+                let (outcome, color) = if e.fell {
+                    (format!("fell at {:.1} s", seconds(end)), FELL_COLOR)
+                } else {
+                    (
+                        format!("{error:.2} m/s off"),
+                        if error < self.base.task.velocity.tolerance {
+                            REACHED_COLOR
+                        } else {
+                            MISSED_COLOR
+                        },
+                    )
+                };
+                (
+                    Asked::Commands(e.commands[..shown.min(e.commands.len())].to_vec()),
+                    shown,
+                    outcome,
+                    color,
+                )
+            }
+        };
+        TaskClip {
+            title: title.into(),
+            states: e.states[..shown].to_vec(),
+            dt,
+            asked,
+            outcome,
+            color,
+        }
+    }
+}
+
+/// Label colours: the goal reached (the commands tracked: a mean error under task.velocity's
+/// tolerance), fallen, neither.
+const REACHED_COLOR: [u8; 3] = [25, 120, 55];
+const FELL_COLOR: [u8; 3] = [175, 35, 35];
+const MISSED_COLOR: [u8; 3] = [150, 100, 20];
 
 /// The task's headline measure: the share of goals reached, or the mean planar speed error.
 pub fn headline(summary: &TaskSummary) -> f64 {

@@ -7,12 +7,14 @@ mod encode;
 mod frame;
 #[cfg(feature = "render")]
 mod scene;
+mod task;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 pub use encode::{ffmpeg_available, write_gif, write_mp4, write_png};
 pub use frame::{tile, Frame};
+pub use task::{write_task_gallery, Asked, TaskClip, TaskGallery};
 
 use crate::envs::{RobotEnvError, RobotModel};
 use crate::eval::{EvalError, EvaluatedSkills, SkillAudit, SkillTrajectory};
@@ -63,6 +65,47 @@ const GALLERY_LOOP_S: f64 = 3.0;
 /// The strip's frames: at these fractions of each rollout.
 const STRIP_TIMES: [f64; 3] = [0.0, 0.5, 1.0];
 const STRIP_SKILLS_PER_ROW: usize = 4;
+
+/// Where the camera looks from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct View {
+    /// The point looked at; `None`: over the trunk, at `lookat_height`.
+    pub lookat: Option<[f64; 3]>,
+    pub lookat_height: f64,
+    pub distance: f64,
+    pub azimuth_deg: f64,
+    pub elevation_deg: f64,
+}
+
+impl View {
+    /// Behind the robot's left shoulder, slightly above, following the trunk at a fixed height,
+    /// so that a fall is seen as one.
+    pub const FOLLOW: View = View {
+        lookat: None,
+        lookat_height: 0.2,
+        distance: 1.3,
+        azimuth_deg: 135.0,
+        elevation_deg: -18.0,
+    };
+}
+
+/// Something drawn into the scene that is not the model: what a task asked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mark {
+    /// A flat disc on the floor (a goal's region).
+    Disc {
+        center: [f64; 3],
+        radius: f64,
+        rgba: [f32; 4],
+    },
+    /// An arrow from `from` to `to` (a velocity, a post).
+    Arrow {
+        from: [f64; 3],
+        to: [f64; 3],
+        width: f64,
+        rgba: [f32; 4],
+    },
+}
 
 /// What one skill did, as its picture's label says it and colours it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,7 +187,7 @@ fn clip(
     trajectory.qpos[steps]
         .iter()
         .step_by(stride)
-        .map(|q| renderer.frame(q))
+        .map(|q| renderer.frame(q, &View::FOLLOW, &[]))
         .collect()
 }
 
@@ -178,7 +221,7 @@ impl Renderer {
         Err(RenderError::NotBuilt)
     }
 
-    fn frame(&mut self, _: &[f64]) -> Result<Frame, RenderError> {
+    fn frame(&mut self, _: &[f64], _: &View, _: &[Mark]) -> Result<Frame, RenderError> {
         Err(RenderError::NotBuilt)
     }
 }

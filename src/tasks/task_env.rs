@@ -170,6 +170,14 @@ impl<E: VecEnv, T: Task> VecEnv for TaskVecEnv<E, T> {
         self.inner.action_space()
     }
 
+    fn record_states(&mut self, envs: usize) -> Result<(), EnvError> {
+        self.inner.record_states(envs)
+    }
+
+    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
+        self.inner.take_states()
+    }
+
     fn reward_terms(&self) -> &[&'static str] {
         &self.terms
     }

@@ -129,6 +129,14 @@ impl<E: VecEnv, P: SkillPolicy> VecEnv for SkillVecEnv<E, P> {
         self.hold as u64 * self.inner.inner_steps()
     }
 
+    fn record_states(&mut self, envs: usize) -> Result<(), EnvError> {
+        self.inner.record_states(envs)
+    }
+
+    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
+        self.inner.take_states()
+    }
+
     fn reward_terms(&self) -> &[&'static str] {
         self.inner.reward_terms()
     }

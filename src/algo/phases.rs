@@ -1,0 +1,137 @@
+//! Where an iteration's time goes: each phase's wall time, and the CPU time all the process's
+//! threads spent during it; their ratio is how many cores the phase kept busy (rayon's waiting
+//! threads spin for a while, and count as busy).
+
+use std::time::Instant;
+
+/// The parts of Algorithm 1's iteration, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// The envs' step: the physics, the observations and the reward terms.
+    Physics,
+    /// The rest of the rollout: the observation normalizer, the policy's forward pass and its
+    /// samples, the critic's bootstrap values, the rollout's bookkeeping.
+    Acting,
+    /// The skill objective's reward of every transition (the discriminators' scoring), Eq. 3.
+    Rewards,
+    /// GAE's returns and advantages.
+    Returns,
+    /// The skill objective's training (the discriminators' epochs, their Adam).
+    Objective,
+    /// PPO's epochs, with Adam.
+    Policy,
+}
+
+impl Phase {
+    pub const ALL: [Phase; 6] = [
+        Phase::Physics,
+        Phase::Acting,
+        Phase::Rewards,
+        Phase::Returns,
+        Phase::Objective,
+        Phase::Policy,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Physics => "rollout: env step (physics)",
+            Phase::Acting => "rollout: acting (policy, normalizer, bookkeeping)",
+            Phase::Rewards => "skill rewards (objective's scoring)",
+            Phase::Returns => "returns (GAE)",
+            Phase::Objective => "objective training",
+            Phase::Policy => "PPO epochs (with Adam)",
+        }
+    }
+}
+
+/// Seconds per phase, summed over what was timed.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseTimes {
+    pub wall: [f64; Phase::ALL.len()],
+    pub cpu: [f64; Phase::ALL.len()],
+}
+
+impl PhaseTimes {
+    pub fn wall(&self, phase: Phase) -> f64 {
+        self.wall[phase as usize]
+    }
+
+    /// Cores busy on average during `phase`: its CPU time over its wall time.
+    pub fn cores(&self, phase: Phase) -> f64 {
+        self.cpu[phase as usize] / self.wall[phase as usize].max(1e-12)
+    }
+
+    pub fn total_wall(&self) -> f64 {
+        self.wall.iter().sum()
+    }
+
+    /// Cores busy on average over every phase.
+    pub fn total_cores(&self) -> f64 {
+        self.cpu.iter().sum::<f64>() / self.total_wall().max(1e-12)
+    }
+}
+
+/// Times consecutive phases: `start` ends the running one and starts the next.
+#[derive(Debug, Default)]
+pub struct PhaseClock {
+    times: PhaseTimes,
+    running: Option<(Phase, Instant, f64)>,
+}
+
+impl PhaseClock {
+    pub fn start(&mut self, phase: Phase) {
+        self.stop();
+        self.running = Some((phase, Instant::now(), process_cpu_seconds()));
+    }
+
+    pub fn stop(&mut self) {
+        if let Some((phase, wall, cpu)) = self.running.take() {
+            self.times.wall[phase as usize] += wall.elapsed().as_secs_f64();
+            self.times.cpu[phase as usize] += process_cpu_seconds() - cpu;
+        }
+    }
+
+    /// The times since the last take; the running phase (if any) is ended.
+    pub fn take(&mut self) -> PhaseTimes {
+        self.stop();
+        std::mem::take(&mut self.times)
+    }
+}
+
+/// CPU seconds (user and system) of every thread of this process so far.
+pub fn process_cpu_seconds() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes the timespec it is given; the clock id is a constant.
+    let read = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    if read != 0 {
+        return 0.0;
+    }
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phases_count_their_own_wall_and_cpu_time() {
+        let mut clock = PhaseClock::default();
+        clock.start(Phase::Physics);
+        // Busy until this process has spent 30 ms of CPU, however loaded the machine is.
+        let until = process_cpu_seconds() + 0.03;
+        let mut x = 0u64;
+        while process_cpu_seconds() < until {
+            x = x.wrapping_add(std::hint::black_box(1));
+        }
+        clock.start(Phase::Returns);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let times = clock.take();
+        assert!(x > 0);
+        assert!(times.cpu[Phase::Physics as usize] >= 0.03, "{times:?}");
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+        assert!(times.cores(Phase::Physics) <= cores * 1.05, "{times:?}");
+        assert!(times.wall(Phase::Returns) >= 0.05, "{times:?}");
+        assert_eq!(times.wall(Phase::Policy), 0.0);
+        assert_eq!(clock.take(), PhaseTimes::default(), "taken: the clock starts over");
+    }
+}
