@@ -6,6 +6,7 @@ mod ablation;
 mod compare;
 mod coverage_curves;
 mod downstream;
+mod downstream_gallery;
 mod evaluate;
 mod objectives;
 mod variants;
