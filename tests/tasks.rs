@@ -215,6 +215,13 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
                 TaskKind::Goal => assert!(e.commands.is_empty()),
             }
         }
+        // Every episode is audited, each over all its physics steps.
+        let audit = summary.audit.as_ref().expect("the episodes are audited");
+        let (_, dt) = modskill::task_training::task_model(&saved).unwrap();
+        let seconds: f64 = summary.measured.iter().map(|e| e.steps * dt).sum();
+        assert_eq!(audit.episodes, 4);
+        assert!((audit.seconds - seconds).abs() < 1e-6, "{} vs {seconds}", audit.seconds);
+        assert!(audit.mean_power > 0.0 && (0.0..=1.0).contains(&audit.saturated_fraction));
         match kind {
             TaskKind::Goal => assert!((0.0..=1.0).contains(&summary.success)),
             TaskKind::Velocity => assert!(summary.lin_vel_error > 0.0 && summary.lin_vel_error.is_finite()),

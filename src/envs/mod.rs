@@ -9,6 +9,7 @@ mod per_joint;
 mod point_mass;
 mod randomization;
 mod randomization_config;
+mod recording;
 mod robot;
 mod robot_env;
 mod robot_model;
@@ -23,10 +24,11 @@ pub use per_joint::PerJoint;
 pub use point_mass::PointMassVecEnv;
 pub use randomization::{EpisodeParams, MAX_ACTION_DELAY};
 pub use randomization_config::{ObservationNoise, PushConfig, RandomizationConfig, Randomized};
+pub use recording::{PhysicsSample, Recording};
 pub use robot::{built_in_mjcf, built_in_robots, Leg, Mjcf, Robot, RobotFile, RobotSource};
 pub use robot_env::{
-    heading_of, regularization_terms, rotate_into_body, BaseState, GroundContacts, PhysicsSample, RegularizationInputs,
-    RobotContext, RobotEnv, RobotEnvSnapshot, REWARD_TERMS,
+    heading_of, regularization_terms, rotate_into_body, BaseState, GroundContacts, RegularizationInputs, RobotContext,
+    RobotEnv, RobotEnvSnapshot, REWARD_TERMS,
 };
 pub use robot_model::{GeomRole, ModelError, RobotModel};
 pub use robot_vec::{RobotEnvError, RobotVecEnv};

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::EnvConfig;
 use super::randomization::{sample_episode, uniform, EpisodeParams, MAX_ACTION_DELAY};
+use super::recording::PhysicsSample;
 use super::robot::Robot;
 use super::robot_model::{GeomRole, RobotModel, TRUNK_BIT};
 use super::vec_env::StepRow;
@@ -166,19 +167,6 @@ pub fn rotate_into_body(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     let uv = cross(u, v);
     let uuv = cross(u, uv);
     std::array::from_fn(|i| v[i] - 2.0 * w * uv[i] + 2.0 * uuv[i])
-}
-
-/// One physics step as the motors and the feet saw it: what the physics audit is made of.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct PhysicsSample {
-    /// q̇ at which the motors computed their torque (rad/s), per joint.
-    pub joint_vel: Vec<f64>,
-    /// The torque applied (N·m).
-    pub torque: Vec<f64>,
-    /// The PD law asked for more than the motor had at that speed.
-    pub saturated: Vec<bool>,
-    /// Ground contact of each foot after the step (bit l: leg l).
-    pub feet: u8,
 }
 
 /// q* = q_default + action_scale · a, per joint, into `target`.

@@ -4,6 +4,7 @@ use rayon::prelude::*;
 
 use super::config::EnvConfig;
 use super::layout::ObsLayout;
+use super::recording::Recording;
 use super::robot_env::{RobotContext, RobotEnv, RobotEnvSnapshot, REWARD_TERMS};
 use super::robot_model::{ModelError, RobotModel};
 use super::vec_env::{EnvError, StepBuffers, VecEnv};
@@ -25,7 +26,8 @@ pub struct RobotVecEnv {
     buffers: StepBuffers,
     layout: ObsLayout,
     pool: Workers,
-    /// `VecEnv::record_states`: the kept qpos of each recorded env (none: not recording).
+    /// `VecEnv::record_states`: the kept qpos of each recorded env (none: not recording); the
+    /// physics steps are kept by the envs themselves.
     recorded: Vec<Vec<Vec<f64>>>,
 }
 
@@ -225,12 +227,22 @@ impl VecEnv for RobotVecEnv {
             )));
         }
         self.recorded = vec![Vec::new(); envs];
+        self.for_each_env(|i, env, _| env.record_physics(i < envs));
         Ok(())
     }
 
-    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
+    fn take_recordings(&mut self) -> Vec<Recording> {
         let envs = self.recorded.len();
+        let physics_per_step = self.ctx.config.decimation;
         std::mem::replace(&mut self.recorded, vec![Vec::new(); envs])
+            .into_iter()
+            .zip(&mut self.envs)
+            .map(|(states, env)| Recording {
+                states,
+                physics: env.take_physics_samples(),
+                physics_per_step,
+            })
+            .collect()
     }
 
     fn divergence_resets(&self) -> u64 {

@@ -4,6 +4,7 @@ use rayon::iter::Either;
 use rayon::prelude::*;
 
 use super::layout::ObsLayout;
+use super::recording::Recording;
 
 /// Everything one `step` produces for all N envs, as flat row-major `f32` buffers.
 ///
@@ -231,8 +232,9 @@ pub trait VecEnv: Send {
     }
 
     /// From now on, keeps the simulator's state (MuJoCo's qpos) of the first `envs` envs at the
-    /// start of every step of the robot and after each `reset`, for drawing their episodes;
-    /// `envs = 0` stops. An env of no simulator (a point mass) refuses.
+    /// start of every step of the robot and after each `reset`, and every physics step, for
+    /// drawing and auditing their episodes; `envs = 0` stops. An env of no simulator (a point
+    /// mass) refuses.
     fn record_states(&mut self, envs: usize) -> Result<(), EnvError> {
         match envs {
             0 => Ok(()),
@@ -240,9 +242,9 @@ pub trait VecEnv: Send {
         }
     }
 
-    /// What `record_states` kept since it was called or last taken: per recorded env, one qpos
-    /// per step of the robot (after an episode's end, the next episode's).
-    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
+    /// What `record_states` kept since it was called or last taken, per recorded env (after an
+    /// episode's end, the next episode's).
+    fn take_recordings(&mut self) -> Vec<Recording> {
         Vec::new()
     }
 
@@ -310,8 +312,8 @@ impl<V: VecEnv + ?Sized> VecEnv for Box<V> {
     fn record_states(&mut self, envs: usize) -> Result<(), EnvError> {
         (**self).record_states(envs)
     }
-    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
-        (**self).take_states()
+    fn take_recordings(&mut self) -> Vec<Recording> {
+        (**self).take_recordings()
     }
 }
 

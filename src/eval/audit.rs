@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 
 use super::config::EvalConfig;
 use super::rollout::SkillTrajectory;
-use crate::envs::{EnvConfig, Robot, RobotModel};
+use crate::envs::{EnvConfig, PhysicsSample, Robot, RobotModel};
 
 const GRAVITY: f64 = 9.81;
 
@@ -135,8 +135,30 @@ fn quantile(values: &mut [f64], q: f64) -> f64 {
     values[rank - 1]
 }
 
-pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
-    let samples = &t.physics;
+/// What the physics steps of one rollout or episode say of the motors and the feet.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PhysicsAudit {
+    /// Seconds audited.
+    pub seconds: f64,
+    pub joint_speed_p95: f64,
+    pub joint_speed_peak: f64,
+    /// The 95th percentile of |q̇_j| / v_max,j over joints and physics steps.
+    pub speed_over_limit_p95: f64,
+    /// Fraction of (joint, physics step) pairs at which the motor gave less than the PD asked.
+    pub saturated_fraction: f64,
+    /// Mean of Σ_j |τ_j q̇_j| (W).
+    pub mean_power: f64,
+    /// Steps per second of each foot (the robot file's leg order): touchdowns after a swing of
+    /// at least `MIN_SWING_S`.
+    pub step_frequency: Vec<f64>,
+    /// Changes of ground contact per second of each foot, however brief (chatter included).
+    pub contact_changes: Vec<f64>,
+    /// Fraction of physics steps with no foot on the ground.
+    pub airborne_fraction: f64,
+    pub flags: Vec<AuditFlag>,
+}
+
+pub fn audit_physics(samples: &[PhysicsSample], limits: &AuditLimits) -> PhysicsAudit {
     let steps = samples.len().max(1) as f64;
     let seconds = samples.len() as f64 * limits.physics_dt;
     let joints = limits.velocity_limit.len() as f64;
@@ -155,7 +177,7 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         .collect();
     let joint_speed_peak = speeds.iter().copied().fold(0.0, f64::max);
     let joint_speed_p95 = quantile(&mut speeds, 0.95);
-    let over_speed = quantile(&mut speed_over_limit, 0.95) > 1.0;
+    let speed_over_limit_p95 = quantile(&mut speed_over_limit, 0.95);
     let saturated = samples.iter().flat_map(|s| &s.saturated).filter(|&&b| b).count();
     let saturated_fraction = saturated as f64 / (steps * joints);
     let mean_power = samples
@@ -171,7 +193,7 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         / steps;
     let per_second = |count: usize| if seconds > 0.0 { count as f64 / seconds } else { 0.0 };
     let min_swing = (MIN_SWING_S / limits.physics_dt).round() as usize;
-    let foot = |s: &crate::envs::PhysicsSample, leg: usize| s.feet & (1 << leg) != 0;
+    let foot = |s: &PhysicsSample, leg: usize| s.feet & (1 << leg) != 0;
     let legs = 0..limits.legs.len();
     let step_frequency = legs
         .clone()
@@ -199,7 +221,40 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         })
         .collect();
     let airborne_fraction = samples.iter().filter(|s| s.feet == 0).count() as f64 / steps;
+    let mut flags = Vec::new();
+    if speed_over_limit_p95 > 1.0 {
+        flags.push(AuditFlag::OverSpeed);
+    }
+    if saturated_fraction > limits.saturated_fraction {
+        flags.push(AuditFlag::TorqueBound);
+    }
+    PhysicsAudit {
+        seconds,
+        joint_speed_p95,
+        joint_speed_peak,
+        speed_over_limit_p95,
+        saturated_fraction,
+        mean_power,
+        step_frequency,
+        contact_changes,
+        airborne_fraction,
+        flags,
+    }
+}
 
+pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
+    let PhysicsAudit {
+        seconds,
+        joint_speed_p95,
+        joint_speed_peak,
+        saturated_fraction,
+        mean_power,
+        step_frequency,
+        contact_changes,
+        airborne_fraction,
+        flags,
+        ..
+    } = audit_physics(&t.physics, limits);
     let n = t.motion.len().max(1) as f64;
     let mean_height = t.base_position.iter().map(|p| p[2]).sum::<f64>() / n;
     let end = t.base_position.last().copied().unwrap_or(t.start_position);
@@ -213,14 +268,6 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
     let moves = stays_up && mean_speed > limits.moving_speed;
     let travels = stays_up && net_speed > limits.moving_speed;
     let cost_of_transport = moves.then(|| mean_power / (limits.mass * GRAVITY * mean_speed));
-
-    let mut flags = Vec::new();
-    if over_speed {
-        flags.push(AuditFlag::OverSpeed);
-    }
-    if saturated_fraction > limits.saturated_fraction {
-        flags.push(AuditFlag::TorqueBound);
-    }
     SkillAudit {
         skill: t.skill,
         seconds,

@@ -13,10 +13,12 @@ mod rollout;
 mod skills;
 mod stats;
 mod task;
+mod task_audit;
 mod transfer;
 
 pub use audit::{
-    audit_csv, audit_limits, audit_markdown, audit_skill, AuditFlag, AuditLimits, SkillAudit, MIN_SWING_S,
+    audit_csv, audit_limits, audit_markdown, audit_physics, audit_skill, AuditFlag, AuditLimits, PhysicsAudit,
+    SkillAudit, MIN_SWING_S,
 };
 pub use config::{CoverageBounds, EvalConfig};
 pub use coverage::{coverage, joint_coverage, marginal_coverage, Bounds, DIMENSIONS, JOINT_PAIRS};
@@ -35,6 +37,7 @@ pub use task::{
     range_text, run_task_episodes, CommandSample, Controller, LibrarySkill, PolicyController, SkillLibrary,
     TaskEpisode, TaskSummary, VelocityRange,
 };
+pub use task_audit::TaskAudit;
 pub use transfer::{
     identity_pair, read_transfer_summaries, skill_transfers, transfer_csv, transfer_markdown, velocity_kept, Outcome,
     SkillTransfer, TransferRow, TransferSummary, KEPT_ABSOLUTE, KEPT_RELATIVE, TRANSFER_ROWS,

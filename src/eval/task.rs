@@ -9,7 +9,8 @@ use super::config::EvalConfig;
 use super::locomotion::{sector, TRAVEL_SECTORS};
 use super::rollout::EvalError;
 use super::skills::EvaluatedSkills;
-use crate::envs::{ActionSpace, VecEnv};
+use super::task_audit::TaskAudit;
+use crate::envs::{ActionSpace, PhysicsSample, VecEnv};
 use crate::tasks::{into_heading_frame, TaskKind};
 use crate::trained::{SkillPolicy, TrainedPolicy};
 
@@ -161,9 +162,10 @@ pub struct TaskEpisode {
     pub yaw_rate_error: f64,
     pub within_tolerance: f64,
     /// Of a recorded episode (`run_task_episodes`' `record`), at each step of the robot: MuJoCo's
-    /// qpos, and the command (v_x, v_y, ω_z) of a velocity task.
+    /// qpos, and the command (v_x, v_y, ω_z) of a velocity task; and every physics step.
     pub states: Vec<Vec<f64>>,
     pub commands: Vec<[f64; 3]>,
+    pub physics: Vec<PhysicsSample>,
 }
 
 /// One command as it was tracked over one high-level step: for the per-command breakdown.
@@ -270,11 +272,12 @@ pub fn run_task_episodes(
         }
         obs.copy_from_slice(&step.obs_policy);
     }
-    for (e, mut states) in episodes.iter_mut().zip(env.take_states()) {
-        // The state after the last step is the next episode's first.
-        states.truncate(e.steps as usize);
+    for (e, mut recording) in episodes.iter_mut().zip(env.take_recordings()) {
+        // What was recorded after the last step is the next episode's.
+        recording.truncate(e.steps as usize);
         e.commands.truncate(e.steps as usize);
-        e.states = states;
+        e.states = recording.states;
+        e.physics = recording.physics;
     }
     env.record_states(0).map_err(|e| EvalError::Usage(e.to_string()))?;
     Ok((episodes, samples))
@@ -301,6 +304,8 @@ pub struct TaskSummary {
     /// that do; and that range.
     pub in_range: Option<(f64, f64)>,
     pub skill_range: Option<VelocityRange>,
+    /// The physics audit of the recorded episodes (`TaskSummary::audited`).
+    pub audit: Option<TaskAudit>,
     /// The episodes themselves.
     pub measured: Vec<TaskEpisode>,
 }
@@ -327,6 +332,7 @@ impl TaskSummary {
             by_forward_command: forward_bins(samples),
             in_range: None,
             skill_range: None,
+            audit: None,
             measured: episodes.to_vec(),
         }
     }
@@ -390,6 +396,10 @@ impl TaskSummary {
                     let _ = writeln!(out, "| {center:+.2} | {steps:.0} | {error:.3} |");
                 }
             }
+        }
+        if let Some(audit) = &self.audit {
+            out.push('\n');
+            out.push_str(&audit.markdown());
         }
         out
     }

@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 
 use crate::algo::RunDir;
 use crate::config::Config;
-use crate::eval::{range_text, SeedStats, TaskSummary, TRAVEL_SECTORS};
+use crate::eval::{range_text, SeedStats, TaskAudit, TaskSummary, TRAVEL_SECTORS};
 use crate::publish::{plot_episode_paths, plot_panels, Curve, EpisodePath, Panel, PathPanel};
 use crate::robot_training::RobotTrainError;
 use crate::task_training::{evaluate_task, train_task};
@@ -344,6 +344,9 @@ impl DownstreamPlan {
                         let errors: Vec<f64> = cells.iter().map(|c| range(c).0).filter(|e| e.is_finite()).collect();
                         let error = match errors.len() {
                             0 => "no command inside".to_string(),
+                            1 if cells.len() > 1 => {
+                                format!("{} (the one seed with commands inside)", stat(errors, 1.0, 3))
+                            }
                             n if n < cells.len() => {
                                 format!("{} (the {n} seeds with commands inside)", stat(errors, 1.0, 3))
                             }
@@ -406,6 +409,31 @@ impl DownstreamPlan {
                     let _ = writeln!(out, "- {}: {}", way.name(), bins.join(", "));
                 }
             }
+        }
+        out.push_str(&format!(
+            "\nPhysics audit of the measured episodes (MuJoCo's state at every physics step, mean ± std over the seeds): \
+             over-speed when the 95th percentile of |q̇| / v_max exceeds 1, torque-bound when the joints are at the \
+             torque limit more than {:.0} % of the time.\n\n\
+             | way | over-speed episodes % | p95 of abs(q̇) / v_max | torque-bound episodes % | at the torque limit % | mechanical power (W) | all feet off the ground % | steps/s per foot |\n\
+             |---|---|---|---|---|---|---|---|\n",
+            100.0 * self.base.eval.saturated_fraction
+        ));
+        for (way, cells) in measured {
+            let audited = |f: fn(&TaskAudit) -> f64| -> Vec<f64> {
+                cells.iter().filter_map(|c| c.summary.audit.as_ref().map(f)).collect()
+            };
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                way.name(),
+                stat(audited(|a| a.over_speed), 100.0, 1),
+                stat(audited(|a| a.speed_over_limit_p95), 1.0, 2),
+                stat(audited(|a| a.torque_bound), 100.0, 1),
+                stat(audited(|a| a.saturated_fraction), 100.0, 1),
+                stat(audited(|a| a.mean_power), 1.0, 0),
+                stat(audited(|a| a.airborne_fraction), 100.0, 1),
+                stat(audited(|a| a.step_frequency), 1.0, 2),
+            );
         }
         out
     }

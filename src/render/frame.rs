@@ -40,16 +40,31 @@ impl Frame {
         }
     }
 
-    /// Writes `lines` top-left on a bar of `color` across the frame's width.
+    /// Writes `lines` top-left on a bar of `color` across the frame's width, over the picture.
     pub fn label(&mut self, lines: &[String], color: [u8; 3]) {
+        let (size, bar) = label_bar(self.height, lines.len());
+        self.draw_bar(lines, color, size, bar);
+    }
+
+    /// The frame under a bar of `color` with `lines` on it: the label hides nothing of the picture.
+    pub fn labelled_above(&self, lines: &[String], color: [u8; 3]) -> Frame {
+        let (size, bar) = label_bar(self.height, lines.len());
+        let mut out = Frame::filled(self.width, self.height + bar, color);
+        out.blit(self, 0, bar);
+        out.draw_bar(lines, color, size, bar);
+        out
+    }
+
+    fn draw_bar(&mut self, lines: &[String], color: [u8; 3], size: u32, bar: usize) {
         register_font();
-        let size = ((self.height as f64 / 11.0).round() as u32).clamp(10, 18);
-        let bar = (lines.len() as u32 * (size + 2) + 3) as i32;
         let (w, h) = (self.width as u32, self.height as u32);
         let root = BitMapBackend::with_buffer(&mut self.rgb, (w, h)).into_drawing_area();
         let [r, g, b] = color;
         let drawn = root
-            .draw(&Rectangle::new([(0, 0), (w as i32, bar)], RGBColor(r, g, b).filled()))
+            .draw(&Rectangle::new(
+                [(0, 0), (w as i32, bar as i32)],
+                RGBColor(r, g, b).filled(),
+            ))
             .and_then(|_| {
                 lines.iter().enumerate().try_for_each(|(i, line)| {
                     let font = ("sans-serif", size).into_font().color(&WHITE);
@@ -60,6 +75,12 @@ impl Frame {
         // Drawing into memory with a font the binary carries has nothing to fail on.
         drawn.expect("labels draw into an in-memory frame");
     }
+}
+
+/// The font size and the bar's height in pixels for `lines` lines on a picture `height` high.
+fn label_bar(height: usize, lines: usize) -> (u32, usize) {
+    let size = ((height as f64 / 11.0).round() as u32).clamp(10, 18);
+    (size, lines * (size as usize + 2) + 3)
 }
 
 /// The frames side by side, `columns` to a row, on a white ground with `gap` pixels between
@@ -84,6 +105,17 @@ pub fn tile(frames: &[&Frame], columns: usize, gap: usize) -> Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_label_above_keeps_the_whole_picture_below_it() {
+        let frame = Frame::filled(40, 30, [9, 9, 9]);
+        let (_, bar) = label_bar(30, 2);
+        let out = frame.labelled_above(&["a".into(), "b".into()], [200, 0, 0]);
+        assert_eq!((out.width, out.height), (40, 30 + bar));
+        assert_eq!(out.pixel(39, 0), [200, 0, 0]);
+        assert_eq!(out.pixel(0, bar), [9, 9, 9]);
+        assert_eq!(out.pixel(39, 30 + bar - 1), [9, 9, 9]);
+    }
 
     #[test]
     fn tiles_land_where_their_index_says() {

@@ -9,10 +9,11 @@ use crate::envs::{heading_of, RobotModel};
 
 const TILE_SIZE: (usize, usize) = (200, 150);
 const FPS: f64 = 5.0;
-/// Seconds of motion an arrow's length stands for: 1 m/s is a 0.6 m arrow.
-const ARROW_SECONDS: f64 = 0.6;
+/// Seconds of motion an arrow's length stands for: 1 m/s is a 1 m arrow.
+const ARROW_SECONDS: f64 = 1.0;
 /// The arrows start this high over the trunk.
-const ARROW_HEIGHT_M: f64 = 0.25;
+const ARROW_HEIGHT_M: f64 = 0.3;
+const ARROW_WIDTH_M: f64 = 0.03;
 const GOAL_RGBA: [f32; 4] = [0.1, 0.75, 0.2, 0.55];
 const COMMAND_RGBA: [f32; 4] = [0.1, 0.75, 0.2, 0.9];
 const MOVES_RGBA: [f32; 4] = [0.15, 0.35, 0.95, 0.9];
@@ -75,9 +76,8 @@ pub fn write_task_gallery(
         let mut frames = Vec::new();
         for t in (0..clip.states.len()).step_by(every) {
             let (view, marks, lines) = clip.at(t, p);
-            let mut frame = renderer.frame(&clip.states[t], &view, &marks)?;
-            frame.label(&lines, clip.color);
-            frames.push(frame);
+            let frame = renderer.frame(&clip.states[t], &view, &marks)?;
+            frames.push(frame.labelled_above(&lines, clip.color));
         }
         drawn.push(frames);
     }
@@ -148,7 +148,7 @@ impl TaskClip {
                 let arrow = |v: [f64; 2], rgba| Mark::Arrow {
                     from,
                     to: [from[0] + ARROW_SECONDS * v[0], from[1] + ARROW_SECONDS * v[1], from[2]],
-                    width: 0.015,
+                    width: ARROW_WIDTH_M,
                     rgba,
                 };
                 let lines = vec![
@@ -157,8 +157,10 @@ impl TaskClip {
                     format!("moves {:+.1} {:+.1}; {}", body[0], body[1], self.outcome),
                 ];
                 (
+                    // Higher than the skill galleries' view, so that the arrows are seen from above.
                     View {
-                        distance: 2.2,
+                        distance: 2.6,
+                        elevation_deg: -35.0,
                         ..View::FOLLOW
                     },
                     vec![arrow(commanded, COMMAND_RGBA), arrow(moving, MOVES_RGBA)],

@@ -5,7 +5,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::task::{Pose, PoseReader, Task};
-use crate::envs::{EnvError, ObsLayout, StepBuffers, VecEnv};
+use crate::envs::{EnvError, ObsLayout, Recording, StepBuffers, VecEnv};
 
 pub struct TaskVecEnv<E: VecEnv, T: Task> {
     inner: E,
@@ -174,8 +174,8 @@ impl<E: VecEnv, T: Task> VecEnv for TaskVecEnv<E, T> {
         self.inner.record_states(envs)
     }
 
-    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
-        self.inner.take_states()
+    fn take_recordings(&mut self) -> Vec<Recording> {
+        self.inner.take_recordings()
     }
 
     fn reward_terms(&self) -> &[&'static str] {

@@ -13,7 +13,7 @@
 
 use super::policy::TrainedPolicy;
 use super::skill_policy::SkillPolicy;
-use crate::envs::{ActionSpace, EnvError, ObsLayout, StepBuffers, VecEnv};
+use crate::envs::{ActionSpace, EnvError, ObsLayout, Recording, StepBuffers, VecEnv};
 
 pub struct SkillVecEnv<E: VecEnv, P: SkillPolicy = TrainedPolicy> {
     inner: E,
@@ -133,8 +133,8 @@ impl<E: VecEnv, P: SkillPolicy> VecEnv for SkillVecEnv<E, P> {
         self.inner.record_states(envs)
     }
 
-    fn take_states(&mut self) -> Vec<Vec<Vec<f64>>> {
-        self.inner.take_states()
+    fn take_recordings(&mut self) -> Vec<Recording> {
+        self.inner.take_recordings()
     }
 
     fn reward_terms(&self) -> &[&'static str] {
