@@ -2,7 +2,7 @@
 //! command drawn.
 
 use crate::eval::TaskEpisode;
-use crate::render::{Asked, TaskClip};
+use crate::render::{Asked, TaskClip, ARROW_SECONDS};
 use crate::robot_training::RobotTrainError;
 use crate::tasks::{TaskKind, TaskMethod};
 
@@ -71,12 +71,13 @@ impl DownstreamPlan {
                     },
                     match self.kind {
                         TaskKind::Goal =>
-                            "the goal's disc is its success radius, the label its distance and how the episode ended",
-                        TaskKind::Velocity => {
-                            "green arrow: the command, blue: the trunk's planar velocity (0.6 m per m/s); labels: \
-                             the command (v_x, v_y in m/s, ω_z in rad/s), the trunk's body-frame (v_x, v_y), and \
-                             the episode's mean planar speed error"
-                        }
+                            "the goal's disc is its success radius, the label its distance and how the episode ended"
+                                .to_string(),
+                        TaskKind::Velocity => format!(
+                            "green arrow: the command, blue: the trunk's planar velocity ({ARROW_SECONDS:.1} m per \
+                             m/s); labels: the command (v_x, v_y in m/s, ω_z in rad/s), the trunk's body-frame \
+                             (v_x, v_y), and the episode's mean planar speed error"
+                        ),
                     }
                 ))
             }

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 pub use encode::{ffmpeg_available, write_gif, write_mp4, write_png};
 pub use frame::{tile, Frame};
-pub use task::{write_task_gallery, Asked, TaskClip, TaskGallery};
+pub use task::{write_task_gallery, Asked, TaskClip, TaskGallery, ARROW_SECONDS};
 
 use crate::envs::{RobotEnvError, RobotModel};
 use crate::eval::{EvalError, EvaluatedSkills, SkillAudit, SkillTrajectory};

@@ -10,7 +10,7 @@ use crate::envs::{heading_of, RobotModel};
 const TILE_SIZE: (usize, usize) = (200, 150);
 const FPS: f64 = 5.0;
 /// Seconds of motion an arrow's length stands for: 1 m/s is a 1 m arrow.
-const ARROW_SECONDS: f64 = 1.0;
+pub const ARROW_SECONDS: f64 = 1.0;
 /// The arrows start this high over the trunk.
 const ARROW_HEIGHT_M: f64 = 0.3;
 const ARROW_WIDTH_M: f64 = 0.03;
