@@ -59,6 +59,17 @@ impl<'a> Operand<'a> {
     }
 }
 
+impl Operand<'_> {
+    /// (row stride, column stride) of the logical `rows × cols` view, in elements.
+    pub fn strides(&self) -> (isize, isize) {
+        if self.transposed {
+            (1, self.rows as isize)
+        } else {
+            (self.cols as isize, 1)
+        }
+    }
+}
+
 /// Whether this CPU runs the kernel (and the OS saves the AVX-512 state).
 pub fn available() -> bool {
     #[cfg(target_arch = "x86_64")]

@@ -3,9 +3,10 @@
 //! each linear layer's three products (forward X W, backward ∂Y Wᵀ and Xᵀ ∂Y) on bf16 operands
 //! with f32 accumulation (`bf16_gemm`).
 //!
-//! The bf16 product is one burn backend op with its own backward, on the Flex backend and its
-//! autodiff wrapper, where the CPU has AVX-512-BF16; everywhere else `Precision::Bf16` computes
-//! what `Precision::F32` does.
+//! On the Flex backend (and its autodiff wrapper) a linear layer's product is one backend op with
+//! its own backward, in either precision: bf16 where the CPU has AVX-512-BF16 (everywhere else
+//! `Precision::Bf16` computes what `Precision::F32` does), f32 on the kernel flex itself uses
+//! (`f32_gemm`: the same sums, without flex's two serial passes over each output).
 
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
@@ -19,6 +20,7 @@ use burn::tensor::module::linear;
 use burn::tensor::{DType, Shape};
 
 use super::bf16_gemm::{self, Operand};
+use super::f32_gemm;
 use super::fused::contiguous_f32;
 
 /// The narrowest product output that runs in bf16.
@@ -61,13 +63,24 @@ impl Precision {
             && bf16_gemm::available()
     }
 
+    /// Whether x W runs as modskill's f32 op: on flex, in f32.
+    fn f32_op_for<const D: usize, const DW: usize>(x: &Tensor<D>, w: &Tensor<DW>) -> bool {
+        x.device() == Device::flex() && x.dtype() == DType::F32 && w.dtype() == DType::F32
+    }
+
     /// x W for x [.., M, K] and W [K, N].
     pub fn product<const D: usize>(&self, x: Tensor<D>, w: Tensor<2>) -> Tensor<D> {
-        if self.bf16_for(&x, &w) {
-            Tensor::from_dispatch(<Dispatch as Bf16MatmulOps>::bf16_matmul(
+        let op = |x: Tensor<D>, w: Tensor<2>, precision| {
+            Tensor::from_dispatch(<Dispatch as ProductOps>::product(
                 x.into_dispatch(),
                 w.into_dispatch(),
+                precision,
             ))
+        };
+        if self.bf16_for(&x, &w) {
+            op(x, w, Precision::Bf16)
+        } else if Self::f32_op_for(&x, &w) {
+            op(x, w, Precision::F32)
         } else {
             linear(x, w, None)
         }
@@ -76,12 +89,21 @@ impl Precision {
     /// x_g W_g for every g: x [G, M, K], W [G, K, N] (the experts of one layer, side by side).
     pub fn batched_product(&self, x: Tensor<3>, w: Tensor<3>) -> Tensor<3> {
         if self.bf16_for(&x, &w) {
-            Tensor::from_dispatch(<Dispatch as Bf16MatmulOps>::bf16_matmul(
+            Tensor::from_dispatch(<Dispatch as ProductOps>::product(
                 x.into_dispatch(),
                 w.into_dispatch(),
+                Precision::Bf16,
             ))
         } else {
             x.matmul(w)
+        }
+    }
+
+    /// The kernel of this precision's products.
+    fn kernel(&self) -> fn(Operand, Operand) -> Vec<f32> {
+        match self {
+            Precision::F32 => f32_gemm::gemm,
+            Precision::Bf16 => bf16_gemm::gemm,
         }
     }
 
@@ -95,25 +117,26 @@ impl Precision {
     }
 }
 
-/// lhs · rhs with bf16 operands and f32 accumulation: lhs [.., M, K] with rhs [K, N] (shared by
-/// every leading index), or lhs [G, M, K] with rhs [G, K, N] (one per group).
+/// lhs · rhs in `precision` (bf16: bf16 operands and f32 accumulation): lhs [.., M, K] with rhs
+/// [K, N] (shared by every leading index), or lhs [G, M, K] with rhs [G, K, N] (one per group).
 #[backend_extension(Flex, Autodiff)]
-pub trait Bf16MatmulOps: Backend {
-    fn bf16_matmul(lhs: FloatTensor<Self>, rhs: FloatTensor<Self>) -> FloatTensor<Self>;
+pub trait ProductOps: Backend {
+    fn product(lhs: FloatTensor<Self>, rhs: FloatTensor<Self>, precision: Precision) -> FloatTensor<Self>;
 }
 
-/// The gradients of `bf16_matmul` that are `wanted` (lhs, rhs): ∂lhs = ∂out · rhsᵀ and
-/// ∂rhs = lhsᵀ · ∂out, both in bf16.
-pub trait Bf16MatmulBackward: Backend {
-    fn bf16_matmul_backward(
+/// The gradients of `product` that are `wanted` (lhs, rhs): ∂lhs = ∂out · rhsᵀ and
+/// ∂rhs = lhsᵀ · ∂out, both in the product's precision.
+pub trait ProductBackward: Backend {
+    fn product_backward(
         lhs: FloatTensor<Self>,
         rhs: FloatTensor<Self>,
         grad: FloatTensor<Self>,
         wanted: (bool, bool),
+        precision: Precision,
     ) -> (Option<FloatTensor<Self>>, Option<FloatTensor<Self>>);
 }
 
-/// The sizes of one `bf16_matmul`: groups G, rows M per group, K, N.
+/// The sizes of one `product`: groups G, rows M per group, K, N.
 struct ProductShape {
     groups: usize,
     m: usize,
@@ -148,16 +171,16 @@ fn flex_tensor(values: Vec<f32>, shape: Shape) -> FlexTensor {
     FlexTensor::from_data(burn::tensor::TensorData::new(values, shape))
 }
 
-impl Bf16MatmulOps for Flex {
-    fn bf16_matmul(lhs: FlexTensor, rhs: FlexTensor) -> FlexTensor {
+impl ProductOps for Flex {
+    fn product(lhs: FlexTensor, rhs: FlexTensor, precision: Precision) -> FlexTensor {
         let ((lhs, lhs_shape), (rhs, rhs_shape)) = (f32_values(lhs), f32_values(rhs));
-        let s = ProductShape::of(&lhs_shape, &rhs_shape);
+        let (s, gemm) = (ProductShape::of(&lhs_shape, &rhs_shape), precision.kernel());
         let (a, b) = (lhs.as_slice::<f32>().expect("f32"), rhs.as_slice::<f32>().expect("f32"));
         let mut out = Vec::with_capacity(s.groups * s.m * s.n);
         for g in 0..s.groups {
             let x = Operand::new(&a[g * s.m * s.k..(g + 1) * s.m * s.k], s.m, s.k);
             let w = Operand::new(&b[g * s.k * s.n..(g + 1) * s.k * s.n], s.k, s.n);
-            out.extend(bf16_gemm::gemm(x, w));
+            out.extend(gemm(x, w));
         }
         let mut dims = lhs_shape.as_slice().to_vec();
         *dims.last_mut().expect("lhs has rows and columns") = s.n;
@@ -165,15 +188,16 @@ impl Bf16MatmulOps for Flex {
     }
 }
 
-impl Bf16MatmulBackward for Flex {
-    fn bf16_matmul_backward(
+impl ProductBackward for Flex {
+    fn product_backward(
         lhs: FlexTensor,
         rhs: FlexTensor,
         grad: FlexTensor,
         (want_lhs, want_rhs): (bool, bool),
+        precision: Precision,
     ) -> (Option<FlexTensor>, Option<FlexTensor>) {
         let ((lhs, lhs_shape), (rhs, rhs_shape)) = (f32_values(lhs), f32_values(rhs));
-        let s = ProductShape::of(&lhs_shape, &rhs_shape);
+        let (s, gemm) = (ProductShape::of(&lhs_shape, &rhs_shape), precision.kernel());
         let (grad, _) = f32_values(grad);
         let (x, w, dy) = (
             lhs.as_slice::<f32>().expect("f32"),
@@ -187,16 +211,10 @@ impl Bf16MatmulBackward for Flex {
             let dy = &dy[g * s.m * s.n..(g + 1) * s.m * s.n];
             // ∂X = ∂Y Wᵀ (M × N · N × K) and ∂W = Xᵀ ∂Y (K × M · M × N).
             if want_lhs {
-                grad_lhs.extend(bf16_gemm::gemm(
-                    Operand::new(dy, s.m, s.n),
-                    Operand::transpose_of(w, s.k, s.n),
-                ));
+                grad_lhs.extend(gemm(Operand::new(dy, s.m, s.n), Operand::transpose_of(w, s.k, s.n)));
             }
             if want_rhs {
-                grad_rhs.extend(bf16_gemm::gemm(
-                    Operand::transpose_of(x, s.m, s.k),
-                    Operand::new(dy, s.m, s.n),
-                ));
+                grad_rhs.extend(gemm(Operand::transpose_of(x, s.m, s.k), Operand::new(dy, s.m, s.n)));
             }
         }
         (
@@ -207,9 +225,9 @@ impl Bf16MatmulBackward for Flex {
 }
 
 #[derive(Debug)]
-struct Bf16Matmul;
+struct Product(Precision);
 
-impl<B: Backend + Bf16MatmulBackward> Backward<B, 2> for Bf16Matmul {
+impl<B: Backend + ProductBackward> Backward<B, 2> for Product {
     /// The operands.
     type State = (B::FloatTensorPrimitive, B::FloatTensorPrimitive);
 
@@ -218,7 +236,7 @@ impl<B: Backend + Bf16MatmulBackward> Backward<B, 2> for Bf16Matmul {
         let (lhs, rhs) = ops.state;
         let wanted = (lhs_node.is_some(), rhs_node.is_some());
         let grad = grads.consume::<B>(&ops.node);
-        let (grad_lhs, grad_rhs) = B::bf16_matmul_backward(lhs, rhs, grad, wanted);
+        let (grad_lhs, grad_rhs) = B::product_backward(lhs, rhs, grad, wanted, self.0);
         if let (Some(node), Some(g)) = (lhs_node, grad_lhs) {
             grads.register::<B>(node.id, g);
         }
@@ -228,11 +246,15 @@ impl<B: Backend + Bf16MatmulBackward> Backward<B, 2> for Bf16Matmul {
     }
 }
 
-impl<B: Backend + Bf16MatmulOps + Bf16MatmulBackward, C: CheckpointStrategy> Bf16MatmulOps for Autodiff<B, C> {
-    fn bf16_matmul(lhs: FloatTensor<Self>, rhs: FloatTensor<Self>) -> FloatTensor<Self> {
+impl<B: Backend + ProductOps + ProductBackward, C: CheckpointStrategy> ProductOps for Autodiff<B, C> {
+    fn product(lhs: FloatTensor<Self>, rhs: FloatTensor<Self>, precision: Precision) -> FloatTensor<Self> {
         let ((lhs, lhs_node), (rhs, rhs_node)) = (lhs.into_parts(), rhs.into_parts());
-        let out = B::bf16_matmul(lhs.clone(), rhs.clone());
-        match Bf16Matmul.prepare::<C>([lhs_node, rhs_node]).compute_bound().stateful() {
+        let out = B::product(lhs.clone(), rhs.clone(), precision);
+        match Product(precision)
+            .prepare::<C>([lhs_node, rhs_node])
+            .compute_bound()
+            .stateful()
+        {
             OpsKind::Tracked(prep) => prep.finish((lhs, rhs), out),
             OpsKind::UnTracked(prep) => prep.finish(out),
         }
@@ -346,6 +368,33 @@ mod tests {
                     "{what} of {lhs:?} · {rhs:?}: no bf16 rounding seen ({error})"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_f32_op_computes_burns_products_bit_for_bit() {
+        let device = Device::flex().autodiff();
+        device.seed(5);
+        // Above and below flex's threading threshold, and a narrow head.
+        for (m, k, n) in [(1024, 256, 256), (40, 30, 20), (1536, 128, 12)] {
+            let x0 = Tensor::<2>::random([m, k], Distribution::Uniform(-1.0, 1.0), &device);
+            let w0 = Tensor::<2>::random([k, n], Distribution::Uniform(-1.0, 1.0), &device);
+            let weights = Tensor::<2>::random([m, n], Distribution::Default, &device);
+            let run = |ours: bool| {
+                let (x, w) = (x0.clone().detach().require_grad(), w0.clone().detach().require_grad());
+                let y = if ours {
+                    Precision::F32.product(x.clone(), w.clone())
+                } else {
+                    linear(x.clone(), w.clone(), None)
+                };
+                let grads = (y.clone() * weights.clone()).sum().backward();
+                [
+                    values(y.inner()),
+                    values(x.grad(&grads).expect("x has a gradient")),
+                    values(w.grad(&grads).expect("w has a gradient")),
+                ]
+            };
+            assert_eq!(run(true), run(false), "[{m}, {k}] × [{k}, {n}]");
         }
     }
 
