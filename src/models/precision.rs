@@ -176,12 +176,11 @@ impl ProductOps for Flex {
         let ((lhs, lhs_shape), (rhs, rhs_shape)) = (f32_values(lhs), f32_values(rhs));
         let (s, gemm) = (ProductShape::of(&lhs_shape, &rhs_shape), precision.kernel());
         let (a, b) = (lhs.as_slice::<f32>().expect("f32"), rhs.as_slice::<f32>().expect("f32"));
-        let mut out = Vec::with_capacity(s.groups * s.m * s.n);
-        for g in 0..s.groups {
+        let out = by_group(s.groups, |g| {
             let x = Operand::new(&a[g * s.m * s.k..(g + 1) * s.m * s.k], s.m, s.k);
             let w = Operand::new(&b[g * s.k * s.n..(g + 1) * s.k * s.n], s.k, s.n);
-            out.extend(gemm(x, w));
-        }
+            gemm(x, w)
+        });
         let mut dims = lhs_shape.as_slice().to_vec();
         *dims.last_mut().expect("lhs has rows and columns") = s.n;
         flex_tensor(out, Shape::from(dims))
@@ -204,23 +203,38 @@ impl ProductBackward for Flex {
             rhs.as_slice::<f32>().expect("f32"),
             grad.as_slice::<f32>().expect("f32"),
         );
-        let (mut grad_lhs, mut grad_rhs) = (Vec::with_capacity(x.len()), Vec::with_capacity(w.len()));
-        for g in 0..s.groups {
-            let x = &x[g * s.m * s.k..(g + 1) * s.m * s.k];
-            let w = &w[g * s.k * s.n..(g + 1) * s.k * s.n];
-            let dy = &dy[g * s.m * s.n..(g + 1) * s.m * s.n];
-            // ∂X = ∂Y Wᵀ (M × N · N × K) and ∂W = Xᵀ ∂Y (K × M · M × N).
-            if want_lhs {
-                grad_lhs.extend(gemm(Operand::new(dy, s.m, s.n), Operand::transpose_of(w, s.k, s.n)));
-            }
-            if want_rhs {
-                grad_rhs.extend(gemm(Operand::transpose_of(x, s.m, s.k), Operand::new(dy, s.m, s.n)));
-            }
-        }
+        let x_of = |g: usize| &x[g * s.m * s.k..(g + 1) * s.m * s.k];
+        let w_of = |g: usize| &w[g * s.k * s.n..(g + 1) * s.k * s.n];
+        let dy_of = |g: usize| &dy[g * s.m * s.n..(g + 1) * s.m * s.n];
+        // ∂X = ∂Y Wᵀ (M × N · N × K) and ∂W = Xᵀ ∂Y (K × M · M × N).
+        let grad_lhs = want_lhs.then(|| {
+            by_group(s.groups, |g| {
+                gemm(
+                    Operand::new(dy_of(g), s.m, s.n),
+                    Operand::transpose_of(w_of(g), s.k, s.n),
+                )
+            })
+        });
+        let grad_rhs = want_rhs.then(|| {
+            by_group(s.groups, |g| {
+                gemm(
+                    Operand::transpose_of(x_of(g), s.m, s.k),
+                    Operand::new(dy_of(g), s.m, s.n),
+                )
+            })
+        });
         (
-            want_lhs.then(|| flex_tensor(grad_lhs, lhs_shape)),
-            want_rhs.then(|| flex_tensor(grad_rhs, rhs_shape)),
+            grad_lhs.map(|values| flex_tensor(values, lhs_shape)),
+            grad_rhs.map(|values| flex_tensor(values, rhs_shape)),
         )
+    }
+}
+
+/// The products of every group, one after the other; one group's is returned as it is, uncopied.
+fn by_group(groups: usize, product: impl Fn(usize) -> Vec<f32>) -> Vec<f32> {
+    match groups {
+        1 => product(0),
+        _ => (0..groups).map(product).collect::<Vec<_>>().concat(),
     }
 }
 
