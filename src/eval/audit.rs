@@ -70,23 +70,10 @@ impl AuditFlag {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SkillAudit {
     pub skill: usize,
-    /// Seconds audited (up to the fall, if it fell).
-    pub seconds: f64,
-    pub joint_speed_p95: f64,
-    pub joint_speed_peak: f64,
-    /// Fraction of (joint, physics step) pairs at which the motor gave less than the PD asked.
-    pub saturated_fraction: f64,
-    /// Mean of Σ_j |τ_j q̇_j| (W).
-    pub mean_power: f64,
+    /// What its physics steps say (up to the fall, if it fell).
+    pub physics: PhysicsAudit,
     /// mean power / (m g · net world speed); None for a skill that does not move.
     pub cost_of_transport: Option<f64>,
-    /// Steps per second of each foot (the robot file's leg order): touchdowns after a swing of
-    /// at least `MIN_SWING_S`.
-    pub step_frequency: Vec<f64>,
-    /// Changes of ground contact per second of each foot, however brief (chatter included).
-    pub contact_changes: Vec<f64>,
-    /// Fraction of physics steps with no foot on the ground.
-    pub airborne_fraction: f64,
     pub mean_height: f64,
     /// Horizontal distance between where the rollout started and where it ended (m).
     pub displacement: f64,
@@ -101,7 +88,6 @@ pub struct SkillAudit {
     pub moves: bool,
     /// Stays up and its net world speed exceeds `moving_speed`: it gets somewhere.
     pub travels: bool,
-    pub flags: Vec<AuditFlag>,
 }
 
 /// The spacing of the track points whose chords make a skill's path length (s).
@@ -243,18 +229,7 @@ pub fn audit_physics(samples: &[PhysicsSample], limits: &AuditLimits) -> Physics
 }
 
 pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
-    let PhysicsAudit {
-        seconds,
-        joint_speed_p95,
-        joint_speed_peak,
-        saturated_fraction,
-        mean_power,
-        step_frequency,
-        contact_changes,
-        airborne_fraction,
-        flags,
-        ..
-    } = audit_physics(&t.physics, limits);
+    let physics = audit_physics(&t.physics, limits);
     let n = t.motion.len().max(1) as f64;
     let mean_height = t.base_position.iter().map(|p| p[2]).sum::<f64>() / n;
     let end = t.base_position.last().copied().unwrap_or(t.start_position);
@@ -267,18 +242,11 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
     let stays_up = t.fell_at.is_none();
     let moves = stays_up && mean_speed > limits.moving_speed;
     let travels = stays_up && net_speed > limits.moving_speed;
-    let cost_of_transport = moves.then(|| mean_power / (limits.mass * GRAVITY * mean_speed));
+    let cost_of_transport = moves.then(|| physics.mean_power / (limits.mass * GRAVITY * mean_speed));
     SkillAudit {
         skill: t.skill,
-        seconds,
-        joint_speed_p95,
-        joint_speed_peak,
-        saturated_fraction,
-        mean_power,
+        physics,
         cost_of_transport,
-        step_frequency,
-        contact_changes,
-        airborne_fraction,
         mean_height,
         displacement,
         net_speed,
@@ -286,16 +254,15 @@ pub fn audit_skill(t: &SkillTrajectory, limits: &AuditLimits) -> SkillAudit {
         body_velocity: [mean_motion(0), mean_motion(1), mean_motion(5)],
         moves,
         travels,
-        flags,
     }
 }
 
 /// The skill's flags, comma-separated, or – for none.
 pub fn flags_text(a: &SkillAudit) -> String {
-    if a.flags.is_empty() {
+    if a.physics.flags.is_empty() {
         "–".to_string()
     } else {
-        a.flags.iter().map(|f| f.name()).collect::<Vec<_>>().join(", ")
+        a.physics.flags.iter().map(|f| f.name()).collect::<Vec<_>>().join(", ")
     }
 }
 
@@ -335,19 +302,19 @@ pub fn audit_markdown(audits: &[SkillAudit], limits: &AuditLimits) -> String {
             a.displacement,
             a.net_speed,
             a.mean_speed,
-            a.joint_speed_p95,
-            a.joint_speed_peak,
-            100.0 * a.saturated_fraction,
-            a.mean_power,
+            a.physics.joint_speed_p95,
+            a.physics.joint_speed_peak,
+            100.0 * a.physics.saturated_fraction,
+            a.physics.mean_power,
             a.cost_of_transport.map_or("–".to_string(), |c| format!("{c:.2}")),
-            a.step_frequency.iter().sum::<f64>() / 4.0,
-            a.contact_changes.iter().sum::<f64>() / 4.0,
-            100.0 * a.airborne_fraction,
+            a.physics.step_frequency.iter().sum::<f64>() / 4.0,
+            a.physics.contact_changes.iter().sum::<f64>() / 4.0,
+            100.0 * a.physics.airborne_fraction,
             a.mean_height,
             flags_text(a)
         );
     }
-    let flagged = audits.iter().filter(|a| !a.flags.is_empty()).count();
+    let flagged = audits.iter().filter(|a| !a.physics.flags.is_empty()).count();
     let count = |pick: fn(&SkillAudit) -> bool| audits.iter().filter(|a| pick(a)).count();
     let (moving, travelling) = (count(|a| a.moves), count(|a| a.travels));
     let _ = writeln!(
@@ -385,31 +352,31 @@ pub fn audit_csv(audits: &[SkillAudit], legs: &[String]) -> String {
             csv,
             "{},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.4},{:.2},{}",
             a.skill,
-            a.seconds,
+            a.physics.seconds,
             a.displacement,
             a.net_speed,
             a.mean_speed,
             a.body_velocity[0],
             a.body_velocity[1],
             a.body_velocity[2],
-            a.joint_speed_p95,
-            a.joint_speed_peak,
-            a.saturated_fraction,
-            a.mean_power,
+            a.physics.joint_speed_p95,
+            a.physics.joint_speed_peak,
+            a.physics.saturated_fraction,
+            a.physics.mean_power,
             a.cost_of_transport.map_or(String::new(), |c| format!("{c:.4}"))
         );
-        for f in a.step_frequency.iter().chain(&a.contact_changes) {
+        for f in a.physics.step_frequency.iter().chain(&a.physics.contact_changes) {
             let _ = write!(csv, ",{f:.3}");
         }
         let _ = writeln!(
             csv,
             ",{:.4},{:.4},{},{},{},{}",
-            a.airborne_fraction,
+            a.physics.airborne_fraction,
             a.mean_height,
             a.moves as u8,
             a.travels as u8,
-            a.flags.contains(&AuditFlag::OverSpeed) as u8,
-            a.flags.contains(&AuditFlag::TorqueBound) as u8
+            a.physics.flags.contains(&AuditFlag::OverSpeed) as u8,
+            a.physics.flags.contains(&AuditFlag::TorqueBound) as u8
         );
     }
     csv
@@ -464,30 +431,38 @@ mod tests {
     #[test]
     fn audit_figures_match_a_hand_computation() {
         let a = audit_skill(&trajectory(10.0, 2.0, false, 4), &limits());
-        assert!((a.seconds - 1.0).abs() < 1e-12);
-        assert_eq!((a.joint_speed_p95, a.joint_speed_peak), (10.0, 10.0));
+        assert!((a.physics.seconds - 1.0).abs() < 1e-12);
+        assert_eq!((a.physics.joint_speed_p95, a.physics.joint_speed_peak), (10.0, 10.0));
         // Σ_j |τ q̇| = 12 · 2 · 10 = 240 W; CoT = 240 / (12 · 9.81 · 2) = 1.019…
-        assert!((a.mean_power - 240.0).abs() < 1e-9);
+        assert!((a.physics.mean_power - 240.0).abs() < 1e-9);
         assert!((a.cost_of_transport.unwrap() - 240.0 / (12.0 * 9.81 * 2.0)).abs() < 1e-9);
         assert!((a.displacement - 2.0).abs() < 1e-12 && (a.net_speed - 2.0).abs() < 1e-12);
         assert!((a.mean_speed - 2.0).abs() < 1e-12, "a straight track: {}", a.mean_speed);
         // The FR foot lands 4 times in 1 s, each after a 125 ms swing (i = 25, 75, 125, 175),
         // and lifts off 3 times in between: 7 contact changes.
-        assert!((a.step_frequency[0] - 4.0).abs() < 1e-9, "{:?}", a.step_frequency);
-        assert!((a.contact_changes[0] - 7.0).abs() < 1e-9, "{:?}", a.contact_changes);
-        assert_eq!((a.step_frequency[1], a.contact_changes[1]), (0.0, 0.0));
-        assert_eq!(a.airborne_fraction, 0.0);
-        assert!(a.moves && a.travels && a.flags.is_empty());
+        assert!(
+            (a.physics.step_frequency[0] - 4.0).abs() < 1e-9,
+            "{:?}",
+            a.physics.step_frequency
+        );
+        assert!(
+            (a.physics.contact_changes[0] - 7.0).abs() < 1e-9,
+            "{:?}",
+            a.physics.contact_changes
+        );
+        assert_eq!((a.physics.step_frequency[1], a.physics.contact_changes[1]), (0.0, 0.0));
+        assert_eq!(a.physics.airborne_fraction, 0.0);
+        assert!(a.moves && a.travels && a.physics.flags.is_empty());
         assert_eq!(a.body_velocity, [1.0, 0.0, 0.5]);
     }
 
     #[test]
     fn fast_or_saturated_skills_are_flagged() {
         let fast = audit_skill(&trajectory(-25.0, 1.0, false, 2), &limits());
-        assert_eq!(fast.flags, vec![AuditFlag::OverSpeed]);
+        assert_eq!(fast.physics.flags, vec![AuditFlag::OverSpeed]);
         let bound = audit_skill(&trajectory(5.0, 33.5, true, 2), &limits());
-        assert_eq!(bound.flags, vec![AuditFlag::TorqueBound]);
-        assert_eq!(bound.saturated_fraction, 1.0);
+        assert_eq!(bound.physics.flags, vec![AuditFlag::TorqueBound]);
+        assert_eq!(bound.physics.saturated_fraction, 1.0);
     }
 
     #[test]
@@ -495,14 +470,14 @@ mod tests {
         // 20 rad/s on every joint: under the A1's 21 rad/s, but over a Go2 calf's 15.7 (4 of 12
         // joints, so more than 5 % of (joint, step) pairs), while its hips and thighs (30.1) are not.
         let t = trajectory(20.0, 1.0, false, 2);
-        assert!(audit_skill(&t, &limits()).flags.is_empty());
+        assert!(audit_skill(&t, &limits()).physics.flags.is_empty());
         let go2 = AuditLimits {
             velocity_limit: [30.1, 30.1, 15.7].repeat(4),
             ..limits()
         };
         let a = audit_skill(&t, &go2);
-        assert_eq!(a.flags, vec![AuditFlag::OverSpeed]);
-        assert_eq!(a.joint_speed_p95, 20.0);
+        assert_eq!(a.physics.flags, vec![AuditFlag::OverSpeed]);
+        assert_eq!(a.physics.joint_speed_p95, 20.0);
         assert_eq!(per_joint_text(&go2.velocity_limit[..3]), "[30.1, 30.1, 15.7]");
         assert_eq!(per_joint_text(&limits().velocity_limit), "21");
     }
@@ -515,8 +490,12 @@ mod tests {
             s.feet = (s.feet & !1) | (i % 10 != 5) as u8;
         }
         let a = audit_skill(&t, &limits());
-        assert_eq!(a.step_frequency[0], 0.0);
-        assert!((a.contact_changes[0] - 40.0).abs() < 1e-9, "{:?}", a.contact_changes);
+        assert_eq!(a.physics.step_frequency[0], 0.0);
+        assert!(
+            (a.physics.contact_changes[0] - 40.0).abs() < 1e-9,
+            "{:?}",
+            a.physics.contact_changes
+        );
     }
 
     #[test]

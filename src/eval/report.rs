@@ -226,7 +226,7 @@ pub fn coverage_row(
         fell,
         upright_marginal: coverage(&upright, bounds, eval.bins),
         upright_joint: mean3(joint_coverage(&upright, bounds, eval.bins)),
-        flagged: fraction(audits.iter().filter(|a| !a.flags.is_empty()).count()),
+        flagged: fraction(audits.iter().filter(|a| !a.physics.flags.is_empty()).count()),
         moving: fraction(audits.iter().filter(|a| a.moves).count()),
         travelling: fraction(audits.iter().filter(|a| a.travels).count()),
         planar_cells: planar_cells(trajectories) as f64,

@@ -250,17 +250,17 @@ pub fn comparison_markdown(trained: &EvaluatedSkills, other: &EvaluatedSkills) -
             b.mean_height,
             fell(t),
             fell(u),
-            a.joint_speed_p95,
-            b.joint_speed_p95,
-            per_foot_mean(&a.step_frequency),
-            per_foot_mean(&b.step_frequency),
+            a.physics.joint_speed_p95,
+            b.physics.joint_speed_p95,
+            per_foot_mean(&a.physics.step_frequency),
+            per_foot_mean(&b.physics.step_frequency),
             flags_text(a),
             flags_text(b)
         );
     }
     let n = trained.trajectories.len();
     let fell_count = |e: &EvaluatedSkills| e.trajectories.iter().filter(|t| t.fell_at.is_some()).count();
-    let flagged = |e: &EvaluatedSkills| e.audits.iter().filter(|a| !a.flags.is_empty()).count();
+    let flagged = |e: &EvaluatedSkills| e.audits.iter().filter(|a| !a.physics.flags.is_empty()).count();
     let moving = |e: &EvaluatedSkills| e.audits.iter().filter(|a| a.moves).count();
     let travelling = |e: &EvaluatedSkills| e.audits.iter().filter(|a| a.travels).count();
     let _ = writeln!(

@@ -358,29 +358,29 @@ pub fn compare_runs(
         r.skills.audits.iter().map(f).sum::<f64>() / r.skills.audits.len().max(1) as f64
     };
     line("highest skill p95 joint speed (rad/s)", &|r| {
-        format!("{:.1}", max_of(r, |a| a.joint_speed_p95))
+        format!("{:.1}", max_of(r, |a| a.physics.joint_speed_p95))
     });
     line("mean airborne time, all feet (%)", &|r| {
-        format!("{:.1}", 100.0 * mean_of(r, |a| a.airborne_fraction))
+        format!("{:.1}", 100.0 * mean_of(r, |a| a.physics.airborne_fraction))
     });
     line("highest airborne time of a skill (%)", &|r| {
-        format!("{:.1}", 100.0 * max_of(r, |a| a.airborne_fraction))
+        format!("{:.1}", 100.0 * max_of(r, |a| a.physics.airborne_fraction))
     });
     line(
         &format!("mean steps/s per foot (after a swing of ≥ {} ms)", MIN_SWING_S * 1e3),
         &|r| {
             format!(
                 "{:.1}",
-                mean_of(r, |a| a.step_frequency.iter().sum::<f64>()
-                    / a.step_frequency.len() as f64)
+                mean_of(r, |a| a.physics.step_frequency.iter().sum::<f64>()
+                    / a.physics.step_frequency.len() as f64)
             )
         },
     );
     line("mean contact changes/s per foot", &|r| {
         format!(
             "{:.1}",
-            mean_of(r, |a| a.contact_changes.iter().sum::<f64>()
-                / a.contact_changes.len() as f64)
+            mean_of(r, |a| a.physics.contact_changes.iter().sum::<f64>()
+                / a.physics.contact_changes.len() as f64)
         )
     });
     line("fastest net world speed (m/s)", &|r| {
@@ -390,7 +390,7 @@ pub fn compare_runs(
         format!("{:.2}", max_of(r, |a| a.mean_speed))
     });
     line("mean time at the torque limit (%)", &|r| {
-        format!("{:.1}", 100.0 * mean_of(r, |a| a.saturated_fraction))
+        format!("{:.1}", 100.0 * mean_of(r, |a| a.physics.saturated_fraction))
     });
     line("episode skill reward ω^S r^S", &|r| format!("{:.1}", r.balance.skill));
     line("episode regularization ω^R r^R", &|r| {

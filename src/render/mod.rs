@@ -151,7 +151,7 @@ pub fn skill_label(trajectory: &SkillTrajectory, audit: &SkillAudit) -> (Vec<Str
         (SkillKind::Circles, _) => "moves, ends near start".to_string(),
         _ => "pose".to_string(),
     };
-    for flag in &audit.flags {
+    for flag in &audit.physics.flags {
         second.push_str(", ");
         second.push_str(flag.name());
     }
