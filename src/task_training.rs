@@ -156,13 +156,14 @@ pub const EVALUATION_SEED_OFFSET: u64 = 1_000_000;
 
 /// A task measured over `episodes` whole episodes (one env each): the trained task policy in the
 /// file `policy` (a run's policy.bin or one of its snapshots), or, with `task.method =
-/// "library"`, the skill library of `config`'s skills. Every episode is audited for its physics;
-/// the first `record` keep their states, for drawing them.
+/// "library"`, the skill library of `config`'s skills. With `audit`, every episode is audited for
+/// its physics; the first `record` keep their states, for drawing them.
 pub fn evaluate_task(
     config: &Config,
     policy: Option<&Path>,
     episodes: usize,
     record: usize,
+    audit: bool,
 ) -> Result<crate::eval::TaskSummary, RobotTrainError> {
     use crate::eval::{audit_limits, run_task_episodes, Controller, PolicyController, SkillLibrary, TaskSummary};
     let eval_error = |e: crate::eval::EvalError| RobotTrainError::Other(e.to_string());
@@ -197,15 +198,20 @@ pub fn evaluate_task(
             )))
         }
     };
+    let recorded = if audit { episodes } else { record.min(episodes) };
     let (mut measured, samples) =
-        run_task_episodes(env.as_mut(), controller.as_mut(), config.task.kind, episodes).map_err(eval_error)?;
+        run_task_episodes(env.as_mut(), controller.as_mut(), config.task.kind, recorded).map_err(eval_error)?;
     for e in measured.iter_mut().skip(record) {
         (e.states, e.commands) = (Vec::new(), Vec::new());
     }
-    let robot = env_config.robot()?;
-    let model = RobotModel::for_config(&robot, &env_config).map_err(RobotEnvError::from)?;
-    let limits = audit_limits(&env_config, &robot, &model, &config.eval);
-    let summary = TaskSummary::new(config.task.kind, &measured, &samples).audited(&limits);
+    let summary = TaskSummary::new(config.task.kind, &measured, &samples);
+    let summary = if audit {
+        let robot = env_config.robot()?;
+        let model = RobotModel::for_config(&robot, &env_config).map_err(RobotEnvError::from)?;
+        summary.audited(&audit_limits(&env_config, &robot, &model, &config.eval))
+    } else {
+        summary
+    };
     Ok(match (range, config.task.kind) {
         (Some(range), TaskKind::Velocity) => summary.within_range(&range, &samples),
         _ => summary,

@@ -182,7 +182,7 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
 
         let run = RunDir::new(&whole);
         let saved = Config::from_file(&run.config()).unwrap();
-        let summary = evaluate_task(&saved, Some(&run.policy()), 4, 2).unwrap();
+        let summary = evaluate_task(&saved, Some(&run.policy()), 4, 2, true).unwrap();
         assert_eq!(summary.episodes, 4);
         // The first two episodes keep their states, one qpos at the start of each step of the
         // robot: the trunk's positions there are the episode's path, point by point.
@@ -237,8 +237,9 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
     let library = smoke_task(TaskMethod::Library, TaskKind::Velocity, Some(&skills));
     let err = task_trainer(&library).err().unwrap().to_string();
     assert!(err.contains("library") && err.contains("nothing to train"), "{err}");
-    let summary = evaluate_task(&library, None, 3, 0).unwrap();
+    let summary = evaluate_task(&library, None, 3, 0, false).unwrap();
     assert_eq!(summary.episodes, 3);
+    assert!(summary.audit.is_none(), "not asked to audit");
     let (error, share) = summary.in_range.expect("a library measures its own range");
     assert!((0.0..=1.0).contains(&share) && (share == 0.0 || error.is_finite()));
     assert!(summary.within_tolerance >= 0.0 && summary.lin_vel_error.is_finite());
@@ -361,7 +362,7 @@ fn the_go2_takes_the_same_tasks() {
     let run = RunDir::new(&dir);
     let saved = Config::from_file(&run.config()).unwrap();
     assert_eq!(saved.env.robot, config.env.robot);
-    let summary = evaluate_task(&saved, Some(&run.policy()), 2, 0).unwrap();
+    let summary = evaluate_task(&saved, Some(&run.policy()), 2, 0, true).unwrap();
     assert_eq!(summary.episodes, 2);
     assert!(summary.lin_vel_error.is_finite() && summary.measured.iter().all(|e| e.steps > 0.0));
 }

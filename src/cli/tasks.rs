@@ -157,7 +157,7 @@ pub fn task(what: TaskCommand) -> Result<()> {
                 None => env.load()?,
             };
             let policy = run.as_ref().map(|dir| RunDir::new(dir).policy());
-            let summary = evaluate_task(&config, policy.as_deref(), episodes, 0)?;
+            let summary = evaluate_task(&config, policy.as_deref(), episodes, 0, true)?;
             let title = match &run {
                 Some(dir) => format!("{:?} task, {}", config.task.kind, dir.display()),
                 None => format!(

@@ -193,7 +193,7 @@ impl DownstreamPlan {
                         1.0
                     };
                 for (iteration, snapshot) in run.list_snapshots() {
-                    let summary = evaluate_task(&config, Some(&snapshot), episodes, 0)?;
+                    let summary = evaluate_task(&config, Some(&snapshot), episodes, 0, false)?;
                     curve.push((iteration as f64 * steps_per_iteration, headline(&summary)));
                 }
             }
@@ -203,6 +203,7 @@ impl DownstreamPlan {
             way.trains().then(|| run.policy()).as_deref(),
             episodes,
             GALLERY_EPISODES,
+            true,
         )?;
         std::fs::create_dir_all(&dir).map_err(|e| RobotTrainError::Other(format!("{}: {e}", dir.display())))?;
         let mut text = String::from("env_steps,measure\n");
