@@ -5,6 +5,7 @@
 
 use std::fmt::Write as _;
 
+use super::audit::AuditLimits;
 use super::config::EvalConfig;
 use super::locomotion::{sector, TRAVEL_SECTORS};
 use super::rollout::EvalError;
@@ -335,6 +336,17 @@ impl TaskSummary {
             audit: None,
             measured: episodes.to_vec(),
         }
+    }
+
+    /// With the physics audit of the episodes that recorded their physics steps (`TaskAudit::of`);
+    /// the recorded steps are then dropped.
+    pub fn audited(mut self, limits: &AuditLimits) -> Self {
+        self.audit = Some(TaskAudit::of(
+            self.measured.iter().map(|e| e.physics.as_slice()),
+            limits,
+        ));
+        self.measured.iter_mut().for_each(|e| e.physics = Vec::new());
+        self
     }
 
     /// With the error over the commands inside `range` (the skills' velocity range).

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use super::audit::{audit_physics, AuditFlag, AuditLimits, PhysicsAudit};
-use super::task::TaskSummary;
+use crate::envs::PhysicsSample;
 
 /// The audits of a task's episodes, averaged over them.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -44,6 +44,16 @@ impl TaskAudit {
         }
     }
 
+    /// The audit of every episode's physics steps (one slice per episode); episodes that lasted
+    /// no physics step, or did not record them, are left out.
+    pub fn of<'a>(episodes: impl Iterator<Item = &'a [PhysicsSample]>, limits: &AuditLimits) -> Self {
+        let audits: Vec<PhysicsAudit> = episodes
+            .filter(|physics| !physics.is_empty())
+            .map(|physics| audit_physics(physics, limits))
+            .collect();
+        Self::new(&audits)
+    }
+
     pub fn markdown(&self) -> String {
         let mut out = String::new();
         let _ = writeln!(
@@ -65,27 +75,10 @@ impl TaskAudit {
     }
 }
 
-impl TaskSummary {
-    /// With the physics audit of the episodes that recorded their physics steps (the others, and
-    /// episodes that lasted no physics step, are left out); the recorded steps are then dropped.
-    pub fn audited(mut self, limits: &AuditLimits) -> Self {
-        let audits: Vec<PhysicsAudit> = self
-            .measured
-            .iter()
-            .filter(|e| !e.physics.is_empty())
-            .map(|e| audit_physics(&e.physics, limits))
-            .collect();
-        self.measured.iter_mut().for_each(|e| e.physics = Vec::new());
-        self.audit = Some(TaskAudit::new(&audits));
-        self
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::PhysicsSample;
-    use crate::eval::TaskEpisode;
+    use crate::eval::{TaskEpisode, TaskSummary};
     use crate::tasks::TaskKind;
 
     fn limits() -> AuditLimits {
