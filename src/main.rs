@@ -274,8 +274,8 @@ struct BenchArgs {
     /// Policy steps per physics measurement.
     #[arg(long, default_value_t = 1000)]
     steps: usize,
-    /// Backends of the network and loop measurements.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [DeviceKind::Flex, DeviceKind::Ndarray])]
+    /// Backends of the network and loop measurements (ndarray and wgpu need their cargo features).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [DeviceKind::Flex])]
     backends: Vec<DeviceKind>,
     /// Precisions of the networks' products, each measured beside the others (bf16 on flex only,
     /// where the CPU has AVX-512-BF16).

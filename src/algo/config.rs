@@ -4,7 +4,6 @@
 use serde::{Deserialize, Serialize};
 
 pub use super::device::DeviceKind;
-use super::device::BUILD_WITH_WGPU;
 use crate::models::{Activation, ActorCriticConfig, ExpertWeighting, PolicyArch, Precision};
 use crate::validate::{check, ConfigError};
 
@@ -100,7 +99,7 @@ impl TrainConfig {
             &format!(
                 "is {}, which this binary was built without: {}",
                 self.device.name(),
-                BUILD_WITH_WGPU
+                self.device.how_to_build()
             ),
         )
     }

@@ -3,15 +3,13 @@
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// How to get a binary that has the wgpu backend.
-pub const BUILD_WITH_WGPU: &str = "rebuild with `cargo build --release --features wgpu`";
-
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum DeviceKind {
     /// burn's flex CPU backend (the maintained successor of ndarray; fastest here, see bench).
     Flex,
-    /// burn's ndarray CPU backend.
+    /// burn's ndarray CPU backend, which burn deprecates for flex (needs the `ndarray` cargo
+    /// feature: it adds ~5 minutes to a clean build).
     Ndarray,
     /// burn's wgpu backend on the default adapter (needs the `wgpu` cargo feature; without a GPU,
     /// Mesa's lavapipe: `apt-get install mesa-vulkan-drivers`).
@@ -36,7 +34,16 @@ impl DeviceKind {
 
     /// Whether this binary has the backend.
     pub fn compiled_in(&self) -> bool {
-        !matches!(self, DeviceKind::Wgpu) || cfg!(feature = "wgpu")
+        match self {
+            DeviceKind::Flex => true,
+            DeviceKind::Ndarray => cfg!(feature = "ndarray"),
+            DeviceKind::Wgpu => cfg!(feature = "wgpu"),
+        }
+    }
+
+    /// How to get a binary that has the backend.
+    pub fn how_to_build(&self) -> String {
+        format!("rebuild with `cargo build --release --features {}`", self.name())
     }
 
     /// The device, after checking that it computes: a binary without the backend or a machine
@@ -48,8 +55,14 @@ impl DeviceKind {
         };
         match self {
             DeviceKind::Flex => Ok(Device::flex()),
+            #[cfg(feature = "ndarray")]
             #[allow(deprecated)]
             DeviceKind::Ndarray => Ok(Device::ndarray()),
+            #[cfg(not(feature = "ndarray"))]
+            DeviceKind::Ndarray => Err(error(format!(
+                "this binary was built without it: {}",
+                self.how_to_build()
+            ))),
             #[cfg(feature = "wgpu")]
             DeviceKind::Wgpu => {
                 let device = Device::wgpu(burn::tensor::DeviceKind::DefaultDevice);
@@ -61,7 +74,10 @@ impl DeviceKind {
                 })
             }
             #[cfg(not(feature = "wgpu"))]
-            DeviceKind::Wgpu => Err(error(format!("this binary was built without it: {BUILD_WITH_WGPU}"))),
+            DeviceKind::Wgpu => Err(error(format!(
+                "this binary was built without it: {}",
+                self.how_to_build()
+            ))),
         }
     }
 }
@@ -95,8 +111,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_cpu_backends_open() {
-        assert!(DeviceKind::Flex.open().is_ok() && DeviceKind::Ndarray.open().is_ok());
+    fn the_cpu_backends_open_where_compiled_in() {
+        assert!(DeviceKind::Flex.open().is_ok());
+        assert_eq!(DeviceKind::Ndarray.open().is_ok(), cfg!(feature = "ndarray"));
+    }
+
+    #[test]
+    #[cfg(not(feature = "ndarray"))]
+    fn ndarray_in_a_binary_without_it_says_how_to_get_it() {
+        let err = DeviceKind::Ndarray.open().unwrap_err().to_string();
+        assert!(err.contains("ndarray") && err.contains("--features ndarray"), "{err}");
     }
 
     #[test]

@@ -16,6 +16,7 @@ use super::config::SkillPrior;
 use super::log::NamedValues;
 use super::normalizer::RunningNorm;
 use super::objective::{SkillObjective, SkillReward, Transitions};
+use super::phases::{timed_apart, Phase};
 use super::tensors::{first_non_finite, gather_rows, skill_tensor, tensor2};
 use crate::config::{check, Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -293,7 +294,7 @@ impl DiscriminatorTrainer {
                 let ks: Vec<usize> = ids.iter().map(|&i| skills[i]).collect();
                 let loss = DiscriminatorSet::cross_entropy(&set.judge(obs, &skill_tensor(&ks, device)));
                 let grads = GradientsParams::from_grads(loss.backward(), &set);
-                set = self.optimizer.step(self.learning_rate, set, grads);
+                set = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, set, grads));
             }
         }
         set

@@ -23,6 +23,7 @@ use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_byt
 use super::config::{MetraConfig, SkillPrior, PLANAR_POSITION};
 use super::log::NamedValues;
 use super::objective::{SkillObjective, SkillReward, Transitions};
+use super::phases::{timed_apart, Phase};
 use super::tensors::{first_non_finite, gather_rows, tensor2, to_vec};
 use crate::config::{Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -255,7 +256,9 @@ impl SkillObjective for Metra {
                 let phi_loss = (inner + constraint.clone() * lambda).mean().neg();
                 let dual_loss = log_lambda * constraint.detach().mean();
                 let grads = GradientsParams::from_grads((phi_loss + dual_loss).backward(), &nets);
-                nets = self.optimizer.step(self.config.learning_rate, nets, grads);
+                nets = timed_apart(Phase::Adam, || {
+                    self.optimizer.step(self.config.learning_rate, nets, grads)
+                });
             }
         }
         self.nets = nets;

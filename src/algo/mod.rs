@@ -43,7 +43,7 @@ pub use log::{log_columns, log_fields, IterationStats, LogError, MetricsLog, Nam
 pub use metra::Metra;
 pub use normalizer::RunningNorm;
 pub use objective::{SkillObjective, SkillReward, Transitions};
-pub use phases::{process_cpu_seconds, Phase, PhaseClock, PhaseTimes};
+pub use phases::{process_cpu_seconds, timed_apart, Phase, PhaseClock, PhaseTimes};
 pub use policy_input::PolicyInput;
 pub use ppo::{Ppo, PpoStats};
 pub use registry::value_heads;

@@ -1,7 +1,9 @@
 //! Where an iteration's time goes: each phase's wall time, and the CPU time all the process's
 //! threads spent during it; their ratio is how many cores the phase kept busy (rayon's waiting
-//! threads spin for a while, and count as busy).
+//! threads spin for a while, and count as busy). A phase that runs inside others (Adam's steps)
+//! is timed where it runs, by `timed_apart`, and its time moved out of theirs.
 
+use std::cell::Cell;
 use std::time::Instant;
 
 /// The parts of Algorithm 1's iteration, in order.
@@ -16,20 +18,23 @@ pub enum Phase {
     Rewards,
     /// GAE's returns and advantages.
     Returns,
-    /// The skill objective's training (the discriminators' epochs, their Adam).
+    /// The skill objective's training (the discriminators' epochs), but for its Adam steps.
     Objective,
-    /// PPO's epochs, with Adam.
+    /// PPO's epochs (losses, gradients, their clipping), but for its Adam steps.
     Policy,
+    /// The optimizers' steps, the objective's and PPO's.
+    Adam,
 }
 
 impl Phase {
-    pub const ALL: [Phase; 6] = [
+    pub const ALL: [Phase; 7] = [
         Phase::Physics,
         Phase::Acting,
         Phase::Rewards,
         Phase::Returns,
         Phase::Objective,
         Phase::Policy,
+        Phase::Adam,
     ];
 
     pub fn name(self) -> &'static str {
@@ -38,8 +43,9 @@ impl Phase {
             Phase::Acting => "rollout: acting (policy, normalizer, bookkeeping)",
             Phase::Rewards => "skill rewards (objective's scoring)",
             Phase::Returns => "returns (GAE)",
-            Phase::Objective => "objective training",
-            Phase::Policy => "PPO epochs (with Adam)",
+            Phase::Objective => "objective training (without Adam)",
+            Phase::Policy => "PPO epochs (without Adam)",
+            Phase::Adam => "Adam (both optimizers)",
         }
     }
 }
@@ -71,6 +77,25 @@ impl PhaseTimes {
     }
 }
 
+thread_local! {
+    /// The time `timed_apart` measured on this thread since the running phase started.
+    static TIMED_APART: Cell<PhaseTimes> = Cell::new(PhaseTimes::default());
+}
+
+/// Runs `f`, and counts its time as `phase`'s rather than the running phase's (of the
+/// `PhaseClock` on this thread; without one running, the time is dropped).
+pub fn timed_apart<R>(phase: Phase, f: impl FnOnce() -> R) -> R {
+    let (wall, cpu) = (Instant::now(), process_cpu_seconds());
+    let result = f();
+    TIMED_APART.with(|apart| {
+        let mut times = apart.get();
+        times.wall[phase as usize] += wall.elapsed().as_secs_f64();
+        times.cpu[phase as usize] += process_cpu_seconds() - cpu;
+        apart.set(times);
+    });
+    result
+}
+
 /// Times consecutive phases: `start` ends the running one and starts the next.
 #[derive(Debug, Default)]
 pub struct PhaseClock {
@@ -85,9 +110,15 @@ impl PhaseClock {
     }
 
     pub fn stop(&mut self) {
+        let apart = TIMED_APART.take();
         if let Some((phase, wall, cpu)) = self.running.take() {
-            self.times.wall[phase as usize] += wall.elapsed().as_secs_f64();
-            self.times.cpu[phase as usize] += process_cpu_seconds() - cpu;
+            let i = phase as usize;
+            self.times.wall[i] += wall.elapsed().as_secs_f64() - apart.wall.iter().sum::<f64>();
+            self.times.cpu[i] += process_cpu_seconds() - cpu - apart.cpu.iter().sum::<f64>();
+            for j in 0..Phase::ALL.len() {
+                self.times.wall[j] += apart.wall[j];
+                self.times.cpu[j] += apart.cpu[j];
+            }
         }
     }
 
@@ -125,12 +156,17 @@ mod tests {
         }
         clock.start(Phase::Returns);
         std::thread::sleep(std::time::Duration::from_millis(50));
+        timed_apart(Phase::Adam, || std::thread::sleep(std::time::Duration::from_millis(40)));
         let times = clock.take();
         assert!(x > 0);
         assert!(times.cpu[Phase::Physics as usize] >= 0.03, "{times:?}");
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
         assert!(times.cores(Phase::Physics) <= cores * 1.05, "{times:?}");
         assert!(times.wall(Phase::Returns) >= 0.05, "{times:?}");
+        assert!(times.wall(Phase::Returns) < 0.085, "Adam's sleep moved out: {times:?}");
+        assert!(times.wall(Phase::Adam) >= 0.04, "{times:?}");
+        let whole = times.wall(Phase::Returns) + times.wall(Phase::Adam);
+        assert!(whole >= 0.09, "nothing lost: {times:?}");
         assert_eq!(times.wall(Phase::Policy), 0.0);
         assert_eq!(clock.take(), PhaseTimes::default(), "taken: the clock starts over");
     }

@@ -16,6 +16,7 @@ use super::checkpoint::{load_optimizer, optimizer_bytes, CheckpointError};
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
 use super::log::NamedValues;
+use super::phases::{timed_apart, Phase};
 use super::storage::Rollout;
 use super::tensors::{gather_rows, tensor1, tensor2, to_vec};
 use crate::envs::ActionSpace;
@@ -292,7 +293,7 @@ impl OnPolicyAlgorithm for Ppo {
 
                 let mut grads = GradientsParams::from_grads(loss.backward(), &model);
                 let grad_norm = clip_global_grad_norm(&model, &mut grads, c.max_grad_norm);
-                model = self.optimizer.step(self.learning_rate, model, grads);
+                model = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, model, grads));
 
                 sums.policy_loss += policy_loss.into_scalar::<f32>() as f64;
                 sums.value_loss += value_loss.into_scalar::<f32>() as f64;

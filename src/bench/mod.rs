@@ -336,7 +336,8 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | matmul [4096, 256] × [256, 256] (GFLOP/s) | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn's / modskill's fused / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |"
+        "| backend | matmul [4096, 256] × [256, 256], the fastest of {} (GFLOP/s) | MLP train step, B = 4096 (ms) | same with ReLU (ms) | ELU fwd+bwd 4096×256: burn's / modskill's fused / ReLU (ms) | inference, B = {envs} (samples/s) | PPO minibatch step, B = {minibatch} (samples/s) | discriminator step, B = {minibatch} (samples/s) |",
+        networks::MATMUL_SAMPLES
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
     for n in networks {

@@ -30,6 +30,21 @@ pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
     times[times.len() / 2]
 }
 
+/// The fastest of `repeats` timings of `f` after `warmup` calls, in milliseconds: what the
+/// machine can do when nothing else takes its cores (a rate to bound others by).
+pub fn fastest_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..warmup {
+        f();
+    }
+    (0..repeats)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The reference MLP's input and output widths (../shared/reference/torch_mlp_step.py: the A1's
 /// o^p and actions).
 const REFERENCE_IN: usize = 45;
@@ -74,12 +89,16 @@ pub fn activation_ms(plain: &Device) -> [f64; 3] {
     ]
 }
 
-/// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest.
+/// Products timed for the matrix-product rate, after as many warm-ups as a tenth of them.
+pub const MATMUL_SAMPLES: usize = 100;
+
+/// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest: the fastest of
+/// `MATMUL_SAMPLES`, so that a neighbour's load on a shared machine does not lower the bound.
 pub fn matmul_gflops(device: &Device, precision: Precision) -> f64 {
     device.seed(0);
     let a = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), device);
     let b = Tensor::<2>::random([256, 256], Distribution::Normal(0.0, 1.0), device);
-    let ms = median_ms(3, 25, || {
+    let ms = fastest_ms(MATMUL_SAMPLES / 10, MATMUL_SAMPLES, || {
         std::hint::black_box(precision.product(a.clone(), b.clone()).into_data());
     });
     2.0 * 4096.0 * 256.0 * 256.0 / (ms * 1e-3) / 1e9

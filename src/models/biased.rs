@@ -103,8 +103,11 @@ mod tests {
 
     #[test]
     fn plain_devices_and_other_backends_give_the_same_values() {
+        #[cfg_attr(not(feature = "ndarray"), allow(unused_mut))]
+        let mut devices = vec![Device::flex(), Device::flex().autodiff()];
+        #[cfg(feature = "ndarray")]
         #[allow(deprecated)]
-        let devices = [Device::flex(), Device::ndarray(), Device::ndarray().autodiff()];
+        devices.extend([Device::ndarray(), Device::ndarray().autodiff()]);
         for device in devices {
             for sigma in ALL {
                 device.seed(4);
