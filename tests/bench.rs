@@ -27,7 +27,7 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
     assert!(row.saving_s > 0.0);
     let md = phases_markdown(&[row]);
     assert!(
-        md.contains("PPO epochs (without Adam)")
+        md.contains("objective training beside PPO epochs (without Adam)")
             && md.contains("Adam (both optimizers)")
             && md.contains("| flex, f32 | 8 |"),
         "{md}"

@@ -589,7 +589,7 @@ impl SkillObjective for Directional {
         (SkillReward::single(r), vec![("progress".into(), progress)])
     }
 
-    fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &mut rand_chacha::ChaCha8Rng) {
+    fn train(&mut self, _: &Transitions, _: &burn::prelude::Device, _: &[modskill::algo::Minibatches]) {
         self.trained += 1;
     }
 

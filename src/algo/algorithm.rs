@@ -8,10 +8,11 @@ use std::path::Path;
 
 use super::checkpoint::CheckpointError;
 use super::log::NamedValues;
+use super::minibatches::Minibatches;
 use super::storage::Rollout;
 use crate::models::ActorCritic;
 
-pub trait OnPolicyAlgorithm {
+pub trait OnPolicyAlgorithm: Send {
     /// For step `t` of every env: sample actions for the policy inputs, store what the update
     /// needs in the rollout's rows of step `t`, and return the actions.
     fn act<'r>(
@@ -33,14 +34,18 @@ pub trait OnPolicyAlgorithm {
     /// Once the rewards are in the rollout: the returns and advantages the update learns from.
     fn compute_returns(&mut self, rollout: &mut Rollout);
 
-    /// The update of the policy and value function on the rollout, and its statistics by name
-    /// (the names of `stat_names`, in that order).
+    /// The minibatches `update` will use on a rollout of `samples` transitions, drawn before it
+    /// runs (so that it can run beside the objective's training).
+    fn draw_minibatches(&self, samples: usize, rng: &mut ChaCha8Rng) -> Minibatches;
+
+    /// The update of the policy and value function on the rollout over `minibatches`, and its
+    /// statistics by name (the names of `stat_names`, in that order).
     fn update(
         &mut self,
         model: ActorCritic,
         rollout: &Rollout,
         device: &Device,
-        rng: &mut ChaCha8Rng,
+        minibatches: &Minibatches,
     ) -> (ActorCritic, NamedValues);
 
     /// The names of `update`'s statistics: the algorithm's log columns.

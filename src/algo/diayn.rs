@@ -6,7 +6,6 @@
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -14,6 +13,7 @@ use std::path::Path;
 use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, CheckpointError};
 use super::config::SkillPrior;
 use super::log::NamedValues;
+use super::minibatches::Minibatches;
 use super::normalizer::RunningNorm;
 use super::objective::{SkillObjective, SkillReward, Transitions};
 use super::phases::{timed_apart, Phase};
@@ -135,12 +135,21 @@ impl SkillObjective for Diayn {
             .collect()
     }
 
+    fn draw_training(&self, samples: usize, rng: &mut ChaCha8Rng) -> Vec<Minibatches> {
+        vec![self.trainer.draw(samples, rng)]
+    }
+
     /// Algorithm 1, line 14: cross-entropy on the scored rollout's (o^m, k).
-    fn train(&mut self, transitions: &Transitions, device: &Device, rng: &mut ChaCha8Rng) {
+    fn train(&mut self, transitions: &Transitions, device: &Device, draws: &[Minibatches]) {
         let set = self.set.clone();
-        self.set = self
-            .trainer
-            .train(set, &self.input, transitions.d_motion, transitions.skills, device, rng);
+        self.set = self.trainer.train(
+            set,
+            &self.input,
+            transitions.d_motion,
+            transitions.skills,
+            device,
+            &draws[0],
+        );
     }
 
     fn stat_names(&self) -> Vec<String> {
@@ -275,6 +284,11 @@ impl DiscriminatorTrainer {
         }
     }
 
+    /// The epochs' minibatches over `samples` transitions.
+    pub fn draw(&self, samples: usize, rng: &mut ChaCha8Rng) -> Minibatches {
+        Minibatches::draw(samples, self.epochs, self.minibatches, rng)
+    }
+
     pub fn train(
         &mut self,
         mut set: DiscriminatorSet,
@@ -282,20 +296,14 @@ impl DiscriminatorTrainer {
         d_motion: usize,
         skills: &[usize],
         device: &Device,
-        rng: &mut ChaCha8Rng,
+        minibatches: &Minibatches,
     ) -> DiscriminatorSet {
-        let n = skills.len();
-        let size = (n / self.minibatches).max(1);
-        let mut order: Vec<usize> = (0..n).collect();
-        for _ in 0..self.epochs {
-            order.shuffle(rng);
-            for ids in order.chunks_exact(size).take(self.minibatches) {
-                let obs = tensor2(gather_rows(motion, d_motion, ids), ids.len(), d_motion, device);
-                let ks: Vec<usize> = ids.iter().map(|&i| skills[i]).collect();
-                let loss = DiscriminatorSet::cross_entropy(&set.judge(obs, &skill_tensor(&ks, device)));
-                let grads = GradientsParams::from_grads(loss.backward(), &set);
-                set = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, set, grads));
-            }
+        for ids in minibatches.iter() {
+            let obs = tensor2(gather_rows(motion, d_motion, ids), ids.len(), d_motion, device);
+            let ks: Vec<usize> = ids.iter().map(|&i| skills[i]).collect();
+            let loss = DiscriminatorSet::cross_entropy(&set.judge(obs, &skill_tensor(&ks, device)));
+            let grads = GradientsParams::from_grads(loss.backward(), &set);
+            set = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, set, grads));
         }
         set
     }

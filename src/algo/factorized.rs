@@ -19,6 +19,7 @@ use super::checkpoint::CheckpointError;
 use super::diayn::Diayn;
 use super::log::NamedValues;
 use super::metra::Metra;
+use super::minibatches::Minibatches;
 use super::objective::{SkillObjective, SkillReward, Transitions};
 use crate::config::{Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -58,9 +59,18 @@ impl SkillObjective for Factorized {
         (SkillReward { total, factors }, stats)
     }
 
-    fn train(&mut self, transitions: &Transitions, device: &Device, rng: &mut ChaCha8Rng) {
-        self.distance.train(transitions, device, rng);
-        self.discriminators.train(transitions, device, rng);
+    fn draw_training(&self, samples: usize, rng: &mut ChaCha8Rng) -> Vec<Minibatches> {
+        let mut draws = self.distance.draw_training(samples, rng);
+        draws.extend(self.discriminators.draw_training(samples, rng));
+        draws
+    }
+
+    /// The distance objective over its draws (METRA draws one set of minibatches), then the
+    /// discriminators over theirs.
+    fn train(&mut self, transitions: &Transitions, device: &Device, draws: &[Minibatches]) {
+        let (distance, discriminators) = draws.split_at(1);
+        self.distance.train(transitions, device, distance);
+        self.discriminators.train(transitions, device, discriminators);
     }
 
     fn identify(&self, transitions: &Transitions, device: &Device) -> Vec<(String, f64)> {

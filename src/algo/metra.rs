@@ -14,7 +14,6 @@
 use burn::module::{Module, Param};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -22,6 +21,7 @@ use std::path::Path;
 use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, CheckpointError};
 use super::config::{MetraConfig, SkillPrior, PLANAR_POSITION};
 use super::log::NamedValues;
+use super::minibatches::Minibatches;
 use super::objective::{SkillObjective, SkillReward, Transitions};
 use super::phases::{timed_apart, Phase};
 use super::tensors::{first_non_finite, gather_rows, tensor2, to_vec};
@@ -233,33 +233,36 @@ impl SkillObjective for Metra {
         (SkillReward::single(rewards), stats)
     }
 
+    fn draw_training(&self, samples: usize, rng: &mut ChaCha8Rng) -> Vec<Minibatches> {
+        vec![Minibatches::draw(
+            samples,
+            self.config.epochs,
+            self.config.minibatches,
+            rng,
+        )]
+    }
+
     /// Dual gradient steps on φ and log λ over the scored rollout's transitions.
-    fn train(&mut self, _transitions: &Transitions, device: &Device, rng: &mut ChaCha8Rng) {
+    fn train(&mut self, _transitions: &Transitions, device: &Device, draws: &[Minibatches]) {
         let (before, after, z) = &self.scored;
         let (d, dims) = (self.d_input(), self.dims);
-        let n = before.len() / d;
-        let size = (n / self.config.minibatches).max(1);
-        let mut order: Vec<usize> = (0..n).collect();
         let mut nets = self.nets.clone();
-        for _ in 0..self.config.epochs {
-            order.shuffle(rng);
-            for ids in order.chunks_exact(size).take(self.config.minibatches) {
-                let b = ids.len();
-                let x = tensor2(gather_rows(before, d, ids), b, d, device);
-                let y = tensor2(gather_rows(after, d, ids), b, d, device);
-                let z = tensor2(gather_rows(z, dims, ids), b, dims, device);
-                let delta = nets.phi.forward(y) - nets.phi.forward(x);
-                let inner = (delta.clone() * z).sum_dim(1).reshape([b]);
-                let constraint = (delta.square().sum_dim(1).reshape([b]).neg() + 1.0).clamp_max(self.config.dual_slack);
-                let log_lambda = nets.log_lambda.val();
-                let lambda = log_lambda.clone().exp().detach();
-                let phi_loss = (inner + constraint.clone() * lambda).mean().neg();
-                let dual_loss = log_lambda * constraint.detach().mean();
-                let grads = GradientsParams::from_grads((phi_loss + dual_loss).backward(), &nets);
-                nets = timed_apart(Phase::Adam, || {
-                    self.optimizer.step(self.config.learning_rate, nets, grads)
-                });
-            }
+        for ids in draws[0].iter() {
+            let b = ids.len();
+            let x = tensor2(gather_rows(before, d, ids), b, d, device);
+            let y = tensor2(gather_rows(after, d, ids), b, d, device);
+            let z = tensor2(gather_rows(z, dims, ids), b, dims, device);
+            let delta = nets.phi.forward(y) - nets.phi.forward(x);
+            let inner = (delta.clone() * z).sum_dim(1).reshape([b]);
+            let constraint = (delta.square().sum_dim(1).reshape([b]).neg() + 1.0).clamp_max(self.config.dual_slack);
+            let log_lambda = nets.log_lambda.val();
+            let lambda = log_lambda.clone().exp().detach();
+            let phi_loss = (inner + constraint.clone() * lambda).mean().neg();
+            let dual_loss = log_lambda * constraint.detach().mean();
+            let grads = GradientsParams::from_grads((phi_loss + dual_loss).backward(), &nets);
+            nets = timed_apart(Phase::Adam, || {
+                self.optimizer.step(self.config.learning_rate, nets, grads)
+            });
         }
         self.nets = nets;
     }

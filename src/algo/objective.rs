@@ -9,6 +9,7 @@ use std::path::Path;
 
 use super::checkpoint::CheckpointError;
 use super::log::NamedValues;
+use super::minibatches::Minibatches;
 pub use super::storage::Transitions;
 
 /// What an objective gives each transition of a rollout.
@@ -31,7 +32,7 @@ impl SkillReward {
     }
 }
 
-pub trait SkillObjective {
+pub trait SkillObjective: Send {
     /// r^S of every transition and its factors, and how the objective did on this rollout
     /// (before learning from it), by name: the names of `stat_names`, in that order.
     fn reward(&mut self, transitions: &Transitions, device: &Device) -> (SkillReward, NamedValues);
@@ -41,8 +42,15 @@ pub trait SkillObjective {
         vec!["skill".to_string()]
     }
 
-    /// Learns from the rollout whose transitions `reward` scored last (by default: nothing to learn).
-    fn train(&mut self, _transitions: &Transitions, _device: &Device, _rng: &mut ChaCha8Rng) {}
+    /// The random draws `train` will use on a rollout of `samples` transitions, made before it
+    /// runs (so that it can run beside the policy's update): its minibatches, by default none.
+    fn draw_training(&self, _samples: usize, _rng: &mut ChaCha8Rng) -> Vec<Minibatches> {
+        Vec::new()
+    }
+
+    /// Learns from the rollout whose transitions `reward` scored last, over the minibatches
+    /// `draw_training` drew (by default: nothing to learn).
+    fn train(&mut self, _transitions: &Transitions, _device: &Device, _draws: &[Minibatches]) {}
 
     /// How well it tells the skills apart in `transitions`, without learning from them or
     /// updating any statistic: one accuracy in [0, 1] per named classifier (its discriminators),

@@ -18,22 +18,21 @@ pub enum Phase {
     Rewards,
     /// GAE's returns and advantages.
     Returns,
-    /// The skill objective's training (the discriminators' epochs), but for its Adam steps.
-    Objective,
-    /// PPO's epochs (losses, gradients, their clipping), but for its Adam steps.
-    Policy,
-    /// The optimizers' steps, the objective's and PPO's.
+    /// The skill objective's training (the discriminators' epochs) and PPO's epochs (losses,
+    /// gradients, their clipping), side by side, but for their Adam steps.
+    Updates,
+    /// The optimizers' steps, the objective's and PPO's (each on its own thread: the cores busy
+    /// during them count the other update's work too).
     Adam,
 }
 
 impl Phase {
-    pub const ALL: [Phase; 7] = [
+    pub const ALL: [Phase; 6] = [
         Phase::Physics,
         Phase::Acting,
         Phase::Rewards,
         Phase::Returns,
-        Phase::Objective,
-        Phase::Policy,
+        Phase::Updates,
         Phase::Adam,
     ];
 
@@ -43,8 +42,7 @@ impl Phase {
             Phase::Acting => "rollout: acting (policy, normalizer, bookkeeping)",
             Phase::Rewards => "skill rewards (objective's scoring)",
             Phase::Returns => "returns (GAE)",
-            Phase::Objective => "objective training (without Adam)",
-            Phase::Policy => "PPO epochs (without Adam)",
+            Phase::Updates => "objective training beside PPO epochs (without Adam)",
             Phase::Adam => "Adam (both optimizers)",
         }
     }
@@ -94,6 +92,26 @@ pub fn timed_apart<R>(phase: Phase, f: impl FnOnce() -> R) -> R {
         apart.set(times);
     });
     result
+}
+
+/// Runs `f` on this thread and returns, with its result, the time `timed_apart` measured in it
+/// (for a phase run on another thread than its clock's, handed over with `add_apart`).
+pub fn collect_apart<R>(f: impl FnOnce() -> R) -> (R, PhaseTimes) {
+    TIMED_APART.take();
+    let result = f();
+    (result, TIMED_APART.take())
+}
+
+/// Counts `times`, collected on another thread, as timed apart on this one.
+pub fn add_apart(times: PhaseTimes) {
+    TIMED_APART.with(|apart| {
+        let mut sum = apart.get();
+        for j in 0..Phase::ALL.len() {
+            sum.wall[j] += times.wall[j];
+            sum.cpu[j] += times.cpu[j];
+        }
+        apart.set(sum);
+    });
 }
 
 /// Times consecutive phases: `start` ends the running one and starts the next.
@@ -167,7 +185,22 @@ mod tests {
         assert!(times.wall(Phase::Adam) >= 0.04, "{times:?}");
         let whole = times.wall(Phase::Returns) + times.wall(Phase::Adam);
         assert!(whole >= 0.09, "nothing lost: {times:?}");
-        assert_eq!(times.wall(Phase::Policy), 0.0);
+        assert_eq!(times.wall(Phase::Updates), 0.0);
+
+        // Timed apart on another thread, handed over.
+        clock.start(Phase::Updates);
+        let ((), apart) = std::thread::spawn(|| {
+            collect_apart(|| timed_apart(Phase::Adam, || std::thread::sleep(std::time::Duration::from_millis(30))))
+        })
+        .join()
+        .unwrap();
+        add_apart(apart);
+        let times = clock.take();
+        assert!(times.wall(Phase::Adam) >= 0.03, "{times:?}");
+        assert!(
+            times.wall(Phase::Updates) < 0.01,
+            "the other thread's Adam moved out: {times:?}"
+        );
         assert_eq!(clock.take(), PhaseTimes::default(), "taken: the clock starts over");
     }
 }

@@ -5,7 +5,6 @@
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -16,6 +15,7 @@ use super::checkpoint::{load_optimizer, optimizer_bytes, CheckpointError};
 use super::config::PpoConfig;
 use super::grad_clip::clip_global_grad_norm;
 use super::log::NamedValues;
+use super::minibatches::Minibatches;
 use super::phases::{timed_apart, Phase};
 use super::storage::Rollout;
 use super::tensors::{gather_rows, tensor1, tensor2, to_vec};
@@ -225,83 +225,81 @@ impl OnPolicyAlgorithm for Ppo {
         rollout.last_values = to_vec(policy.values(x));
     }
 
-    /// `epochs` passes over `minibatches` shuffled minibatches of the rollout.
+    /// `epochs` shuffles of the rollout, each cut into `minibatches` minibatches.
+    fn draw_minibatches(&self, samples: usize, rng: &mut ChaCha8Rng) -> Minibatches {
+        Minibatches::draw(samples, self.config.epochs, self.config.minibatches, rng)
+    }
+
     fn update(
         &mut self,
         mut model: ActorCritic,
         rollout: &Rollout,
         device: &Device,
-        rng: &mut ChaCha8Rng,
+        minibatches: &Minibatches,
     ) -> (ActorCritic, NamedValues) {
         let c = self.config.clone();
-        let n = rollout.len();
-        let size = n / c.minibatches;
         let (d_in, d_act, d_out, heads) = (rollout.d_input, rollout.d_action, rollout.d_output, rollout.heads);
         let old_std = tensor1(rollout.std.clone(), device).unsqueeze_dim::<2>(0);
         let mut sums = PpoStats::default();
         let mut count = 0.0;
-        let mut order: Vec<usize> = (0..n).collect();
-        for _ in 0..c.epochs {
-            order.shuffle(rng);
-            for ids in order.chunks_exact(size.max(1)).take(c.minibatches) {
-                let b = ids.len();
-                let pick = |data: &[f32]| ids.iter().map(|&i| data[i]).collect::<Vec<f32>>();
-                let inputs = tensor2(gather_rows(&rollout.inputs, d_in, ids), b, d_in, device);
-                let actions = tensor2(gather_rows(&rollout.actions, d_act, ids), b, d_act, device);
-                let old_mean = tensor2(gather_rows(&rollout.means, d_out, ids), b, d_out, device);
-                let old_log_prob = tensor1(pick(&rollout.log_probs), device);
-                let old_value = tensor1(gather_rows(&rollout.values, heads, ids), device);
-                let advantage = tensor1(pick(&rollout.advantages), device);
-                let target = tensor1(gather_rows(&rollout.returns, heads, ids), device);
+        for ids in minibatches.iter() {
+            let b = ids.len();
+            let pick = |data: &[f32]| ids.iter().map(|&i| data[i]).collect::<Vec<f32>>();
+            let inputs = tensor2(gather_rows(&rollout.inputs, d_in, ids), b, d_in, device);
+            let actions = tensor2(gather_rows(&rollout.actions, d_act, ids), b, d_act, device);
+            let old_mean = tensor2(gather_rows(&rollout.means, d_out, ids), b, d_out, device);
+            let old_log_prob = tensor1(pick(&rollout.log_probs), device);
+            let old_value = tensor1(gather_rows(&rollout.values, heads, ids), device);
+            let advantage = tensor1(pick(&rollout.advantages), device);
+            let target = tensor1(gather_rows(&rollout.returns, heads, ids), device);
 
-                let mean = model.action_mean(inputs.clone());
-                let value = model.values(inputs).reshape([b * heads]);
-                let log_std = model.log_std.val();
+            let mean = model.action_mean(inputs.clone());
+            let value = model.values(inputs).reshape([b * heads]);
+            let log_std = model.log_std.val();
 
-                // KL(π_old ‖ π), the adaptive schedule's signal.
-                let kl = match self.space {
-                    ActionSpace::Continuous(_) => gaussian_kl(
-                        old_mean,
-                        old_std.clone(),
-                        mean.clone().detach(),
-                        log_std.clone().detach(),
-                    ),
-                    ActionSpace::Discrete(_) => categorical_kl(old_mean, mean.clone().detach()),
-                }
-                .into_scalar::<f32>() as f64;
-                if c.adaptive_lr {
-                    self.learning_rate = adapted_learning_rate(self.learning_rate, kl, &c);
-                }
-
-                let (log_prob, entropy) = match self.space {
-                    ActionSpace::Continuous(_) => (model.log_prob(mean, actions), model.entropy()),
-                    ActionSpace::Discrete(_) => {
-                        let chosen = actions.reshape([b]).int();
-                        (categorical_log_prob(mean.clone(), chosen), categorical_entropy(mean))
-                    }
-                };
-                let policy_loss = surrogate_loss(log_prob, old_log_prob, advantage, c.clip);
-                let value_loss = value_loss(value, old_value, target, c.clip_value_loss.then_some(c.clip));
-                // Several heads: the sum of their losses (each a mean over the minibatch).
-                let value_loss = if heads > 1 {
-                    value_loss.mul_scalar(heads as f64)
-                } else {
-                    value_loss
-                };
-                let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
-                    - entropy.clone().mul_scalar(c.entropy_coef);
-
-                let mut grads = GradientsParams::from_grads(loss.backward(), &model);
-                let grad_norm = clip_global_grad_norm(&model, &mut grads, c.max_grad_norm);
-                model = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, model, grads));
-
-                sums.policy_loss += policy_loss.into_scalar::<f32>() as f64;
-                sums.value_loss += value_loss.into_scalar::<f32>() as f64;
-                sums.entropy += entropy.into_scalar::<f32>() as f64;
-                sums.kl += kl;
-                sums.grad_norm += grad_norm;
-                count += 1.0;
+            // KL(π_old ‖ π), the adaptive schedule's signal.
+            let kl = match self.space {
+                ActionSpace::Continuous(_) => gaussian_kl(
+                    old_mean,
+                    old_std.clone(),
+                    mean.clone().detach(),
+                    log_std.clone().detach(),
+                ),
+                ActionSpace::Discrete(_) => categorical_kl(old_mean, mean.clone().detach()),
             }
+            .into_scalar::<f32>() as f64;
+            if c.adaptive_lr {
+                self.learning_rate = adapted_learning_rate(self.learning_rate, kl, &c);
+            }
+
+            let (log_prob, entropy) = match self.space {
+                ActionSpace::Continuous(_) => (model.log_prob(mean, actions), model.entropy()),
+                ActionSpace::Discrete(_) => {
+                    let chosen = actions.reshape([b]).int();
+                    (categorical_log_prob(mean.clone(), chosen), categorical_entropy(mean))
+                }
+            };
+            let policy_loss = surrogate_loss(log_prob, old_log_prob, advantage, c.clip);
+            let value_loss = value_loss(value, old_value, target, c.clip_value_loss.then_some(c.clip));
+            // Several heads: the sum of their losses (each a mean over the minibatch).
+            let value_loss = if heads > 1 {
+                value_loss.mul_scalar(heads as f64)
+            } else {
+                value_loss
+            };
+            let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
+                - entropy.clone().mul_scalar(c.entropy_coef);
+
+            let mut grads = GradientsParams::from_grads(loss.backward(), &model);
+            let grad_norm = clip_global_grad_norm(&model, &mut grads, c.max_grad_norm);
+            model = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, model, grads));
+
+            sums.policy_loss += policy_loss.into_scalar::<f32>() as f64;
+            sums.value_loss += value_loss.into_scalar::<f32>() as f64;
+            sums.entropy += entropy.into_scalar::<f32>() as f64;
+            sums.kl += kl;
+            sums.grad_norm += grad_norm;
+            count += 1.0;
         }
         let stats = PpoStats {
             policy_loss: sums.policy_loss / count,

@@ -25,7 +25,7 @@ use super::log::NamedValues;
 use super::log::{log_columns, IterationStats, LogError};
 use super::normalizer::RunningNorm;
 use super::objective::SkillObjective;
-use super::phases::{Phase, PhaseClock};
+use super::phases::{add_apart, collect_apart, Phase, PhaseClock};
 use super::policy_input::PolicyInput;
 use super::registry::value_heads;
 use super::skills::{RewardMix, Skills};
@@ -259,10 +259,8 @@ impl<E: VecEnv> Trainer<E> {
         let objective = self.assign_rewards();
         self.clock.start(Phase::Returns);
         self.algorithm.compute_returns(&mut self.rollout);
-        self.clock.start(Phase::Objective);
-        self.train_objective();
-        self.clock.start(Phase::Policy);
-        let algorithm = self.update_policy();
+        self.clock.start(Phase::Updates);
+        let algorithm = self.train_objective_beside_policy();
         let phases = self.clock.take();
         let update_time = update_start.elapsed().as_secs_f64();
 
@@ -351,16 +349,21 @@ impl<E: VecEnv> Trainer<E> {
         stats
     }
 
-    /// Algorithm 1, line 14: the objective learns from this rollout.
-    fn train_objective(&mut self) {
-        self.objective
-            .train(&self.rollout.transitions(), &self.device, &mut self.rng);
-    }
-
-    /// Algorithm 1, line 15.
-    fn update_policy(&mut self) -> NamedValues {
-        let model = self.model.clone();
-        let (model, stats) = self.algorithm.update(model, &self.rollout, &self.device, &mut self.rng);
+    /// Algorithm 1, lines 14 and 15 side by side: the objective learns from this rollout while PPO
+    /// updates the policy on it (neither reads what the other writes). Their minibatches are drawn
+    /// first, in the order the two drew them one after the other: the same random numbers.
+    fn train_objective_beside_policy(&mut self) -> NamedValues {
+        let n = self.rollout.len();
+        let objective_draws = self.objective.draw_training(n, &mut self.rng);
+        let minibatches = self.algorithm.draw_minibatches(n, &mut self.rng);
+        let (objective, algorithm) = (&mut self.objective, &mut self.algorithm);
+        let (rollout, device, model) = (&self.rollout, &self.device, self.model.clone());
+        let (((), objective_apart), ((model, stats), policy_apart)) = rayon::join(
+            || collect_apart(|| objective.train(&rollout.transitions(), device, &objective_draws)),
+            || collect_apart(|| algorithm.update(model, rollout, device, &minibatches)),
+        );
+        add_apart(objective_apart);
+        add_apart(policy_apart);
         self.model = model;
         stats
     }
