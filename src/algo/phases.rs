@@ -69,6 +69,14 @@ impl PhaseTimes {
         self.wall.iter().sum()
     }
 
+    /// Adds `other`'s times, phase by phase.
+    pub fn add(&mut self, other: &PhaseTimes) {
+        for j in 0..Phase::ALL.len() {
+            self.wall[j] += other.wall[j];
+            self.cpu[j] += other.cpu[j];
+        }
+    }
+
     /// Cores busy on average over every phase.
     pub fn total_cores(&self) -> f64 {
         self.cpu.iter().sum::<f64>() / self.total_wall().max(1e-12)
@@ -106,10 +114,7 @@ pub fn collect_apart<R>(f: impl FnOnce() -> R) -> (R, PhaseTimes) {
 pub fn add_apart(times: PhaseTimes) {
     TIMED_APART.with(|apart| {
         let mut sum = apart.get();
-        for j in 0..Phase::ALL.len() {
-            sum.wall[j] += times.wall[j];
-            sum.cpu[j] += times.cpu[j];
-        }
+        sum.add(&times);
         apart.set(sum);
     });
 }
@@ -131,12 +136,9 @@ impl PhaseClock {
         let apart = TIMED_APART.take();
         if let Some((phase, wall, cpu)) = self.running.take() {
             let i = phase as usize;
-            self.times.wall[i] += wall.elapsed().as_secs_f64() - apart.wall.iter().sum::<f64>();
+            self.times.wall[i] += wall.elapsed().as_secs_f64() - apart.total_wall();
             self.times.cpu[i] += process_cpu_seconds() - cpu - apart.cpu.iter().sum::<f64>();
-            for j in 0..Phase::ALL.len() {
-                self.times.wall[j] += apart.wall[j];
-                self.times.cpu[j] += apart.cpu[j];
-            }
+            self.times.add(&apart);
         }
     }
 
