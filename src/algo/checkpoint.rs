@@ -34,10 +34,13 @@ pub struct Checkpoint {
     /// The resolved config the run was trained with (TOML).
     pub config: String,
     /// The burn record of the actor-critic.
+    #[serde(with = "serde_bytes")]
     pub model: Vec<u8>,
     /// `OnPolicyAlgorithm::state`: its optimizer and schedule.
+    #[serde(with = "serde_bytes")]
     pub algorithm: Vec<u8>,
     /// `SkillObjective::state`: its networks, optimizers and normalizers.
+    #[serde(with = "serde_bytes")]
     pub objective: Vec<u8>,
     pub obs_norm: RunningNorm,
     pub rng: ChaCha8Rng,
@@ -46,6 +49,7 @@ pub struct Checkpoint {
     /// The current policy observation of every env.
     pub obs: Vec<f32>,
     /// `VecEnv::snapshot`.
+    #[serde(with = "serde_bytes")]
     pub env: Vec<u8>,
 }
 
@@ -55,6 +59,7 @@ pub struct Checkpoint {
 pub struct PolicySnapshot {
     pub iteration: usize,
     pub config: String,
+    #[serde(with = "serde_bytes")]
     pub model: Vec<u8>,
     pub obs_norm: RunningNorm,
 }
@@ -63,13 +68,13 @@ impl PolicySnapshot {
     pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
         write_atomically(
             path,
-            POLICY_MAGIC,
+            POLICY_FORMATS,
             &bincode::serialize(self).expect("a policy serializes"),
         )
     }
 
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
-        read(path, POLICY_MAGIC)
+        read(path, POLICY_FORMATS)
     }
 }
 
@@ -176,38 +181,95 @@ pub fn load_optimizer(
 }
 
 /// A file's first bytes: what it is and its format's version. Policies (policy.bin and the
-/// snapshots) keep the format they have had since the checksummed header; checkpoints took their
-/// third when the algorithm and the objective began to keep their own state, their fourth when
-/// the env snapshots began to hold the randomized joint damping, friction loss and armature.
+/// snapshots) have kept their payload since the checksummed header; checkpoints took their third
+/// when the algorithm and the objective began to keep their own state, their fourth when the env
+/// snapshots began to hold the randomized joint damping, friction loss and armature. The latest
+/// version of each (policy 3, checkpoint 5) changed only the checksum, to `lane_checksum`:
+/// files of the version before still read.
 type Magic = [u8; 12];
-const POLICY_MAGIC: &Magic = b"modskill\0ck\x02";
-const CHECKPOINT_MAGIC: &Magic = b"modskill\0ck\x04";
-/// The magic, then the payload's length (u64) and its FNV-1a hash (u64), little-endian.
-const HEADER: usize = POLICY_MAGIC.len() + 16;
 
-/// FNV-1a, 64 bits: enough to tell a damaged file from a good one (not an adversarial one).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
-    })
+/// A version of a file's format: its magic and how its header's checksum is computed.
+struct Format {
+    magic: &'static Magic,
+    checksum: fn(&[u8]) -> u64,
 }
 
-fn write_atomically(path: &Path, magic: &Magic, payload: &[u8]) -> Result<(), CheckpointError> {
+/// The format written first, then the older ones that still read.
+static POLICY_FORMATS: &[Format] = &[
+    Format {
+        magic: b"modskill\0ck\x03",
+        checksum: lane_checksum,
+    },
+    Format {
+        magic: b"modskill\0ck\x02",
+        checksum: fnv1a,
+    },
+];
+static CHECKPOINT_FORMATS: &[Format] = &[
+    Format {
+        magic: b"modskill\0ck\x05",
+        checksum: lane_checksum,
+    },
+    Format {
+        magic: b"modskill\0ck\x04",
+        checksum: fnv1a,
+    },
+];
+/// The magic, then the payload's length (u64) and its checksum (u64), little-endian.
+const HEADER: usize = std::mem::size_of::<Magic>() + 16;
+
+/// FNV-1a, 64 bits, a byte at a time: the checksum of the formats before `lane_checksum`.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    fnv1a_from(0xcbf2_9ce4_8422_2325, bytes)
+}
+
+const FNV_PRIME: u64 = 0x100_0000_01b3;
+
+fn fnv1a_from(hash: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(hash, |h, &b| (h ^ b as u64).wrapping_mul(FNV_PRIME))
+}
+
+/// A 64-bit checksum at memory speed, enough to tell a damaged file from a good one (not an
+/// adversarial one): four independent lanes over little-endian 8-byte words, each step
+/// h ← mix(h ⊕ w), then the lanes, the tail bytes and the length folded in. Every step is a
+/// bijection of h, so any one damaged word or byte changes the result. FNV-1a takes a byte per
+/// dependent multiply (20 ms for a 7.7 MB checkpoint); this takes 32 bytes per four.
+fn lane_checksum(bytes: &[u8]) -> u64 {
+    // x ↦ x·P (P odd) and x ↦ x ⊕ (x >> 32) are bijections; the shift carries the high bits,
+    // which a product alone never moves down, into the low ones.
+    let mix = |x: u64| {
+        let x = x.wrapping_mul(FNV_PRIME);
+        x ^ (x >> 32)
+    };
+    let mut lanes = [0xcbf2_9ce4_8422_2325u64, 1, 2, 3];
+    let blocks = bytes.chunks_exact(32);
+    let tail = blocks.remainder();
+    for block in blocks {
+        for (lane, word) in lanes.iter_mut().zip(block.chunks_exact(8)) {
+            *lane = mix(*lane ^ u64::from_le_bytes(word.try_into().expect("8 bytes")));
+        }
+    }
+    let hash = lanes.iter().fold(0, |h, &lane| mix(h ^ lane));
+    mix(fnv1a_from(hash, tail) ^ bytes.len() as u64)
+}
+
+fn write_atomically(path: &Path, formats: &[Format], payload: &[u8]) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     };
     let tmp = path.with_extension("tmp");
     let mut file = std::fs::File::create(&tmp).map_err(io)?;
-    file.write_all(magic).map_err(io)?;
+    let format = &formats[0];
+    file.write_all(format.magic).map_err(io)?;
     file.write_all(&(payload.len() as u64).to_le_bytes()).map_err(io)?;
-    file.write_all(&fnv1a(payload).to_le_bytes()).map_err(io)?;
+    file.write_all(&(format.checksum)(payload).to_le_bytes()).map_err(io)?;
     file.write_all(payload).map_err(io)?;
     file.sync_all().map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-fn read<T: serde::de::DeserializeOwned>(path: &Path, magic: &Magic) -> Result<T, CheckpointError> {
+fn read<T: serde::de::DeserializeOwned>(path: &Path, formats: &[Format]) -> Result<T, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
@@ -216,19 +278,23 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path, magic: &Magic) -> Result<T,
         path: path.to_path_buf(),
         message,
     };
-    if bytes.len() < HEADER || &bytes[..magic.len()] != magic {
-        let version = magic.len() - 1;
+    let format = formats
+        .iter()
+        .find(|f| bytes.len() >= HEADER && bytes[..f.magic.len()] == f.magic[..]);
+    let Some(format) = format else {
+        let (newest, oldest) = (formats[0].magic, formats[formats.len() - 1].magic);
+        let version = newest.len() - 1;
         let older = bytes.len() >= HEADER
-            && magic == CHECKPOINT_MAGIC
-            && bytes[..version] == magic[..version]
-            && bytes[version] < magic[version];
+            && newest == CHECKPOINT_FORMATS[0].magic
+            && bytes[..version] == newest[..version]
+            && bytes[version] < oldest[version];
         return Err(CheckpointError::Format {
             path: path.to_path_buf(),
             message: if older {
                 format!(
-                    "it is a checkpoint of an older modskill (format {}; this one resumes format {}): it cannot \
-                     be resumed by this one, only its policy.bin evaluated",
-                    bytes[version], magic[version]
+                    "it is a checkpoint of an older modskill (format {}; this one resumes formats {} to {}): it \
+                     cannot be resumed by this one, only its policy.bin evaluated",
+                    bytes[version], oldest[version], newest[version]
                 )
             } else {
                 "it does not start with a modskill header (a damaged file, or one written by another \
@@ -236,7 +302,8 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path, magic: &Magic) -> Result<T,
                     .into()
             },
         });
-    }
+    };
+    let magic = format.magic;
     let word = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
     let (length, hash) = (word(magic.len()), word(magic.len() + 8));
     let payload = &bytes[HEADER..];
@@ -246,7 +313,7 @@ fn read<T: serde::de::DeserializeOwned>(path: &Path, magic: &Magic) -> Result<T,
             payload.len()
         )));
     }
-    if fnv1a(payload) != hash {
+    if (format.checksum)(payload) != hash {
         return Err(damaged(
             "its contents do not match their checksum (bytes changed after it was written)".into(),
         ));
@@ -261,13 +328,13 @@ impl Checkpoint {
     pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
         write_atomically(
             path,
-            CHECKPOINT_MAGIC,
+            CHECKPOINT_FORMATS,
             &bincode::serialize(self).expect("a checkpoint serializes"),
         )
     }
 
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
-        read(path, CHECKPOINT_MAGIC)
+        read(path, CHECKPOINT_FORMATS)
     }
 }
 
@@ -282,6 +349,76 @@ mod tests {
             model: (0..=255).collect(),
             obs_norm: RunningNorm::new(3),
         }
+    }
+
+    /// Checkpoints written before the byte buffers were marked `serde_bytes` still read, and
+    /// new ones read in an older modskill: bincode encodes both as a length and the bytes.
+    #[test]
+    fn byte_buffers_are_encoded_as_a_sequence_of_bytes_was() {
+        #[derive(Serialize)]
+        struct AsSequence {
+            model: Vec<u8>,
+        }
+        let bytes: Vec<u8> = (0..=255).chain(0..7).collect();
+        let sequence = bincode::serialize(&AsSequence { model: bytes.clone() }).unwrap();
+        let snapshot = PolicySnapshot {
+            model: bytes,
+            ..snapshot()
+        };
+        let mut plain = bincode::serialize(&snapshot.iteration).unwrap();
+        plain.extend(bincode::serialize(&snapshot.config).unwrap());
+        plain.extend(&sequence);
+        plain.extend(bincode::serialize(&snapshot.obs_norm).unwrap());
+        assert_eq!(bincode::serialize(&snapshot).unwrap(), plain);
+    }
+
+    #[test]
+    fn files_of_the_format_before_the_lane_checksum_still_read() {
+        let dir = std::env::temp_dir().join(format!("modskill-previous-format-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("policy.bin");
+        let payload = bincode::serialize(&snapshot()).unwrap();
+        write_atomically(&path, &POLICY_FORMATS[1..], &payload).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap()[11], 2);
+        assert_eq!(PolicySnapshot::load(&path).unwrap().iteration, 43);
+        snapshot().save(&path).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap()[11], 3);
+        assert_eq!(PolicySnapshot::load(&path).unwrap().iteration, 43);
+        // A checkpoint older than the formats that read is named as one.
+        let mut old = std::fs::read(&path).unwrap();
+        old[11] = 3;
+        let checkpoint = dir.join("checkpoint.bin");
+        std::fs::write(&checkpoint, &old).unwrap();
+        let err = Checkpoint::load(&checkpoint).unwrap_err().to_string();
+        assert!(
+            err.contains("older modskill (format 3; this one resumes formats 4 to 5)"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_lane_checksum_changes_with_any_one_byte_and_with_the_length() {
+        let bytes: Vec<u8> = (0..1000u32)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+            .collect();
+        let good = lane_checksum(&bytes);
+        for at in [0, 7, 8, 31, 32, 500, 991, 992, 999] {
+            for flip in [1u8, 0x80] {
+                let mut bad = bytes.clone();
+                bad[at] ^= flip;
+                assert_ne!(lane_checksum(&bad), good, "byte {at} ^ {flip:#x}");
+            }
+        }
+        // Words swapped between lanes, and trailing zeros.
+        let mut swapped = bytes.clone();
+        swapped.copy_within(0..8, 8);
+        swapped[..8].copy_from_slice(&bytes[8..16]);
+        assert_ne!(lane_checksum(&swapped), good);
+        let mut longer = bytes.clone();
+        longer.push(0);
+        assert_ne!(lane_checksum(&longer), good);
+        assert_ne!(lane_checksum(&[]), lane_checksum(&[0]));
     }
 
     #[test]

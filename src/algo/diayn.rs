@@ -40,7 +40,9 @@ pub struct Diayn {
 /// What DIAYN keeps in a checkpoint.
 #[derive(Serialize, Deserialize)]
 struct DiaynState {
+    #[serde(with = "serde_bytes")]
     set: Vec<u8>,
+    #[serde(with = "serde_bytes")]
     optimizer: Vec<u8>,
     motion_norm: RunningNorm,
 }

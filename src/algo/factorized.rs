@@ -31,7 +31,9 @@ pub struct Factorized {
 
 #[derive(Serialize, Deserialize)]
 struct FactorizedState {
+    #[serde(with = "serde_bytes")]
     distance: Vec<u8>,
+    #[serde(with = "serde_bytes")]
     discriminators: Vec<u8>,
 }
 

@@ -81,7 +81,9 @@ pub struct Metra {
 
 #[derive(Serialize, Deserialize)]
 struct MetraState {
+    #[serde(with = "serde_bytes")]
     nets: Vec<u8>,
+    #[serde(with = "serde_bytes")]
     optimizer: Vec<u8>,
 }
 

@@ -79,6 +79,7 @@ impl PpoStats {
 #[derive(Serialize, Deserialize)]
 struct PpoState {
     /// Adam's moments, serialized by burn.
+    #[serde(with = "serde_bytes")]
     optimizer: Vec<u8>,
     /// The learning rate after the adaptive schedule's steps.
     learning_rate: f64,
@@ -89,6 +90,7 @@ struct PpoState {
 /// `PpoState` as checkpoints of format 4 wrote it, before balanced runs.
 #[derive(Deserialize)]
 struct PpoStateBeforeBalance {
+    #[serde(with = "serde_bytes")]
     optimizer: Vec<u8>,
     learning_rate: f64,
 }
