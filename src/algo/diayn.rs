@@ -7,6 +7,7 @@ use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -79,10 +80,12 @@ impl Diayn {
         if !self.normalize_input {
             return motion.to_vec();
         }
+        let standardizer = self.motion_norm.standardizer();
         let mut out = vec![0.0; motion.len()];
-        for (row, x) in out.chunks_mut(d_m).zip(motion.chunks(d_m)) {
-            self.motion_norm.normalize_into(x, row);
-        }
+        out.par_chunks_mut(d_m)
+            .zip(motion.par_chunks(d_m))
+            .with_min_len(1024)
+            .for_each(|(row, x)| standardizer.apply(x, row));
         out
     }
 

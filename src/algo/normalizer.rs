@@ -75,8 +75,30 @@ impl RunningNorm {
 
     /// (x − mean) / (std + ε) for the first `dims` values of `x`, into `out`.
     pub fn normalize_into(&self, x: &[f32], out: &mut [f32]) {
-        for j in 0..self.dims() {
-            out[j] = ((x[j] as f64 - self.mean[j]) / (self.var[j].sqrt() + STD_EPS)) as f32;
+        self.standardizer().apply(x, out);
+    }
+
+    /// The statistics as they are now, with std + ε computed once, for normalizing many rows.
+    pub fn standardizer(&self) -> Standardizer<'_> {
+        Standardizer {
+            mean: &self.mean,
+            divisor: self.divisor(),
+        }
+    }
+}
+
+/// (x − mean) / (std + ε), the same values as `RunningNorm::normalize_into`, with the square
+/// roots taken once instead of once per row.
+pub struct Standardizer<'a> {
+    mean: &'a [f64],
+    divisor: Vec<f64>,
+}
+
+impl Standardizer<'_> {
+    /// The first `dims` values of `x`, normalized into `out`.
+    pub fn apply(&self, x: &[f32], out: &mut [f32]) {
+        for (((o, &x), m), d) in out.iter_mut().zip(x).zip(self.mean).zip(&self.divisor) {
+            *o = ((x as f64 - m) / d) as f32;
         }
     }
 }
@@ -101,6 +123,24 @@ mod tests {
         let mut out = [0.0; 2];
         norm.normalize_into(&[norm.mean()[0] as f32, norm.mean()[1] as f32], &mut out);
         assert!(out.iter().all(|v| v.abs() < 1e-5));
+    }
+
+    /// The divisor taken once per call gives every row the value the per-element formula gives,
+    /// to the bit: the trainer's inputs did not change when it was hoisted.
+    #[test]
+    fn the_standardizer_is_the_per_element_formula() {
+        let rows: Vec<f32> = (0..60).map(|i| ((i * 7919) % 101) as f32 * 0.37 - 11.0).collect();
+        let mut norm = RunningNorm::new(3);
+        norm.update(&rows, 3);
+        let standardizer = norm.standardizer();
+        for row in rows.chunks(3) {
+            let mut out = [0.0f32; 3];
+            standardizer.apply(row, &mut out);
+            for j in 0..3 {
+                let formula = ((row[j] as f64 - norm.mean()[j]) / (norm.std()[j] + STD_EPS)) as f32;
+                assert_eq!(out[j].to_bits(), formula.to_bits());
+            }
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! for a continuous skill z: built in one place for the trainer, the evaluation and anything else
 //! that runs a trained policy.
 
-use super::normalizer::RunningNorm;
+use super::normalizer::{RunningNorm, Standardizer};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolicyInput {
@@ -35,11 +35,19 @@ impl PolicyInput {
 
     /// [normalize(o^p), code] of one observation and its skill's code into `out` (`width` values).
     pub fn write_row(&self, obs: &[f32], code: &[f32], out: &mut [f32]) {
+        self.write_row_with(
+            self.normalize.then(|| self.obs_norm.standardizer()).as_ref(),
+            obs,
+            code,
+            out,
+        );
+    }
+
+    fn write_row_with(&self, standardizer: Option<&Standardizer>, obs: &[f32], code: &[f32], out: &mut [f32]) {
         let d = self.obs_dims();
-        if self.normalize {
-            self.obs_norm.normalize_into(obs, &mut out[..d]);
-        } else {
-            out[..d].copy_from_slice(&obs[..d]);
+        match standardizer {
+            Some(s) => s.apply(obs, &mut out[..d]),
+            None => out[..d].copy_from_slice(&obs[..d]),
         }
         out[d..].copy_from_slice(code);
     }
@@ -48,9 +56,10 @@ impl PolicyInput {
     /// `picks.len()` × `width` values.
     pub fn rows<'c>(&self, obs: &[f32], picks: impl ExactSizeIterator<Item = (usize, &'c [f32])>) -> Vec<f32> {
         let (d, w) = (self.obs_dims(), self.width());
+        let standardizer = self.normalize.then(|| self.obs_norm.standardizer());
         let mut out = vec![0.0; picks.len() * w];
         for (row, (i, code)) in out.chunks_mut(w).zip(picks) {
-            self.write_row(&obs[i * d..(i + 1) * d], code, row);
+            self.write_row_with(standardizer.as_ref(), &obs[i * d..(i + 1) * d], code, row);
         }
         out
     }

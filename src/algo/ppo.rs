@@ -185,8 +185,12 @@ impl OnPolicyAlgorithm for Ppo {
         let r = rollout;
         r.inputs[rows.start * d_in..rows.end * d_in].copy_from_slice(&inputs);
         let x = tensor2(inputs, n, d_in, &policy.log_std.val().device());
-        let mean = to_vec(policy.action_mean(x.clone()));
-        let value = to_vec(policy.values(x));
+        // Side by side: at a few hundred envs their first and last products are too small to
+        // thread, and each would leave a core idle.
+        let (mean, value) = rayon::join(
+            || to_vec(policy.action_mean(x.clone())),
+            || to_vec(policy.values(x.clone())),
+        );
         let actions = &mut r.actions[rows.start * na..rows.end * na];
         match self.space {
             ActionSpace::Continuous(_) => {
