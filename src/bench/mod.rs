@@ -250,6 +250,33 @@ pub struct LoopRow {
     /// write (what `train` adds after each iteration at checkpoint_every = 1).
     pub phases: PhaseTimes,
     pub saving_s: f64,
+    /// The bound on `total` at the moment of the measured iteration (`IterationCeiling`).
+    pub ceiling: IterationCeiling,
+}
+
+/// What an iteration would cost if it cost nothing but its physics and its networks'
+/// multiply-adds: its own physics phase (the vec env on every thread) plus its network FLOPs at
+/// the matrix-product rate measured right after it. Both are measured at the iteration's moment:
+/// on a shared machine a rate measured minutes apart differs by ±15–30 %, which a ceiling from
+/// the separate physics and network tables inherits.
+#[derive(Debug, Clone, Copy)]
+pub struct IterationCeiling {
+    pub matmul_gflops: f64,
+    /// Env-steps/s.
+    pub steps_per_s: f64,
+}
+
+/// Matrix products timed after each measured iteration, for its ceiling (the fastest counts).
+pub const MATMUL_SAMPLES_PER_ITERATION: usize = 20;
+
+impl IterationCeiling {
+    fn of(phases: &PhaseTimes, samples: f64, flops_per_env_step: f64, matmul_gflops: f64) -> Self {
+        let seconds = phases.wall(Phase::Physics) + samples * flops_per_env_step / (matmul_gflops * 1e9);
+        Self {
+            matmul_gflops,
+            steps_per_s: samples / seconds,
+        }
+    }
 }
 
 /// The network work of one env step of the training loop, in FLOPs, counting a multiply-add
@@ -280,14 +307,24 @@ pub fn training_loop(
     config.train.device = backend;
     config.train.precision = precision;
     let mut trainer = crate::robot_training::robot_trainer(&config)?;
-    trainer.train_iteration()?; // warm-up: allocations, first-touch of buffers
-    let mut measured = (0..LOOP_ITERATIONS)
-        .map(|_| trainer.train_iteration())
-        .collect::<Result<Vec<_>, _>>()?;
-    measured.sort_by(|a, b| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
-    let s = &measured[LOOP_ITERATIONS / 2];
+    let device = backend
+        .open()
+        .map_err(|e| crate::robot_training::RobotTrainError::Other(e.to_string()))?;
     let policy_weights = burn::module::Module::num_params(trainer.model()) as f64;
     let disc_weights = trainer.objective().num_params() as f64;
+    let flops_per_env_step = network_flops_per_env_step(&config, policy_weights, disc_weights);
+    let samples = (config.env.num_envs * config.train.steps_per_env) as f64;
+    trainer.train_iteration()?; // warm-up: allocations, first-touch of buffers
+    let mut measured = (0..LOOP_ITERATIONS)
+        .map(|_| {
+            let stats = trainer.train_iteration()?;
+            let rate = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
+            let ceiling = IterationCeiling::of(&stats.phases, samples, flops_per_env_step, rate);
+            Ok((ceiling, stats))
+        })
+        .collect::<Result<Vec<_>, crate::robot_training::RobotTrainError>>()?;
+    measured.sort_by(|(_, a), (_, b)| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
+    let (ceiling, s) = &measured[LOOP_ITERATIONS / 2];
     let saving_s = time_saving(&trainer)?;
     Ok(LoopRow {
         backend,
@@ -296,9 +333,10 @@ pub fn training_loop(
         rollout: s.rollout_steps_per_s,
         update: s.update_steps_per_s,
         total: s.total_steps_per_s,
-        flops_per_env_step: network_flops_per_env_step(&config, policy_weights, disc_weights),
+        flops_per_env_step,
         phases: s.phases,
         saving_s,
+        ceiling: *ceiling,
     })
 }
 
@@ -362,9 +400,9 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling: physics + network FLOPs at the matmul rate |"
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate right after the iteration (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let physics_at = |n: usize| {
         physics
             .iter()
@@ -385,18 +423,22 @@ pub fn networks_markdown(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} |",
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} | {:.0} | {:.0} | {:.1}% |",
             networks::variant_label(l.backend, l.precision),
             l.num_envs,
             l.rollout,
             l.update,
             l.total,
             l.flops_per_env_step * 1e3 / 1e9,
+            l.ceiling.matmul_gflops,
+            l.ceiling.steps_per_s,
+            100.0 * l.total / l.ceiling.steps_per_s,
         );
     }
     let _ = writeln!(
         md,
-        "\nThe ceiling is what the loop would reach if it cost nothing but the physics (its measured rate on all threads) and the networks' multiply-adds at the measured matrix-product rate: a bound on any implementation on this machine."
+        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right after it, so that a shared machine's changing load moves the loop and its bound together.",
+        networks::MATMUL_SAMPLES
     );
     md.push_str(&phases_markdown(loops));
     md

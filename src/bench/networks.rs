@@ -92,13 +92,13 @@ pub fn activation_ms(plain: &Device) -> [f64; 3] {
 /// Products timed for the matrix-product rate, after as many warm-ups as a tenth of them.
 pub const MATMUL_SAMPLES: usize = 100;
 
-/// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest: the fastest of
-/// `MATMUL_SAMPLES`, so that a neighbour's load on a shared machine does not lower the bound.
-pub fn matmul_gflops(device: &Device, precision: Precision) -> f64 {
+/// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest: the fastest of `samples`,
+/// so that a neighbour's load on a shared machine does not lower the bound.
+pub fn matmul_gflops(device: &Device, precision: Precision, samples: usize) -> f64 {
     device.seed(0);
     let a = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), device);
     let b = Tensor::<2>::random([256, 256], Distribution::Normal(0.0, 1.0), device);
-    let ms = fastest_ms(MATMUL_SAMPLES / 10, MATMUL_SAMPLES, || {
+    let ms = fastest_ms(samples.div_ceil(10), samples, || {
         std::hint::black_box(precision.product(a.clone(), b.clone()).into_data());
     });
     2.0 * 4096.0 * 256.0 * 256.0 / (ms * 1e-3) / 1e9
@@ -204,7 +204,7 @@ pub fn networks(
     Ok(NetworkRow {
         backend: kind,
         precision,
-        matmul_gflops: matmul_gflops(&plain, precision),
+        matmul_gflops: matmul_gflops(&plain, precision, MATMUL_SAMPLES),
         mlp_step_elu_ms: mlp_train_step_ms(&plain, Activation::Elu, 4096, precision),
         mlp_step_relu_ms: mlp_train_step_ms(&plain, Activation::Relu, 4096, precision),
         activation_ms: activation_ms(&plain),
