@@ -232,8 +232,8 @@ fn fnv1a_from(hash: u64, bytes: &[u8]) -> u64 {
 /// A 64-bit checksum at memory speed, enough to tell a damaged file from a good one (not an
 /// adversarial one): four independent lanes over little-endian 8-byte words, each step
 /// h ← mix(h ⊕ w), then the lanes, the tail bytes and the length folded in. Every step is a
-/// bijection of h, so any one damaged word or byte changes the result. FNV-1a takes a byte per
-/// dependent multiply (20 ms for a 7.7 MB checkpoint); this takes 32 bytes per four.
+/// bijection of h, so any one damaged word or byte changes the result. FNV-1a waits for one multiply
+/// per byte; here four independent multiplies take 32 bytes.
 fn lane_checksum(bytes: &[u8]) -> u64 {
     // x ↦ x·P (P odd) and x ↦ x ⊕ (x >> 32) are bijections; the shift carries the high bits,
     // which a product alone never moves down, into the low ones.
