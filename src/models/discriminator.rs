@@ -3,6 +3,7 @@
 
 use burn::prelude::*;
 use burn::tensor::activation;
+use rayon::prelude::*;
 
 use super::activation::Activation;
 use super::mlp::{Mlp, MlpConfig};
@@ -109,12 +110,13 @@ impl DiscriminatorSet {
         self.members.is_empty()
     }
 
-    /// Every discriminator's logits and log q_i(k | o^{d_i}) for o^m [B, 33] and skills [B].
+    /// Every discriminator's logits and log q_i(k | o^{d_i}) for o^m [B, 33] and skills [B]; the
+    /// members side by side (their column selections and log-softmaxes run on one thread each).
     pub fn judge(&self, obs_motion: Tensor<2>, skills: &Tensor<1, Int>) -> Vec<Verdict> {
         let [batch, _] = obs_motion.dims();
         let own_skill = skills.clone().reshape([batch, 1]);
         self.members
-            .iter()
+            .par_iter()
             .map(|d| {
                 let logits = d.net.forward(d.columns.select(obs_motion.clone()));
                 let log_q = activation::log_softmax(logits.clone(), 1)
