@@ -1,5 +1,5 @@
 //! The bench's row of the whole training loop says where an iteration goes: every phase timed,
-//! with the cores it kept busy, and what writing the checkpoint costs.
+//! with the cores it kept busy, what writing the checkpoint costs, and the iteration's ceiling.
 
 use std::path::Path;
 
@@ -25,6 +25,17 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
         "phases {phases} s of an iteration of {iteration} s"
     );
     assert!(row.saving_s > 0.0);
+    // The iteration's ceiling: its own physics phase plus its network FLOPs at the product rate
+    // timed after it, so more than the physics alone and less than free networks would allow.
+    let samples = (row.num_envs * config.train.steps_per_env) as f64;
+    let physics = row.phases.wall(Phase::Physics);
+    let networks = samples * row.flops_per_env_step / (row.ceiling.matmul_gflops * 1e9);
+    let ceiling_s = samples / row.ceiling.steps_per_s;
+    assert!(row.ceiling.matmul_gflops > 0.0 && networks > 0.0, "{:?}", row.ceiling);
+    assert!(
+        (ceiling_s - (physics + networks)).abs() <= 1e-9 * ceiling_s,
+        "ceiling {ceiling_s} s, physics {physics} s + networks {networks} s"
+    );
     let md = phases_markdown(&[row]);
     assert!(
         md.contains("objective training beside PPO epochs (without Adam)")

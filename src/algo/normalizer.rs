@@ -68,14 +68,9 @@ impl RunningNorm {
         self.count = total;
     }
 
-    /// std + ε: what `normalize_into` divides by.
+    /// std + ε: what `Standardizer::apply` divides by.
     pub fn divisor(&self) -> Vec<f64> {
         self.var.iter().map(|v| v.sqrt() + STD_EPS).collect()
-    }
-
-    /// (x − mean) / (std + ε) for the first `dims` values of `x`, into `out`.
-    pub fn normalize_into(&self, x: &[f32], out: &mut [f32]) {
-        self.standardizer().apply(x, out);
     }
 
     /// The statistics as they are now, with std + ε computed once, for normalizing many rows.
@@ -87,8 +82,8 @@ impl RunningNorm {
     }
 }
 
-/// (x − mean) / (std + ε), the same values as `RunningNorm::normalize_into`, with the square
-/// roots taken once instead of once per row.
+/// (x − mean) / (std + ε) with the running statistics of one moment, the square roots taken
+/// once for all the rows it normalizes.
 pub struct Standardizer<'a> {
     mean: &'a [f64],
     divisor: Vec<f64>,
@@ -121,7 +116,8 @@ mod tests {
             assert!((norm.std()[j] - var.sqrt()).abs() < 1e-9);
         }
         let mut out = [0.0; 2];
-        norm.normalize_into(&[norm.mean()[0] as f32, norm.mean()[1] as f32], &mut out);
+        norm.standardizer()
+            .apply(&[norm.mean()[0] as f32, norm.mean()[1] as f32], &mut out);
         assert!(out.iter().all(|v| v.abs() < 1e-5));
     }
 

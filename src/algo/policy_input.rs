@@ -33,17 +33,9 @@ impl PolicyInput {
         self.obs_dims() + self.skill_width
     }
 
-    /// [normalize(o^p), code] of one observation and its skill's code into `out` (`width` values).
-    pub fn write_row(&self, obs: &[f32], code: &[f32], out: &mut [f32]) {
-        self.write_row_with(
-            self.normalize.then(|| self.obs_norm.standardizer()).as_ref(),
-            obs,
-            code,
-            out,
-        );
-    }
-
-    fn write_row_with(&self, standardizer: Option<&Standardizer>, obs: &[f32], code: &[f32], out: &mut [f32]) {
+    /// [normalize(o^p), code] of one observation and its skill's code into `out` (`width` values),
+    /// normalized by `standardizer` when the input is normalized.
+    fn write_row(&self, standardizer: Option<&Standardizer>, obs: &[f32], code: &[f32], out: &mut [f32]) {
         let d = self.obs_dims();
         match standardizer {
             Some(s) => s.apply(obs, &mut out[..d]),
@@ -59,7 +51,7 @@ impl PolicyInput {
         let standardizer = self.normalize.then(|| self.obs_norm.standardizer());
         let mut out = vec![0.0; picks.len() * w];
         for (row, (i, code)) in out.chunks_mut(w).zip(picks) {
-            self.write_row_with(standardizer.as_ref(), &obs[i * d..(i + 1) * d], code, row);
+            self.write_row(standardizer.as_ref(), &obs[i * d..(i + 1) * d], code, row);
         }
         out
     }
