@@ -354,7 +354,7 @@ mod tests {
     /// Checkpoints written before the byte buffers were marked `serde_bytes` still read, and
     /// new ones read in an older modskill: bincode encodes both as a length and the bytes.
     #[test]
-    fn byte_buffers_are_encoded_as_a_sequence_of_bytes_was() {
+    fn byte_buffers_are_encoded_as_a_sequence_of_bytes_is() {
         #[derive(Serialize)]
         struct AsSequence {
             model: Vec<u8>,
