@@ -2,7 +2,7 @@
 //! atomically (a temporary file, synced, then renamed over the old one).
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
 use rand_chacha::ChaCha8Rng;
@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use super::adam::adam;
 use super::episodes::EpisodeTracker;
 use super::normalizer::RunningNorm;
 use super::skills::Skills;
@@ -170,9 +171,7 @@ pub fn load_optimizer(
     what: &str,
     origin: &Path,
 ) -> Result<ModuleOptimizer, CheckpointError> {
-    AdamConfig::new()
-        .with_epsilon(epsilon as f32)
-        .init()
+    adam(epsilon as f32)
         .from_bytes(Bytes::from_bytes_vec(bytes))
         .map_err(|e| CheckpointError::Format {
             path: origin.to_path_buf(),

@@ -4,13 +4,14 @@
 //! line 14).
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+use super::adam::adam;
 use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, CheckpointError};
 use super::config::SkillPrior;
 use super::log::NamedValues;
@@ -281,7 +282,7 @@ pub struct DiscriminatorTrainer {
 impl DiscriminatorTrainer {
     pub fn new(spec: &DiscriminatorSpec, adam_epsilon: f64) -> Self {
         Self {
-            optimizer: AdamConfig::new().with_epsilon(adam_epsilon as f32).init(),
+            optimizer: adam(adam_epsilon as f32),
             adam_epsilon,
             learning_rate: spec.learning_rate,
             epochs: spec.epochs,

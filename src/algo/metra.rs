@@ -12,12 +12,13 @@
 //! circle (so that each of N_k skills is asked to go its own way, as D3's layout needs).
 
 use burn::module::{Module, Param};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+use super::adam::adam;
 use super::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, CheckpointError};
 use super::config::{MetraConfig, SkillPrior, PLANAR_POSITION};
 use super::log::NamedValues;
@@ -121,7 +122,7 @@ impl Metra {
         Ok(Self {
             nets: nets.fork(device),
             nets_config,
-            optimizer: AdamConfig::new().with_epsilon(config.ppo.adam_epsilon as f32).init(),
+            optimizer: adam(config.ppo.adam_epsilon as f32),
             adam_epsilon: config.ppo.adam_epsilon,
             config: metra.clone(),
             input,

@@ -2,6 +2,7 @@
 //! discriminators) and the skill prior, and the trainer that ties them to a `VecEnv` (the
 //! paper's Algorithm 1).
 
+mod adam;
 mod algorithm;
 mod balance;
 mod checkpoint;
@@ -28,6 +29,7 @@ mod storage;
 mod tensors;
 mod trainer;
 
+pub use adam::adam;
 pub use algorithm::OnPolicyAlgorithm;
 pub use balance::HeadBalance;
 pub use checkpoint::{check_resumable, module_bytes, Checkpoint, CheckpointError, PolicySnapshot};

@@ -3,12 +3,13 @@
 //! (clipped surrogate, clipped value loss, entropy bonus, global grad-norm clip, adaptive-KL
 //! learning rate). The trainer only calls these three.
 
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+use super::adam::adam;
 use super::algorithm::OnPolicyAlgorithm;
 use super::balance::HeadBalance;
 use super::checkpoint::{load_optimizer, optimizer_bytes, CheckpointError};
@@ -155,7 +156,7 @@ impl Ppo {
         Self {
             config: config.clone(),
             space,
-            optimizer: AdamConfig::new().with_epsilon(config.adam_epsilon as f32).init(),
+            optimizer: adam(config.adam_epsilon as f32),
             learning_rate: config.learning_rate,
             balance: None,
         }

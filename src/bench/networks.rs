@@ -3,12 +3,12 @@
 //! discriminator update, per backend.
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
 use std::time::Instant;
 
-use crate::algo::{DeviceError, DeviceKind};
+use crate::algo::{adam, DeviceError, DeviceKind};
 use crate::envs::Robot;
 use crate::models::{
     Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, MlpConfig, Precision,
@@ -58,7 +58,7 @@ pub fn mlp_train_step_ms(plain: &Device, activation: Activation, batch: usize, p
         .with_activation(activation)
         .with_precision(precision)
         .init(&device);
-    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut optim = adam(1e-8);
     let x = Tensor::<2>::random([batch, REFERENCE_IN], Distribution::Uniform(-1.0, 1.0), &device);
     let y = Tensor::<2>::random([batch, REFERENCE_OUT], Distribution::Uniform(-1.0, 1.0), &device);
     median_ms(5, 25, || {
@@ -167,7 +167,7 @@ pub fn networks(
         std::hint::black_box((mean, value));
     });
 
-    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut optim = adam(1e-8);
     let x = Tensor::<2>::random([minibatch, d_in], Distribution::Normal(0.0, 1.0), &train_device);
     let a = Tensor::<2>::random([minibatch, joints], Distribution::Normal(0.0, 1.0), &train_device);
     let target = Tensor::<1>::random([minibatch], Distribution::Normal(0.0, 1.0), &train_device);
@@ -187,7 +187,7 @@ pub fn networks(
     let mut set = DiscriminatorSetConfig::new(columns, n_skills)
         .with_precision(precision)
         .init(&train_device);
-    let mut disc_optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut disc_optim = adam(1e-8);
     let motion = Tensor::<2>::random(
         [minibatch, motion_layout.len()],
         Distribution::Normal(0.0, 1.0),
