@@ -20,6 +20,8 @@ use burn::prelude::*;
 use burn::tensor::DType;
 use rayon::prelude::*;
 
+use crate::models::{contiguous_f32, owned_f32, with_simd};
+
 const BETA_1: f32 = 0.9;
 const BETA_2: f32 = 0.999;
 
@@ -145,7 +147,7 @@ impl AdamOps for Flex {
         step: AdamStep,
     ) -> (FlexTensor, FlexTensor, FlexTensor) {
         let (mut param, mut m, mut v) = (owned_f32(param), owned_f32(moment_1), owned_f32(moment_2));
-        let grad = contiguous(grad);
+        let grad = contiguous_f32(grad);
         let g = grad.as_slice::<f32>().expect("an f32 gradient");
         let (p, m_values, v_values) = (
             param.try_storage_mut::<f32>().expect("owned"),
@@ -160,7 +162,7 @@ impl AdamOps for Flex {
             .zip(m_values.par_chunks_mut(CHUNK))
             .zip(v_values.par_chunks_mut(CHUNK))
             .zip(g.par_chunks(CHUNK))
-            .for_each(|(((p, m), v), g)| with_simd(|chunk| update(chunk, step), (p, m, v, g)));
+            .for_each(|(((p, m), v), g)| with_simd(|(p, m, v), g| update(p, m, v, g, step), (p, m, v), g));
         (param, m, v)
     }
 
@@ -178,7 +180,7 @@ impl AdamOps for Flex {
 
 /// θ, m, v ← one Adam step from g, element by element in burn's order of operations.
 #[inline(always)]
-fn update((param, moment_1, moment_2, grad): (&mut [f32], &mut [f32], &mut [f32], &[f32]), s: AdamStep) {
+fn update(param: &mut [f32], moment_1: &mut [f32], moment_2: &mut [f32], grad: &[f32], s: AdamStep) {
     let (factor_1, factor_2) = (1.0 - BETA_1, 1.0 - BETA_2);
     for (((p, m), v), &g) in param
         .iter_mut()
@@ -195,51 +197,6 @@ fn update((param, moment_1, moment_2, grad): (&mut [f32], &mut [f32], &mut [f32]
         *v = new_v;
         let delta = ((new_m * s.moment_1_factor) / (new_v.sqrt() + s.denominator_epsilon)) * s.learning_rate;
         *p -= delta;
-    }
-}
-
-/// `kernel(args)`, compiled for AVX-512 or AVX2 when the CPU has them (the default x86-64 target
-/// vectorizes for SSE2 only). Each operation is one IEEE operation in any width: the same bits.
-#[inline(always)]
-fn with_simd<A>(kernel: impl Fn(A), args: A) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx512f")]
-        fn avx512<A>(kernel: impl Fn(A), args: A) {
-            kernel(args)
-        }
-        #[target_feature(enable = "avx2")]
-        fn avx2<A>(kernel: impl Fn(A), args: A) {
-            kernel(args)
-        }
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU was just found to have the feature.
-            return unsafe { avx512(kernel, args) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above.
-            return unsafe { avx2(kernel, args) };
-        }
-    }
-    kernel(args)
-}
-
-/// The tensor's f32 values in a contiguous buffer this tensor alone owns (a copy if shared).
-fn owned_f32(mut tensor: FlexTensor) -> FlexTensor {
-    let n = tensor.shape().num_elements();
-    let whole = tensor.layout().contiguous_offsets() == Some((0, n));
-    if whole && tensor.try_storage_mut::<f32>().is_some_and(|s| s.len() == n) {
-        tensor
-    } else {
-        FlexTensor::from_data(contiguous(tensor).into_data())
-    }
-}
-
-fn contiguous(tensor: FlexTensor) -> FlexTensor {
-    if tensor.as_slice::<f32>().is_some() {
-        tensor
-    } else {
-        tensor.to_contiguous()
     }
 }
 

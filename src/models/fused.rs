@@ -109,7 +109,7 @@ fn backward_values(grad: &mut [f32], y: &[f32], derivative: impl Fn(f32) -> f32)
 /// `kernel(a, b)`, compiled for AVX-512 or AVX2 + FMA when the CPU has them (the default
 /// x86-64 target vectorizes for SSE2 only: 4 lanes instead of 16 or 8).
 #[inline(always)]
-fn with_simd<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
+pub(crate) fn with_simd<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx512f")]
@@ -133,11 +133,11 @@ fn with_simd<A, B>(kernel: impl Fn(A, B), a: A, b: B) {
 }
 
 /// The tensor's f32 values in a buffer that this tensor alone owns, copied if shared or strided.
-fn owned_f32(mut tensor: FlexTensor) -> FlexTensor {
+pub(crate) fn owned_f32(mut tensor: FlexTensor) -> FlexTensor {
     assert_eq!(
         tensor.dtype(),
         DType::F32,
-        "the fused activation takes f32 (Activation::biased checks)"
+        "the fused ops take f32 (their callers check)"
     );
     let n = tensor.shape().num_elements();
     let whole = tensor.layout().contiguous_offsets() == Some((0, n));
@@ -149,7 +149,7 @@ fn owned_f32(mut tensor: FlexTensor) -> FlexTensor {
 }
 
 /// The values of a tensor as one contiguous f32 slice (a copy only when strided).
-pub(super) fn contiguous_f32(tensor: FlexTensor) -> FlexTensor {
+pub(crate) fn contiguous_f32(tensor: FlexTensor) -> FlexTensor {
     if tensor.as_slice::<f32>().is_some() {
         tensor
     } else {

@@ -24,6 +24,7 @@ pub use categorical::{categorical_entropy, categorical_kl, categorical_log_prob,
 pub use discriminator::{Discriminator, DiscriminatorSet, DiscriminatorSetConfig, Verdict};
 pub use discriminator_spec::{DiscriminatorSpec, PRESETS};
 pub use fused::BiasActivationOps;
+pub(crate) use fused::{contiguous_f32, owned_f32, with_simd};
 pub use gaussian::{gaussian_entropy, gaussian_kl, gaussian_log_prob, gaussian_log_prob_cpu, sample_gaussian};
 pub use gram_schmidt::{gram_schmidt, GRAM_SCHMIDT_EPS};
 pub use mlp::{Mlp, MlpConfig};
