@@ -10,14 +10,18 @@
 //! tensors were faulted in anew at every step. One arena for all threads keeps them in the heap.
 
 /// Keeps freed memory in the process for reuse: every allocation up to 256 MiB comes from the
-/// heap, one heap for all threads, which is not trimmed below 1 GiB of free space.
+/// heap (32 MiB where a glibc refuses so high a threshold, as older ones do; the paper config's
+/// largest tensors are 25 MB), one heap for all threads, which is not trimmed below 1 GiB of
+/// free space.
 pub fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets three of malloc's tuning parameters; it is called before any
-    // other thread exists.
+    // SAFETY: mallopt only sets malloc's tuning parameters. It runs first in `main`, before any
+    // other thread exists: glibc reads the arena limit when a thread first needs an arena.
     unsafe {
         libc::mallopt(libc::M_ARENA_MAX, 1);
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
+        if libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20) == 0 {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        }
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }

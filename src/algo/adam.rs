@@ -214,49 +214,78 @@ mod tests {
             .collect()
     }
 
-    /// Random gradients with zeros of both signs among them (where m's sign of zero can differ).
-    fn gradient<const D: usize>(shape: [usize; D], device: &Device) -> Tensor<D> {
+    fn flex_bits(t: &FlexTensor) -> Vec<u32> {
+        t.clone()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect()
+    }
+
+    /// Random gradients with zeros of both signs (where m's sign of zero can differ) and tiny
+    /// values (where ε matters) among them, at places that move from step to step.
+    fn gradient<const D: usize>(shape: [usize; D], step: usize, device: &Device) -> Tensor<D> {
         let g: Tensor<D> = Tensor::random(shape, Distribution::Normal(0.0, 1.0), device);
         let mut values = g.to_data().try_to_vec::<f32>().unwrap();
-        for (i, v) in values.iter_mut().enumerate().filter(|(i, _)| i % 7 == 0) {
-            *v = if i % 2 == 0 { 0.0 } else { -0.0 };
+        for (i, v) in values.iter_mut().enumerate() {
+            match (i + step) % 7 {
+                0 => *v = if i % 2 == 0 { 0.0 } else { -0.0 },
+                1 => *v *= 1e-6,
+                _ => {}
+            }
         }
         Tensor::from_data(TensorData::new(values, shape), device)
     }
 
-    fn steps_match<const D: usize>(shape: [usize; D]) {
+    /// Five steps of burn's Adam against `FusedAdam::step` and against the flex kernel called
+    /// directly (so a fall-back to burn's Adam cannot pass for it). From θ = 0 the parameter after
+    /// the first step is −δ itself, so every bit of the update is compared.
+    fn steps_match<const D: usize>(shape: [usize; D], epsilon: f32, from_zero: bool) {
         let device = Device::flex();
         device.seed(5);
-        let (fused, burns) = (FusedAdam::new(1e-8), AdamConfig::new().with_epsilon(1e-8).build());
-        let start: Tensor<D> = Tensor::random(shape, Distribution::Uniform(-1.0, 1.0), &device);
+        let (fused, burns) = (FusedAdam::new(epsilon), AdamConfig::new().with_epsilon(epsilon).build());
+        let start: Tensor<D> = match from_zero {
+            true => Tensor::zeros(shape, &device),
+            false => Tensor::random(shape, Distribution::Uniform(-1.0, 1.0), &device),
+        };
+        let flex = |t: &Tensor<D>| FlexTensor::from_data(t.to_data());
+        let mut kernel = (flex(&start), None::<(FlexTensor, FlexTensor)>);
         let (mut a, mut b) = (start.clone(), start);
         let (mut sa, mut sb) = (None, None);
+        let lr = 3e-4;
         for step in 0..5 {
-            let g = gradient(shape, &device);
-            (a, sa) = fused.step(3e-4, a, g.clone(), sa);
-            (b, sb) = burns.step(3e-4, b, g, sb);
+            let g = gradient(shape, step, &device);
+            let scalars = fused.step_scalars(step + 1, lr);
+            let (p, m, v) = match kernel.1.take() {
+                None => Flex::adam_first_step(kernel.0, flex(&g), scalars),
+                Some((m, v)) => Flex::adam_step(kernel.0, flex(&g), m, v, scalars),
+            };
+            (a, sa) = fused.step(lr, a, g.clone(), sa);
+            (b, sb) = burns.step(lr, b, g, sb);
             let (ma, mb) = (&sa.as_ref().unwrap().momentum, &sb.as_ref().unwrap().momentum);
-            assert_eq!(bits(&a), bits(&b), "{shape:?}, step {step}: parameters");
+            let at = format!("{shape:?}, ε = {epsilon}, step {step}");
+            assert_eq!(bits(&a), bits(&b), "{at}: parameters");
             assert_eq!(ma.time, mb.time);
-            assert_eq!(
-                bits(&ma.moment_1),
-                bits(&mb.moment_1),
-                "{shape:?}, step {step}: first moment"
-            );
-            assert_eq!(
-                bits(&ma.moment_2),
-                bits(&mb.moment_2),
-                "{shape:?}, step {step}: second moment"
-            );
+            assert_eq!(bits(&ma.moment_1), bits(&mb.moment_1), "{at}: first moment");
+            assert_eq!(bits(&ma.moment_2), bits(&mb.moment_2), "{at}: second moment");
+            assert_eq!(flex_bits(&p), bits(&b), "{at}: the kernel's parameters");
+            assert_eq!(flex_bits(&m), bits(&mb.moment_1), "{at}: the kernel's first moment");
+            assert_eq!(flex_bits(&v), bits(&mb.moment_2), "{at}: the kernel's second moment");
+            kernel = (p, Some((m, v)));
         }
     }
 
     #[test]
     fn every_step_is_burns_adam_to_the_bit() {
-        // A bias, a weight of several parallel chunks, and the experts' rank-3 weights.
-        steps_match([129]);
-        steps_match([300, 100]);
-        steps_match([3, 17, 5]);
+        // A bias, a weight of several parallel chunks, and the experts' rank-3 weights; PPO's ε
+        // and one large enough to matter.
+        for (epsilon, from_zero) in [(1e-8, false), (1e-8, true), (1e-2, true)] {
+            steps_match([129], epsilon, from_zero);
+            steps_match([300, 100], epsilon, from_zero);
+            steps_match([3, 17, 5], epsilon, from_zero);
+        }
     }
 
     #[test]
