@@ -58,7 +58,6 @@ impl FusedAdam {
         let t = time as i32;
         let bias_correction_2_sqrt = (1.0 - BETA_2.powi(t)).sqrt();
         AdamStep {
-            first: time == 1,
             moment_1_factor: bias_correction_2_sqrt / (1.0 - BETA_1.powi(t)),
             denominator_epsilon: self.epsilon * bias_correction_2_sqrt,
             learning_rate: lr as f32,
@@ -109,8 +108,6 @@ impl Optimizer for FusedAdam {
 /// The scalars of one step.
 #[derive(Debug, Clone, Copy)]
 pub struct AdamStep {
-    /// t = 1: the moments start from the gradient alone.
-    first: bool,
     /// √(1 − β₂ᵗ) / (1 − β₁ᵗ).
     moment_1_factor: f32,
     /// ε √(1 − β₂ᵗ).
@@ -146,24 +143,7 @@ impl AdamOps for Flex {
         moment_2: FlexTensor,
         step: AdamStep,
     ) -> (FlexTensor, FlexTensor, FlexTensor) {
-        let (mut param, mut m, mut v) = (owned_f32(param), owned_f32(moment_1), owned_f32(moment_2));
-        let grad = contiguous_f32(grad);
-        let g = grad.as_slice::<f32>().expect("an f32 gradient");
-        let (p, m_values, v_values) = (
-            param.try_storage_mut::<f32>().expect("owned"),
-            m.try_storage_mut::<f32>().expect("owned"),
-            v.try_storage_mut::<f32>().expect("owned"),
-        );
-        assert!(
-            [m_values.len(), v_values.len(), g.len()].iter().all(|&n| n == p.len()),
-            "adam_step: the parameter, its gradient and its moments have one shape"
-        );
-        p.par_chunks_mut(CHUNK)
-            .zip(m_values.par_chunks_mut(CHUNK))
-            .zip(v_values.par_chunks_mut(CHUNK))
-            .zip(g.par_chunks(CHUNK))
-            .for_each(|(((p, m), v), g)| with_simd(|(p, m, v), g| update(p, m, v, g, step), (p, m, v), g));
-        (param, m, v)
+        step_in_place(param, grad, moment_1, moment_2, step, false)
     }
 
     fn adam_first_step(param: FlexTensor, grad: FlexTensor, step: AdamStep) -> (FlexTensor, FlexTensor, FlexTensor) {
@@ -174,13 +154,42 @@ impl AdamOps for Flex {
             ))
         };
         let (m, v) = (zeros(), zeros());
-        Self::adam_step(param, grad, m, v, AdamStep { first: true, ..step })
+        step_in_place(param, grad, m, v, step, true)
     }
+}
+
+/// (θ, m, v) updated in place from g, on all threads; `first`: the moments start from g alone.
+fn step_in_place(
+    param: FlexTensor,
+    grad: FlexTensor,
+    moment_1: FlexTensor,
+    moment_2: FlexTensor,
+    step: AdamStep,
+    first: bool,
+) -> (FlexTensor, FlexTensor, FlexTensor) {
+    let (mut param, mut m, mut v) = (owned_f32(param), owned_f32(moment_1), owned_f32(moment_2));
+    let grad = contiguous_f32(grad);
+    let g = grad.as_slice::<f32>().expect("an f32 gradient");
+    let (p, m_values, v_values) = (
+        param.try_storage_mut::<f32>().expect("owned"),
+        m.try_storage_mut::<f32>().expect("owned"),
+        v.try_storage_mut::<f32>().expect("owned"),
+    );
+    assert!(
+        [m_values.len(), v_values.len(), g.len()].iter().all(|&n| n == p.len()),
+        "adam_step: the parameter, its gradient and its moments have one shape"
+    );
+    p.par_chunks_mut(CHUNK)
+        .zip(m_values.par_chunks_mut(CHUNK))
+        .zip(v_values.par_chunks_mut(CHUNK))
+        .zip(g.par_chunks(CHUNK))
+        .for_each(|(((p, m), v), g)| with_simd(|(p, m, v), g| update(p, m, v, g, step, first), (p, m, v), g));
+    (param, m, v)
 }
 
 /// θ, m, v ← one Adam step from g, element by element in burn's order of operations.
 #[inline(always)]
-fn update(param: &mut [f32], moment_1: &mut [f32], moment_2: &mut [f32], grad: &[f32], s: AdamStep) {
+fn update(param: &mut [f32], moment_1: &mut [f32], moment_2: &mut [f32], grad: &[f32], s: AdamStep, first: bool) {
     let (factor_1, factor_2) = (1.0 - BETA_1, 1.0 - BETA_2);
     for (((p, m), v), &g) in param
         .iter_mut()
@@ -188,7 +197,7 @@ fn update(param: &mut [f32], moment_1: &mut [f32], moment_2: &mut [f32], grad: &
         .zip(moment_2.iter_mut())
         .zip(grad)
     {
-        let (new_m, new_v) = if s.first {
+        let (new_m, new_v) = if first {
             (g * factor_1, (g * g) * factor_2)
         } else {
             (*m * BETA_1 + g * factor_1, *v * BETA_2 + (g * g) * factor_2)
