@@ -35,6 +35,25 @@ impl ModuleVisitor for Scale<'_> {
     }
 }
 
+struct Move<'a> {
+    from: GradientsParams,
+    into: &'a mut GradientsParams,
+}
+
+impl ModuleVisitor for Move<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(g) = self.from.remove::<D>(param.id) {
+            self.into.register::<D>(param.id, g);
+        }
+    }
+}
+
+/// Moves the gradients of `module`'s parameters from `from` into `into` (the gradients of a
+/// loss differentiated in parts, one part per set of parameters).
+pub fn move_gradients<M: Module>(module: &M, from: GradientsParams, into: &mut GradientsParams) {
+    module.visit(&mut Move { from, into });
+}
+
 /// Scales every gradient of `module` by min(1, max_norm / ‖g‖) where ‖g‖ is the norm of all
 /// of them together; returns ‖g‖ before clipping.
 pub fn clip_global_grad_norm<M: Module>(module: &M, grads: &mut GradientsParams, max_norm: f64) -> f64 {

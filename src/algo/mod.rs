@@ -21,6 +21,7 @@ mod objective;
 mod phases;
 mod policy_input;
 mod ppo;
+mod ppo_loss;
 mod registry;
 mod run;
 mod run_dir;

@@ -3,7 +3,7 @@
 //! (clipped surrogate, clipped value loss, entropy bonus, global grad-norm clip, adaptive-KL
 //! learning rate). The trainer only calls these three.
 
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -18,13 +18,11 @@ use super::grad_clip::clip_global_grad_norm;
 use super::log::NamedValues;
 use super::minibatches::Minibatches;
 use super::phases::{timed_apart, Phase};
+use super::ppo_loss::{minibatch_gradients, ActorLoss, Minibatch};
 use super::storage::Rollout;
-use super::tensors::{gather_rows, tensor1, tensor2, to_vec};
+use super::tensors::{tensor1, tensor2, to_vec};
 use crate::envs::ActionSpace;
-use crate::models::{
-    categorical_entropy, categorical_kl, categorical_log_prob, gaussian_kl, gaussian_log_prob_cpu, sample_categorical,
-    sample_gaussian, ActorCritic,
-};
+use crate::models::{gaussian_log_prob_cpu, sample_categorical, sample_gaussian, ActorCritic};
 
 /// Means over the minibatches of one update.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -129,28 +127,6 @@ pub fn adapted_learning_rate(learning_rate: f64, kl: f64, c: &PpoConfig) -> f64 
     }
 }
 
-/// The clipped surrogate: −E[min(ρ A, clip(ρ, 1 − ε, 1 + ε) A)], ρ = exp(log π − log π_old).
-pub fn surrogate_loss(log_prob: Tensor<1>, old_log_prob: Tensor<1>, advantage: Tensor<1>, clip: f64) -> Tensor<1> {
-    let ratio = (log_prob - old_log_prob).exp();
-    let unclipped = ratio.clone() * advantage.clone();
-    let clipped = ratio.clamp(1.0 - clip, 1.0 + clip) * advantage;
-    unclipped.min_pair(clipped).mean().neg()
-}
-
-/// The value loss E[(V − R)²], or with `clip`, E[max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)].
-pub fn value_loss(value: Tensor<1>, old_value: Tensor<1>, target: Tensor<1>, clip: Option<f64>) -> Tensor<1> {
-    match clip {
-        Some(clip) => {
-            let clipped = old_value.clone() + (value.clone() - old_value).clamp(-clip, clip);
-            (value - target.clone())
-                .square()
-                .max_pair((clipped - target).square())
-                .mean()
-        }
-        None => (value - target).square().mean(),
-    }
-}
-
 impl Ppo {
     pub fn new(config: &PpoConfig, space: ActionSpace) -> Self {
         Self {
@@ -245,59 +221,21 @@ impl OnPolicyAlgorithm for Ppo {
         minibatches: &Minibatches,
     ) -> (ActorCritic, NamedValues) {
         let c = self.config.clone();
-        let (d_in, d_act, d_out, heads) = (rollout.d_input, rollout.d_action, rollout.d_output, rollout.heads);
         let old_std = tensor1(rollout.std.clone(), device).unsqueeze_dim::<2>(0);
         let mut sums = PpoStats::default();
         let mut count = 0.0;
         for ids in minibatches.iter() {
-            let b = ids.len();
-            let pick = |data: &[f32]| ids.iter().map(|&i| data[i]).collect::<Vec<f32>>();
-            let inputs = tensor2(gather_rows(&rollout.inputs, d_in, ids), b, d_in, device);
-            let actions = tensor2(gather_rows(&rollout.actions, d_act, ids), b, d_act, device);
-            let old_mean = tensor2(gather_rows(&rollout.means, d_out, ids), b, d_out, device);
-            let old_log_prob = tensor1(pick(&rollout.log_probs), device);
-            let old_value = tensor1(gather_rows(&rollout.values, heads, ids), device);
-            let advantage = tensor1(pick(&rollout.advantages), device);
-            let target = tensor1(gather_rows(&rollout.returns, heads, ids), device);
-
-            let mean = model.action_mean(inputs.clone());
-            let value = model.values(inputs).reshape([b * heads]);
-            let log_std = model.log_std.val();
-
-            // KL(π_old ‖ π), the adaptive schedule's signal.
-            let kl = match self.space {
-                ActionSpace::Continuous(_) => gaussian_kl(
-                    old_mean,
-                    old_std.clone(),
-                    mean.clone().detach(),
-                    log_std.clone().detach(),
-                ),
-                ActionSpace::Discrete(_) => categorical_kl(old_mean, mean.clone().detach()),
-            }
-            .into_scalar::<f32>() as f64;
+            let batch = Minibatch::gather(rollout, ids, &old_std, device);
+            let (mut grads, actor, value_loss) = minibatch_gradients(&model, batch, self.space, &c);
+            let ActorLoss {
+                policy_loss,
+                entropy,
+                kl,
+                ..
+            } = actor;
             if c.adaptive_lr {
                 self.learning_rate = adapted_learning_rate(self.learning_rate, kl, &c);
             }
-
-            let (log_prob, entropy) = match self.space {
-                ActionSpace::Continuous(_) => (model.log_prob(mean, actions), model.entropy()),
-                ActionSpace::Discrete(_) => {
-                    let chosen = actions.reshape([b]).int();
-                    (categorical_log_prob(mean.clone(), chosen), categorical_entropy(mean))
-                }
-            };
-            let policy_loss = surrogate_loss(log_prob, old_log_prob, advantage, c.clip);
-            let value_loss = value_loss(value, old_value, target, c.clip_value_loss.then_some(c.clip));
-            // Several heads: the sum of their losses (each a mean over the minibatch).
-            let value_loss = if heads > 1 {
-                value_loss.mul_scalar(heads as f64)
-            } else {
-                value_loss
-            };
-            let loss = policy_loss.clone() + value_loss.clone().mul_scalar(c.value_coef)
-                - entropy.clone().mul_scalar(c.entropy_coef);
-
-            let mut grads = GradientsParams::from_grads(loss.backward(), &model);
             let grad_norm = clip_global_grad_norm(&model, &mut grads, c.max_grad_norm);
             model = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, model, grads));
 
@@ -389,41 +327,6 @@ impl OnPolicyAlgorithm for Ppo {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn t(values: &[f32]) -> Tensor<1> {
-        tensor1(values.to_vec(), &Device::flex())
-    }
-
-    fn scalar(x: Tensor<1>) -> f64 {
-        x.into_scalar::<f32>() as f64
-    }
-
-    #[test]
-    fn the_surrogate_is_clipped_on_both_sides() {
-        let (eps, ln) = (0.2, |r: f32| r.ln());
-        // ρ = 1.5 with A = +1: clipped to 1.2; ρ = 0.5 with A = −1: clipped to 0.8 · −1.
-        let loss = surrogate_loss(t(&[ln(1.5), ln(0.5)]), t(&[0.0, 0.0]), t(&[1.0, -1.0]), eps);
-        assert!((scalar(loss) - -(1.2 - 0.8) / 2.0).abs() < 1e-6);
-        // Where clipping would raise the objective, min keeps the unclipped term:
-        // ρ = 0.5 with A = +1 gives 0.5 (not 0.8), ρ = 1.5 with A = −1 gives −1.5 (not −1.2).
-        let loss = surrogate_loss(t(&[ln(0.5), ln(1.5)]), t(&[0.0, 0.0]), t(&[1.0, -1.0]), eps);
-        assert!((scalar(loss) - -(0.5 - 1.5) / 2.0).abs() < 1e-6);
-        // Inside the trust region nothing is clipped: −E[ρ A].
-        let loss = surrogate_loss(t(&[ln(1.1)]), t(&[0.0]), t(&[2.0]), eps);
-        assert!((scalar(loss) + 2.2).abs() < 1e-6);
-    }
-
-    #[test]
-    fn the_value_loss_is_clipped_around_the_old_value() {
-        // V_old = 0, V = 1, R = 1: unclipped (V − R)² = 0, clipped V = 0.2 → 0.64; max = 0.64.
-        let clipped = value_loss(t(&[1.0]), t(&[0.0]), t(&[1.0]), Some(0.2));
-        assert!((scalar(clipped) - 0.64).abs() < 1e-6);
-        // Moving V away from R is never rewarded by the clip: V = −1, R = 1 → max(4, 0.64) = 4.
-        let away = value_loss(t(&[-1.0]), t(&[0.0]), t(&[1.0]), Some(0.2));
-        assert!((scalar(away) - 4.0).abs() < 1e-6);
-        let plain = value_loss(t(&[1.0, 3.0]), t(&[0.0, 0.0]), t(&[1.0, 1.0]), None);
-        assert!((scalar(plain) - 2.0).abs() < 1e-6);
-    }
 
     #[test]
     fn the_adaptive_learning_rate_moves_by_1_5_within_its_bounds() {
