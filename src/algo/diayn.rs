@@ -237,27 +237,35 @@ pub fn judge_batch(
 ) -> (Vec<Vec<f32>>, DiscriminatorStats) {
     const CHUNK: usize = 16_384;
     let n = skills.len();
+    // The chunks side by side (each a fixed set of rows, so the same sums), then in order.
+    let judged: Vec<Vec<(f64, Vec<f32>)>> = (0..n)
+        .into_par_iter()
+        .step_by(CHUNK)
+        .map(|start| {
+            let end = (start + CHUNK).min(n);
+            let obs = tensor2(
+                motion[start * d_motion..end * d_motion].to_vec(),
+                end - start,
+                d_motion,
+                device,
+            );
+            let ks = skill_tensor(&skills[start..end], device);
+            set.judge(obs, &ks)
+                .iter()
+                .map(|verdict| {
+                    let correct = verdict.accuracy(&ks) as f64 * (end - start) as f64;
+                    let log_q = verdict.log_q.clone().into_data().try_into_vec::<f32>();
+                    (correct, log_q.expect("f32 log-probabilities"))
+                })
+                .collect()
+        })
+        .collect();
     let mut log_q = vec![Vec::with_capacity(n); set.len()];
     let mut correct = vec![0.0; set.len()];
-    for start in (0..n).step_by(CHUNK) {
-        let end = (start + CHUNK).min(n);
-        let obs = tensor2(
-            motion[start * d_motion..end * d_motion].to_vec(),
-            end - start,
-            d_motion,
-            device,
-        );
-        let ks = skill_tensor(&skills[start..end], device);
-        for (i, verdict) in set.judge(obs, &ks).iter().enumerate() {
-            correct[i] += verdict.accuracy(&ks) as f64 * (end - start) as f64;
-            log_q[i].extend(
-                verdict
-                    .log_q
-                    .clone()
-                    .into_data()
-                    .try_into_vec::<f32>()
-                    .expect("f32 log-probabilities"),
-            );
+    for chunk in judged {
+        for (i, (right, q)) in chunk.into_iter().enumerate() {
+            correct[i] += right;
+            log_q[i].extend(q);
         }
     }
     let stats = DiscriminatorStats {

@@ -15,6 +15,7 @@ use burn::module::{Module, Param};
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -172,14 +173,22 @@ impl Metra {
         const CHUNK: usize = 16_384;
         let (d, n) = (self.d_input(), before.len() / self.d_input());
         let phi = self.nets.valid().phi;
-        let mut out = Vec::with_capacity(n * self.dims);
-        for start in (0..n).step_by(CHUNK) {
-            let end = (start + CHUNK).min(n);
-            let x = tensor2(before[start * d..end * d].to_vec(), end - start, d, device);
-            let y = tensor2(after[start * d..end * d].to_vec(), end - start, d, device);
-            out.extend(to_vec(phi.forward(y) - phi.forward(x)));
-        }
-        out
+        let rows =
+            |data: &[f32], start: usize, end: usize| tensor2(data[start * d..end * d].to_vec(), end - start, d, device);
+        // The chunks, and φ(s′) and φ(s) of each, side by side: each a fixed set of rows.
+        let chunks: Vec<Vec<f32>> = (0..n)
+            .into_par_iter()
+            .step_by(CHUNK)
+            .map(|start| {
+                let end = (start + CHUNK).min(n);
+                let (phi_after, phi_before) = rayon::join(
+                    || phi.forward(rows(after, start, end)),
+                    || phi.forward(rows(before, start, end)),
+                );
+                to_vec(phi_after - phi_before)
+            })
+            .collect();
+        chunks.concat()
     }
 
     pub fn dual_variable(&self) -> f64 {
