@@ -2,6 +2,7 @@
 //! the training loop here, the networks in `networks`, the PyTorch reference in `torch`.
 
 pub mod networks;
+pub mod products;
 pub mod report;
 pub mod torch;
 
@@ -252,6 +253,10 @@ pub struct LoopRow {
     pub saving_s: f64,
     /// The bound on `total` at the moment of the measured iteration (`IterationCeiling`).
     pub ceiling: IterationCeiling,
+    /// Env steps per iteration.
+    pub samples: usize,
+    /// The products of one more iteration by shape, where they run on modskill's f32 op (flex).
+    pub products: Vec<products::ShapeRow>,
 }
 
 /// What an iteration would cost if it cost nothing but its physics and its networks'
@@ -326,6 +331,14 @@ pub fn training_loop(
     measured.sort_by(|(_, a), (_, b)| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
     let (ceiling, s) = &measured[LOOP_ITERATIONS / 2];
     let saving_s = time_saving(&trainer)?;
+    let products = match (backend, precision) {
+        (crate::algo::DeviceKind::Flex, Precision::F32) => {
+            let (stats, recorded) = crate::models::f32_gemm::record_products(|| trainer.train_iteration());
+            stats?;
+            products::by_shape(&recorded)
+        }
+        _ => Vec::new(),
+    };
     Ok(LoopRow {
         backend,
         precision,
@@ -337,6 +350,8 @@ pub fn training_loop(
         phases: s.phases,
         saving_s,
         ceiling: *ceiling,
+        samples: samples as usize,
+        products,
     })
 }
 
@@ -441,6 +456,7 @@ pub fn networks_markdown(
         networks::MATMUL_SAMPLES
     );
     md.push_str(&phases_markdown(loops));
+    md.push_str(&products::products_markdown(loops));
     md
 }
 

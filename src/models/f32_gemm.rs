@@ -4,12 +4,70 @@
 //! re-align it, two serial passes over every output (a `perf` profile of training at 4096 envs
 //! found them half of the main thread's serial time); here gemm writes C into fresh memory.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
 use super::bf16_gemm::Operand;
 
 /// Products of at least this many multiply-adds run on all threads (flex's threshold).
 const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
 
+/// The sizes of one product C = A B (A is m × k, B k × n) and which operands are read transposed:
+/// what decides gemm's blocking, packing and threading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct GemmShape {
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+    pub a_transposed: bool,
+    pub b_transposed: bool,
+}
+
+impl GemmShape {
+    pub fn flops(&self) -> f64 {
+        2.0 * (self.m * self.k * self.n) as f64
+    }
+}
+
+static RECORDING: AtomicBool = AtomicBool::new(false);
+static RECORDED: Mutex<Vec<(GemmShape, f64)>> = Mutex::new(Vec::new());
+
+/// Runs `run`, and returns with its result every product it ran here, each with its seconds (the
+/// bench's table of the loop's products by shape). One recording at a time: a second one waits.
+pub fn record_products<T>(run: impl FnOnce() -> T) -> (T, Vec<(GemmShape, f64)>) {
+    static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+    let _only = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    RECORDED.lock().unwrap_or_else(|e| e.into_inner()).clear();
+    RECORDING.store(true, Ordering::SeqCst);
+    let out = run();
+    RECORDING.store(false, Ordering::SeqCst);
+    let products = std::mem::take(&mut *RECORDED.lock().unwrap_or_else(|e| e.into_inner()));
+    (out, products)
+}
+
 pub fn gemm(a: Operand, b: Operand) -> Vec<f32> {
+    if !RECORDING.load(Ordering::Relaxed) {
+        return product(a, b);
+    }
+    let shape = GemmShape {
+        m: a.rows,
+        k: a.cols,
+        n: b.cols,
+        a_transposed: a.transposed,
+        b_transposed: b.transposed,
+    };
+    let start = Instant::now();
+    let c = product(a, b);
+    let seconds = start.elapsed().as_secs_f64();
+    RECORDED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push((shape, seconds));
+    c
+}
+
+fn product(a: Operand, b: Operand) -> Vec<f32> {
     assert_eq!(
         a.cols, b.rows,
         "f32 gemm: A is {} × {} and B {} × {}",

@@ -8,7 +8,7 @@ mod biased;
 mod categorical;
 mod discriminator;
 mod discriminator_spec;
-mod f32_gemm;
+pub mod f32_gemm;
 mod fused;
 mod gaussian;
 mod gram_schmidt;

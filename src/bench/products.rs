@@ -1,0 +1,218 @@
+//! The training loop's matrix products by shape: how often each shape runs in an iteration, the
+//! time its calls take there, and its rate alone on the otherwise idle machine, against the
+//! reference product's rate that the iteration's ceiling assumes for every FLOP.
+
+use std::fmt::Write as _;
+
+use super::networks::fastest_ms;
+use super::LoopRow;
+use crate::models::bf16_gemm::Operand;
+use crate::models::f32_gemm::{self, GemmShape};
+
+/// One shape's products in one iteration.
+#[derive(Debug, Clone)]
+pub struct ShapeRow {
+    pub shape: GemmShape,
+    pub calls: usize,
+    /// The calls' wall seconds summed (calls on different threads overlap).
+    pub loop_s: f64,
+    /// GFLOP/s of one such product alone, the fastest of several.
+    pub alone_gflops: f64,
+}
+
+impl ShapeRow {
+    fn gflop(&self) -> f64 {
+        self.calls as f64 * self.shape.flops() / 1e9
+    }
+
+    fn alone_s(&self) -> f64 {
+        self.gflop() / self.alone_gflops
+    }
+}
+
+/// The recorded products grouped by shape, each shape then timed alone; the most time first.
+pub fn by_shape(recorded: &[(GemmShape, f64)]) -> Vec<ShapeRow> {
+    let mut shapes: Vec<GemmShape> = recorded.iter().map(|(s, _)| *s).collect();
+    shapes.sort();
+    shapes.dedup();
+    let alone = alone_gflops(&shapes);
+    let mut rows: Vec<ShapeRow> = shapes
+        .into_iter()
+        .zip(alone)
+        .map(|(shape, alone_gflops)| {
+            let calls = recorded.iter().filter(|(s, _)| *s == shape);
+            ShapeRow {
+                shape,
+                calls: calls.clone().count(),
+                loop_s: calls.map(|(_, seconds)| seconds).sum(),
+                alone_gflops,
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| b.loop_s.total_cmp(&a.loop_s));
+    rows
+}
+
+/// Rounds over all the shapes when they are timed alone: a slow moment of a shared machine
+/// lowers one round of every shape rather than every sample of one.
+const ALONE_ROUNDS: usize = 3;
+
+/// GFLOP/s of each shape's product alone: over `ALONE_ROUNDS` rounds, the fastest of enough runs
+/// to take ~10 ms a round, 3 at least.
+fn alone_gflops(shapes: &[GemmShape]) -> Vec<f64> {
+    let mut fastest_ms = vec![f64::INFINITY; shapes.len()];
+    for _ in 0..ALONE_ROUNDS {
+        for (shape, best) in shapes.iter().zip(&mut fastest_ms) {
+            *best = best.min(alone_ms(*shape));
+        }
+    }
+    shapes
+        .iter()
+        .zip(fastest_ms)
+        .map(|(s, ms)| s.flops() / (ms * 1e-3) / 1e9)
+        .collect()
+}
+
+/// Milliseconds of `shape`'s product on operands of its layout, the fastest of ~10 ms of runs.
+fn alone_ms(shape: GemmShape) -> f64 {
+    let values = |len: usize, phase: f32| (0..len).map(|i| (i as f32 * 0.37 + phase).sin()).collect::<Vec<f32>>();
+    let (a, b) = (values(shape.m * shape.k, 0.1), values(shape.k * shape.n, 0.7));
+    let operand = |data, rows, cols, transposed| match transposed {
+        true => Operand::transpose_of(data, cols, rows),
+        false => Operand::new(data, rows, cols),
+    };
+    let run = || {
+        std::hint::black_box(f32_gemm::gemm(
+            operand(&a, shape.m, shape.k, shape.a_transposed),
+            operand(&b, shape.k, shape.n, shape.b_transposed),
+        ));
+    };
+    let once_ms = fastest_ms(1, 1, run);
+    let repeats = ((10.0 / once_ms.max(1e-3)) as usize).clamp(3, 1000);
+    fastest_ms(0, repeats, run).min(once_ms)
+}
+
+/// Rows shown per loop row; the rest are summed in one line.
+const SHOWN: usize = 16;
+
+/// One table per loop row that recorded its products (f32 on flex).
+pub fn products_markdown(loops: &[LoopRow]) -> String {
+    let mut md = String::new();
+    for l in loops.iter().filter(|l| !l.products.is_empty()) {
+        let reference = l.ceiling.matmul_gflops;
+        let _ = writeln!(
+            md,
+            "\n## The loop's products by shape ({}, {} envs: one more iteration, recorded; each shape then timed alone, the fastest of {ALONE_ROUNDS} rounds)\n",
+            super::networks::variant_label(l.backend, l.precision),
+            l.num_envs
+        );
+        let _ = writeln!(
+            md,
+            "| A · B (M × K · K × N; ᵀ: read transposed) | calls | GFLOP | ms in the loop (the calls summed) | GFLOP/s in the loop | GFLOP/s alone | alone / the reference product ({reference:.0} GFLOP/s) | share of the products' time alone |"
+        );
+        let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
+        let rows = &l.products;
+        let alone_total: f64 = rows.iter().map(ShapeRow::alone_s).sum();
+        let line = |md: &mut String, label: &str, calls: usize, gflop: f64, loop_s: f64, alone_s: f64| {
+            let _ = writeln!(
+                md,
+                "| {label} | {calls} | {gflop:.2} | {:.1} | {:.0} | {:.0} | {:.0}% | {:.1}% |",
+                1e3 * loop_s,
+                gflop / loop_s,
+                gflop / alone_s,
+                100.0 * gflop / alone_s / reference,
+                100.0 * alone_s / alone_total
+            );
+        };
+        for r in rows.iter().take(SHOWN) {
+            let s = r.shape;
+            let label = format!(
+                "{}×{}{} · {}×{}{}",
+                s.m,
+                s.k,
+                if s.a_transposed { " ᵀ" } else { "" },
+                s.k,
+                s.n,
+                if s.b_transposed { " ᵀ" } else { "" }
+            );
+            line(&mut md, &label, r.calls, r.gflop(), r.loop_s, r.alone_s());
+        }
+        let sum = |rows: &[ShapeRow]| {
+            (
+                rows.iter().map(|r| r.calls).sum::<usize>(),
+                rows.iter().map(ShapeRow::gflop).sum::<f64>(),
+                rows.iter().map(|r| r.loop_s).sum::<f64>(),
+                rows.iter().map(ShapeRow::alone_s).sum::<f64>(),
+            )
+        };
+        if rows.len() > SHOWN {
+            let (calls, gflop, loop_s, alone_s) = sum(&rows[SHOWN..]);
+            let label = format!("the other {} shapes", rows.len() - SHOWN);
+            line(&mut md, &label, calls, gflop, loop_s, alone_s);
+        }
+        let (calls, gflop, loop_s, alone_s) = sum(rows);
+        line(&mut md, "**all**", calls, gflop, loop_s, alone_s);
+        let counted = l.flops_per_env_step * l.samples as f64 / 1e9;
+        let _ = writeln!(
+            md,
+            "\nThe iteration's FLOP count (the ceiling's) is {counted:.2} GFLOP; its products ran {gflop:.2}. At the reference rate they would take {:.0} ms, alone at each shape's own rate {:.0} ms, and their calls in the loop took {:.0} ms summed over both threads.",
+            1e3 * gflop / reference,
+            1e3 * alone_s,
+            1e3 * loop_s
+        );
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recorded_products_are_grouped_by_shape_with_their_calls_and_times() {
+        let shape = |m, k, n, a_transposed| GemmShape {
+            m,
+            k,
+            n,
+            a_transposed,
+            b_transposed: false,
+        };
+        let (small, large) = (shape(3, 4, 5, false), shape(64, 32, 16, true));
+        let recorded = [(small, 0.001), (large, 0.5), (small, 0.002), (large, 0.25)];
+        let rows = by_shape(&recorded);
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].shape, large, "the most time first");
+        assert_eq!((rows[0].calls, rows[1].calls), (2, 2));
+        assert!((rows[0].loop_s - 0.75).abs() < 1e-12 && (rows[1].loop_s - 0.003).abs() < 1e-12);
+        assert!((rows[0].gflop() - 2.0 * 2.0 * 64.0 * 32.0 * 16.0 / 1e9).abs() < 1e-15);
+        assert!(rows.iter().all(|r| r.alone_gflops.is_finite() && r.alone_gflops > 0.0));
+    }
+
+    #[test]
+    fn products_run_while_recording_are_returned_and_others_are_not() {
+        let (a, b) = (vec![1.0f32; 6], vec![2.0f32; 12]);
+        let product = || f32_gemm::gemm(Operand::new(&a, 2, 3), Operand::new(&b, 3, 4));
+        let (c, recorded) = f32_gemm::record_products(|| {
+            product();
+            product()
+        });
+        assert_eq!(c, vec![6.0; 8]);
+        assert_eq!(recorded.len(), 2);
+        assert_eq!(
+            recorded[0].0,
+            GemmShape {
+                m: 2,
+                k: 3,
+                n: 4,
+                a_transposed: false,
+                b_transposed: false
+            }
+        );
+        product();
+        let ((), none) = f32_gemm::record_products(|| ());
+        assert!(
+            none.is_empty(),
+            "a product run outside a recording is not in the next one"
+        );
+    }
+}
