@@ -1,9 +1,11 @@
 //! The bench's row of the whole training loop says where an iteration goes: every phase timed,
-//! with the cores it kept busy, what writing the checkpoint costs, and the iteration's ceiling.
+//! with the cores it kept busy, what writing the checkpoint costs, the iteration's ceiling, and its
+//! products by shape.
 
 use std::path::Path;
 
 use modskill::algo::{DeviceKind, Phase};
+use modskill::bench::products::products_markdown;
 use modskill::bench::{phases_markdown, training_loop};
 use modskill::config::Config;
 use modskill::models::Precision;
@@ -35,6 +37,23 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
     assert!(
         (ceiling_s - (physics + networks)).abs() <= 1e-9 * ceiling_s,
         "ceiling {ceiling_s} s, physics {physics} s + networks {networks} s"
+    );
+    // One more iteration's products by shape: all of the networks' multiply-adds but the first
+    // layers' input gradients, which are never formed (the FLOP count includes them).
+    let recorded: f64 = row.products.iter().map(|p| p.calls as f64 * p.shape.flops()).sum();
+    let counted = samples * row.flops_per_env_step;
+    assert!(
+        recorded <= counted && recorded > 0.5 * counted,
+        "the products ran {recorded} FLOPs, the count is {counted}"
+    );
+    assert!(row
+        .products
+        .iter()
+        .all(|p| p.calls > 0 && p.alone_gflops > 0.0 && p.loop_s > 0.0));
+    let table = products_markdown(std::slice::from_ref(&row));
+    assert!(
+        table.contains("products by shape") && table.contains("| **all** | "),
+        "{table}"
     );
     let md = phases_markdown(&[row]);
     assert!(
