@@ -40,16 +40,18 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
     );
     // One more iteration's products by shape: all of the networks' multiply-adds but the first
     // layers' input gradients, which are never formed (the FLOP count includes them).
-    let recorded: f64 = row.products.iter().map(|p| p.calls as f64 * p.shape.flops()).sum();
+    let products = row.products.as_ref().expect("f32 on flex records its products");
+    let recorded: f64 = products.shapes.iter().map(|p| p.calls as f64 * p.shape.flops()).sum();
     let counted = samples * row.flops_per_env_step;
     assert!(
         recorded <= counted && recorded > 0.5 * counted,
         "the products ran {recorded} FLOPs, the count is {counted}"
     );
-    assert!(row
-        .products
+    assert!(products
+        .shapes
         .iter()
         .all(|p| p.calls > 0 && p.alone_gflops > 0.0 && p.loop_s > 0.0));
+    assert!(products.reference_gflops > 0.0);
     let table = products_markdown(std::slice::from_ref(&row));
     assert!(
         table.contains("products by shape") && table.contains("| **all** | "),

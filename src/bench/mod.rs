@@ -256,7 +256,7 @@ pub struct LoopRow {
     /// Env steps per iteration.
     pub samples: usize,
     /// The products of one more iteration by shape, where they run on modskill's f32 op (flex).
-    pub products: Vec<products::ShapeRow>,
+    pub products: Option<products::Products>,
 }
 
 /// What an iteration would cost if it cost nothing but its physics and its networks'
@@ -335,9 +335,9 @@ pub fn training_loop(
         (crate::algo::DeviceKind::Flex, Precision::F32) => {
             let (stats, recorded) = crate::models::f32_gemm::record_products(|| trainer.train_iteration());
             stats?;
-            products::by_shape(&recorded)
+            Some(products::Products::of(&recorded))
         }
-        _ => Vec::new(),
+        _ => None,
     };
     Ok(LoopRow {
         backend,

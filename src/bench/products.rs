@@ -1,6 +1,7 @@
 //! The training loop's matrix products by shape: how often each shape runs in an iteration, the
-//! time its calls take there, and its rate alone on the otherwise idle machine, against the
-//! reference product's rate that the iteration's ceiling assumes for every FLOP.
+//! time its calls take there, and its rate alone on the otherwise idle machine, against the rate
+//! of the reference product (the ceiling's, which it assumes for every FLOP) timed in the same
+//! rounds.
 
 use std::fmt::Write as _;
 
@@ -30,27 +31,50 @@ impl ShapeRow {
     }
 }
 
-/// The recorded products grouped by shape, each shape then timed alone; the most time first.
-pub fn by_shape(recorded: &[(GemmShape, f64)]) -> Vec<ShapeRow> {
-    let mut shapes: Vec<GemmShape> = recorded.iter().map(|(s, _)| *s).collect();
-    shapes.sort();
-    shapes.dedup();
-    let alone = alone_gflops(&shapes);
-    let mut rows: Vec<ShapeRow> = shapes
-        .into_iter()
-        .zip(alone)
-        .map(|(shape, alone_gflops)| {
-            let calls = recorded.iter().filter(|(s, _)| *s == shape);
-            ShapeRow {
-                shape,
-                calls: calls.clone().count(),
-                loop_s: calls.map(|(_, seconds)| seconds).sum(),
-                alone_gflops,
-            }
-        })
-        .collect();
-    rows.sort_by(|a, b| b.loop_s.total_cmp(&a.loop_s));
-    rows
+/// An iteration's products by shape, the most time first, and the reference product's rate
+/// alone, timed in the same rounds as theirs.
+#[derive(Debug, Clone)]
+pub struct Products {
+    pub shapes: Vec<ShapeRow>,
+    pub reference_gflops: f64,
+}
+
+/// The product whose rate the ceiling assumes: [4096, 256] × [256, 256] (`networks::matmul_gflops`).
+const REFERENCE: GemmShape = GemmShape {
+    m: 4096,
+    k: 256,
+    n: 256,
+    a_transposed: false,
+    b_transposed: false,
+};
+
+impl Products {
+    /// The recorded products grouped by shape, each shape then timed alone.
+    pub fn of(recorded: &[(GemmShape, f64)]) -> Self {
+        let mut shapes: Vec<GemmShape> = recorded.iter().map(|(s, _)| *s).collect();
+        shapes.sort();
+        shapes.dedup();
+        let mut alone = alone_gflops(&[&shapes[..], &[REFERENCE]].concat());
+        let reference_gflops = alone.pop().expect("the reference was timed");
+        let mut rows: Vec<ShapeRow> = shapes
+            .into_iter()
+            .zip(alone)
+            .map(|(shape, alone_gflops)| {
+                let calls = recorded.iter().filter(|(s, _)| *s == shape);
+                ShapeRow {
+                    shape,
+                    calls: calls.clone().count(),
+                    loop_s: calls.map(|(_, seconds)| seconds).sum(),
+                    alone_gflops,
+                }
+            })
+            .collect();
+        rows.sort_by(|a, b| b.loop_s.total_cmp(&a.loop_s));
+        Self {
+            shapes: rows,
+            reference_gflops,
+        }
+    }
 }
 
 /// Rounds over all the shapes when they are timed alone: a slow moment of a shared machine
@@ -98,8 +122,8 @@ const SHOWN: usize = 16;
 /// One table per loop row that recorded its products (f32 on flex).
 pub fn products_markdown(loops: &[LoopRow]) -> String {
     let mut md = String::new();
-    for l in loops.iter().filter(|l| !l.products.is_empty()) {
-        let reference = l.ceiling.matmul_gflops;
+    for (l, products) in loops.iter().filter_map(|l| Some((l, l.products.as_ref()?))) {
+        let reference = products.reference_gflops;
         let _ = writeln!(
             md,
             "\n## The loop's products by shape ({}, {} envs: one more iteration, recorded; each shape then timed alone, the fastest of {ALONE_ROUNDS} rounds)\n",
@@ -108,10 +132,10 @@ pub fn products_markdown(loops: &[LoopRow]) -> String {
         );
         let _ = writeln!(
             md,
-            "| A · B (M × K · K × N; ᵀ: read transposed) | calls | GFLOP | ms in the loop (the calls summed) | GFLOP/s in the loop | GFLOP/s alone | alone / the reference product ({reference:.0} GFLOP/s) | share of the products' time alone |"
+            "| A · B (M × K · K × N; ᵀ: read transposed) | calls | GFLOP | ms in the loop (the calls summed) | GFLOP/s in the loop | GFLOP/s alone | alone / the reference product 4096×256 · 256×256 alone ({reference:.0} GFLOP/s) | share of the products' time alone |"
         );
         let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
-        let rows = &l.products;
+        let rows = &products.shapes;
         let alone_total: f64 = rows.iter().map(ShapeRow::alone_s).sum();
         let line = |md: &mut String, label: &str, calls: usize, gflop: f64, loop_s: f64, alone_s: f64| {
             let _ = writeln!(
@@ -155,7 +179,7 @@ pub fn products_markdown(loops: &[LoopRow]) -> String {
         let counted = l.flops_per_env_step * l.samples as f64 / 1e9;
         let _ = writeln!(
             md,
-            "\nThe iteration's FLOP count (the ceiling's) is {counted:.2} GFLOP; its products ran {gflop:.2}. At the reference rate they would take {:.0} ms, alone at each shape's own rate {:.0} ms, and their calls in the loop took {:.0} ms summed over both threads.",
+            "\nThe iteration's FLOP count (the ceiling's) is {counted:.2} GFLOP; its products ran {gflop:.2}. At the reference product's rate alone they would take {:.0} ms, alone at each shape's own rate {:.0} ms, and their calls in the loop took {:.0} ms summed over both threads.",
             1e3 * gflop / reference,
             1e3 * alone_s,
             1e3 * loop_s
@@ -179,13 +203,15 @@ mod tests {
         };
         let (small, large) = (shape(3, 4, 5, false), shape(64, 32, 16, true));
         let recorded = [(small, 0.001), (large, 0.5), (small, 0.002), (large, 0.25)];
-        let rows = by_shape(&recorded);
+        let products = Products::of(&recorded);
+        let rows = &products.shapes;
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0].shape, large, "the most time first");
         assert_eq!((rows[0].calls, rows[1].calls), (2, 2));
         assert!((rows[0].loop_s - 0.75).abs() < 1e-12 && (rows[1].loop_s - 0.003).abs() < 1e-12);
         assert!((rows[0].gflop() - 2.0 * 2.0 * 64.0 * 32.0 * 16.0 / 1e9).abs() < 1e-15);
         assert!(rows.iter().all(|r| r.alone_gflops.is_finite() && r.alone_gflops > 0.0));
+        assert!(products.reference_gflops > 0.0);
     }
 
     #[test]
