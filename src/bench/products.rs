@@ -216,28 +216,29 @@ mod tests {
 
     #[test]
     fn products_run_while_recording_are_returned_and_others_are_not() {
-        let (a, b) = (vec![1.0f32; 6], vec![2.0f32; 12]);
-        let product = || f32_gemm::gemm(Operand::new(&a, 2, 3), Operand::new(&b, 3, 4));
+        // Other tests run products on other threads meanwhile, and a recording takes every
+        // product in the process: only this test's shape, which no other test uses, is counted.
+        let ours = GemmShape {
+            m: 5,
+            k: 3,
+            n: 11,
+            a_transposed: false,
+            b_transposed: true,
+        };
+        let (a, b) = (vec![1.0f32; 15], vec![2.0f32; 33]);
+        let product = || f32_gemm::gemm(Operand::new(&a, 5, 3), Operand::transpose_of(&b, 11, 3));
+        let count = |recorded: &[(GemmShape, f64)]| recorded.iter().filter(|(s, _)| *s == ours).count();
         let (c, recorded) = f32_gemm::record_products(|| {
             product();
             product()
         });
-        assert_eq!(c, vec![6.0; 8]);
-        assert_eq!(recorded.len(), 2);
-        assert_eq!(
-            recorded[0].0,
-            GemmShape {
-                m: 2,
-                k: 3,
-                n: 4,
-                a_transposed: false,
-                b_transposed: false
-            }
-        );
+        assert_eq!(c, vec![6.0; 55]);
+        assert_eq!(count(&recorded), 2);
         product();
-        let ((), none) = f32_gemm::record_products(|| ());
-        assert!(
-            none.is_empty(),
+        let ((), later) = f32_gemm::record_products(|| ());
+        assert_eq!(
+            count(&later),
+            0,
             "a product run outside a recording is not in the next one"
         );
     }
