@@ -149,17 +149,7 @@ pub fn products_markdown(loops: &[LoopRow]) -> String {
             );
         };
         for r in rows.iter().take(SHOWN) {
-            let s = r.shape;
-            let label = format!(
-                "{}×{}{} · {}×{}{}",
-                s.m,
-                s.k,
-                if s.a_transposed { " ᵀ" } else { "" },
-                s.k,
-                s.n,
-                if s.b_transposed { " ᵀ" } else { "" }
-            );
-            line(&mut md, &label, r.calls, r.gflop(), r.loop_s, r.alone_s());
+            line(&mut md, &r.shape.to_string(), r.calls, r.gflop(), r.loop_s, r.alone_s());
         }
         let sum = |rows: &[ShapeRow]| {
             (
@@ -179,7 +169,7 @@ pub fn products_markdown(loops: &[LoopRow]) -> String {
         let counted = l.flops_per_env_step * l.samples as f64 / 1e9;
         let _ = writeln!(
             md,
-            "\nThe iteration's FLOP count (the ceiling's) is {counted:.2} GFLOP; its products ran {gflop:.2}. At the reference product's rate alone they would take {:.0} ms, alone at each shape's own rate {:.0} ms, and their calls in the loop took {:.0} ms summed over both threads.",
+            "\nThe iteration's FLOP count (the ceiling's) is {counted:.2} GFLOP; its products ran {gflop:.2}. At the reference product's rate alone they would take {:.0} ms, alone at each shape's own rate {:.0} ms, and their calls in the loop took {:.0} ms summed over the threads.",
             1e3 * gflop / reference,
             1e3 * alone_s,
             1e3 * loop_s

@@ -30,6 +30,20 @@ impl GemmShape {
     }
 }
 
+/// "M×K · K×N", with "ᵀ" after an operand read transposed.
+impl std::fmt::Display for GemmShape {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let mark = |transposed| if transposed { " ᵀ" } else { "" };
+        let (m, k, n) = (self.m, self.k, self.n);
+        write!(
+            f,
+            "{m}×{k}{} · {k}×{n}{}",
+            mark(self.a_transposed),
+            mark(self.b_transposed)
+        )
+    }
+}
+
 static RECORDING: AtomicBool = AtomicBool::new(false);
 static RECORDED: Mutex<Vec<(GemmShape, f64)>> = Mutex::new(Vec::new());
 
