@@ -13,6 +13,7 @@ pub mod models;
 pub mod publish;
 pub mod render;
 pub mod robot_training;
+pub mod scratch;
 pub mod task_training;
 pub mod tasks;
 pub mod trained;

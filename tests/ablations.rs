@@ -4,6 +4,7 @@
 use modskill::config::Config;
 use modskill::experiments::{report, train_cells, Ablation, AblationPlan};
 use modskill::publish::variant_label;
+use modskill::scratch::ScratchDir;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
@@ -12,10 +13,8 @@ fn smoke() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")
 }
 
-fn temp_results(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("modskill-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+fn temp_results(name: &str) -> ScratchDir {
+    ScratchDir::new(name).unwrap()
 }
 
 fn csv_rows(path: &Path) -> Vec<csv::StringRecord> {
@@ -137,7 +136,7 @@ fn the_discriminator_ablation_runs_from_the_command_line() {
             .args(["ablation", which, "--seeds", "1", "--config"])
             .arg(smoke())
             .arg("--results")
-            .arg(&results)
+            .arg(results.path())
             .args(extra)
             .output()
             .unwrap();
@@ -336,7 +335,7 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
         base: base.clone(),
         config_label: "configs/smoke.toml".into(),
         seeds: 1,
-        results: results.clone(),
+        results: results.to_path_buf(),
         only: None,
         retrain: false,
     };
@@ -355,7 +354,7 @@ fn the_policy_ablation_writes_curves_coverage_and_parameter_counts() {
     let refused = train_cells(
         &AblationPlan {
             base: longer,
-            results: results.clone(),
+            results: results.to_path_buf(),
             config_label: "a longer smoke".into(),
             ..plan.clone()
         },
@@ -442,7 +441,8 @@ fn sim_to_sim_on_a_damped_model(run: &Path, results: &Path) {
 
 #[test]
 fn an_interrupted_training_writes_its_checkpoint_and_exits_130() {
-    let dir = temp_results("interrupted").join("run");
+    let scratch = temp_results("interrupted");
+    let dir = scratch.join("run");
     let mut child = Command::new(env!("CARGO_BIN_EXE_modskill"))
         .args(["train", "--config"])
         .arg(smoke())

@@ -1,6 +1,7 @@
 //! Every shipped config parses and validates.
 
 use modskill::config::Config;
+use modskill::scratch::ScratchDir;
 use std::path::Path;
 
 #[test]
@@ -87,8 +88,7 @@ fn command_line_errors_say_their_cause_once() {
     let err = modskill(&["train", "--config", "configs/nope.toml"]);
     assert!(err.contains("configs/nope.toml"), "{err}");
     assert_eq!(err.matches("No such file").count(), 1, "{err}");
-    let empty = std::env::temp_dir().join(format!("modskill-not-a-run-{}", std::process::id()));
-    std::fs::create_dir_all(&empty).unwrap();
+    let empty = ScratchDir::new("not-a-run").unwrap();
     let err = modskill(&["train", "--resume", empty.to_str().unwrap()]);
     assert!(
         err.contains("is not a run folder") && err.contains("config.toml"),

@@ -8,13 +8,13 @@ mod common;
 use modskill::eval::TrainedPolicy;
 use modskill::export::{deployment_spec, export, policy_onnx};
 use modskill::models::PolicyArch;
+use modskill::scratch::ScratchDir;
 use rand::{Rng, SeedableRng};
-use std::path::PathBuf;
 use tract_onnx::prelude::{tract_ndarray, tvec, Framework, InferenceModelExt, Tensor as TractTensor};
 
 const ROWS: usize = 300;
 
-fn trained_run(arch: PolicyArch) -> PathBuf {
+fn trained_run(arch: PolicyArch) -> ScratchDir {
     common::smoke_policy_run("export", arch)
 }
 
@@ -110,7 +110,6 @@ fn exported_graph_matches(arch: PolicyArch) {
         ]
     );
     assert_eq!(spec["observation"][6]["columns"][1], width);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

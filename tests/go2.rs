@@ -2,6 +2,7 @@
 //! evaluates (coverage, physics audit against its per-joint limits), exports and runs an ablation
 //! cell from the command line, and a Menagerie-style Go2 MJCF loads through `--model`.
 
+use modskill::scratch::ScratchDir;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -9,10 +10,8 @@ fn smoke() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")
 }
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("modskill-go2-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+fn temp_dir(name: &str) -> ScratchDir {
+    ScratchDir::new(&format!("go2-{name}")).unwrap()
 }
 
 fn modskill(args: &[&str]) -> String {

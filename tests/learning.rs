@@ -9,6 +9,7 @@ use modskill::algo::{
 use modskill::config::Config;
 use modskill::envs::{PointMassConfig, PointMassVecEnv, RobotVecEnv, VecEnv};
 use modskill::models::{DiscriminatorSpec, Precision};
+use modskill::scratch::ScratchDir;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Small networks and a point mass: an iteration takes a few milliseconds.
@@ -215,9 +216,8 @@ fn a1_run(config: &Config, dir: &std::path::Path, stop_after: Option<usize>) {
 
 #[test]
 fn an_interrupted_and_resumed_run_repeats_the_uninterrupted_one() {
-    let root = std::env::temp_dir().join(format!("modskill-resume-{}", std::process::id()));
+    let root = ScratchDir::new("resume").unwrap();
     let (straight, interrupted) = (root.join("straight"), root.join("interrupted"));
-    let _ = std::fs::remove_dir_all(&root);
     let config = a1_config();
     a1_run(&config, &straight, None);
     a1_run(&config, &interrupted, Some(2)); // stops after iteration 2, as SIGINT would
@@ -244,8 +244,7 @@ fn an_interrupted_and_resumed_run_repeats_the_uninterrupted_one() {
 
 #[test]
 fn a_checkpoint_of_another_architecture_is_refused_by_name() {
-    let root = std::env::temp_dir().join(format!("modskill-mismatch-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
+    let root = ScratchDir::new("mismatch").unwrap();
     let mut config = a1_config();
     config.train.iterations = 1;
     a1_run(&config, &root, None);
@@ -341,10 +340,8 @@ impl SkillObjective for TwoFactors {
 }
 
 /// An empty temporary run folder for test `name`.
-fn fresh_run_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("modskill-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+fn fresh_run_dir(name: &str) -> ScratchDir {
+    ScratchDir::new(name).unwrap()
 }
 
 /// Trains a point-mass run in `dir`, or resumes it there, to `config.train.iterations`.

@@ -7,16 +7,15 @@
 use modskill::algo::RunDir;
 use modskill::config::Config;
 use modskill::robot_training::robot_trainer;
+use modskill::scratch::ScratchDir;
 use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn trained_run(name: &str) -> PathBuf {
+fn trained_run(name: &str) -> ScratchDir {
     let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
     let config = Config::from_file(&smoke).unwrap();
-    let dir = std::env::temp_dir().join(format!("modskill-render-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = ScratchDir::new(&format!("render-{name}")).unwrap();
     let mut trainer = robot_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
     trainer.train_iteration().unwrap();
     trainer.policy_snapshot().save(&RunDir::new(&dir).policy()).unwrap();
@@ -105,7 +104,6 @@ fn render_draws_the_robot_moving_in_every_skill_and_a_gallery() {
     assert!(!frames.is_empty());
     let strip = std::fs::read(dir.join("gallery-strip.png")).unwrap();
     assert!(strip.starts_with(b"\x89PNG"));
-    let _ = std::fs::remove_dir_all(&run);
 }
 
 #[test]
@@ -123,5 +121,4 @@ fn without_egl_render_says_which_packages_to_install() {
         "{stderr}"
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
-    let _ = std::fs::remove_dir_all(&run);
 }

@@ -7,6 +7,7 @@ use common::quiet_robot;
 use modskill::envs::{
     built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotVecEnv, VecEnv, REWARD_TERMS,
 };
+use modskill::scratch::ScratchDir;
 
 const MOTION_OBS: usize = 33;
 const POLICY_OBS: usize = 45;
@@ -355,8 +356,7 @@ fn a_one_step_action_delay_applies_the_previous_action() {
 
 #[test]
 fn a_position_servo_model_with_the_same_names_is_driven_by_our_pd() {
-    let dir = std::env::temp_dir().join("modskill-servo-model");
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = ScratchDir::new("servo-model").unwrap();
     let path = dir.join("a1_position_servos.xml");
     std::fs::write(&path, a1_mjcf().replace("<motor ", "<position kp=\"100\" ")).unwrap();
     let config = EnvConfig {
@@ -367,10 +367,8 @@ fn a_position_servo_model_with_the_same_names_is_driven_by_our_pd() {
     assert_stands_for_5s(&mut env);
 }
 
-/// The built-in model floating without gravity, 1 m up: the legs swing freely.
-fn floating_model(dir: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(dir);
-    std::fs::create_dir_all(&dir).unwrap();
+/// The built-in model floating without gravity, 1 m up, written into `dir`: the legs swing freely.
+fn floating_model(dir: &ScratchDir) -> std::path::PathBuf {
     let path = dir.join("a1_floating.xml");
     let xml = a1_mjcf()
         .replace("integrator=\"Euler\"", "integrator=\"Euler\" gravity=\"0 0 0\"")
@@ -391,8 +389,9 @@ const SWUNG: usize = 1;
 /// drive each other through the floating trunk past v_max even at zero motor torque: the DC
 /// model, like Isaac Lab's, gives no torque forward at v_max but does not brake there.)
 fn peak_joint_speed_swinging(motor: MotorConfig) -> f64 {
+    let dir = ScratchDir::new("swing-test").unwrap();
     let config = EnvConfig {
-        model: Some(floating_model("modskill-swing-test")),
+        model: Some(floating_model(&dir)),
         motor,
         reset: ResetConfig {
             base_height: Some(1.5),

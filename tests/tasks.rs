@@ -8,10 +8,11 @@ use modskill::algo::{train_resumably, RunDir};
 use modskill::config::Config;
 use modskill::envs::{ActionSpace, PointMassConfig, PointMassVecEnv, VecEnv};
 use modskill::eval::{run_task_episodes, Controller, PolicyController, TaskSummary};
+use modskill::scratch::ScratchDir;
 use modskill::task_training::{evaluate_task, task_policy_config, task_trainer, train_task};
 use modskill::tasks::{GoalTask, GoalTaskConfig, Task, TaskKind, TaskMethod, TaskVecEnv};
 use modskill::trained::{discrete_choice, SkillPolicy, SkillVecEnv, TrainedPolicy};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Eight hand-made point-mass skills: full force in direction 2πk/8.
@@ -71,10 +72,8 @@ impl Controller for RandomChoice {
     }
 }
 
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("modskill-task-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+fn fresh_dir(name: &str) -> ScratchDir {
+    ScratchDir::new(&format!("task-{name}")).unwrap()
 }
 
 #[test]
@@ -169,6 +168,12 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
         let config = smoke_task(method, kind, Some(&skills));
         let whole = fresh_dir(&format!("{method:?}-whole"));
         train_task(&config, &whole, &AtomicBool::new(false), "whole").unwrap();
+        if method == TaskMethod::Hierarchical {
+            // Env steps count the robot's steps: an iteration is hold × steps_per_env × envs.
+            let log = std::fs::read_to_string(RunDir::new(&whole).log()).unwrap();
+            let first = log.lines().nth(1).unwrap().split(',').nth(1).unwrap().to_string();
+            assert_eq!(first, (3 * 8 * 8).to_string());
+        }
         // Interrupted after its first iteration, then resumed.
         let parts = fresh_dir(&format!("{method:?}-parts"));
         let stop = AtomicBool::new(false);
@@ -227,12 +232,6 @@ fn a1_tasks_train_flat_and_over_skills_resume_exactly_and_are_measured() {
             TaskKind::Velocity => assert!(summary.lin_vel_error > 0.0 && summary.lin_vel_error.is_finite()),
         }
     }
-    // Env steps count the robot's steps: a hierarchical iteration is hold × steps_per_env × envs.
-    let hierarchical = std::env::temp_dir().join(format!("modskill-task-Hierarchical-whole-{}", std::process::id()));
-    let log = std::fs::read_to_string(RunDir::new(&hierarchical).log()).unwrap();
-    let first = log.lines().nth(1).unwrap().split(',').nth(1).unwrap().to_string();
-    assert_eq!(first, (3 * 8 * 8).to_string());
-
     // The zero-shot library: nothing to train, measured directly.
     let library = smoke_task(TaskMethod::Library, TaskKind::Velocity, Some(&skills));
     let err = task_trainer(&library).err().unwrap().to_string();
@@ -293,7 +292,7 @@ fn the_downstream_study_trains_measures_and_reports_each_way() {
     let plan = DownstreamPlan {
         base,
         kind: TaskKind::Goal,
-        results: results.clone(),
+        results: results.to_path_buf(),
         seeds: 1,
     };
     let ways: Vec<_> = ["flat", "hierarchical-sd1", "hierarchical-untrained", "library-sd1"]

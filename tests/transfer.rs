@@ -7,17 +7,16 @@ use modskill::envs::FrictionCone;
 use modskill::eval::{EvaluatedSkills, OtherPhysics, Outcome, TrainedPolicy};
 use modskill::experiments::{evaluate_run, transfer};
 use modskill::robot_training::robot_trainer;
-use std::path::{Path, PathBuf};
+use modskill::scratch::ScratchDir;
+use std::path::Path;
 
 /// A smoke run trained `iterations` iterations, its policy.bin and checkpoint.bin written at
 /// `policy_at` and `checkpoint_at`.
-fn run(name: &str, policy_at: usize, checkpoint_at: usize) -> PathBuf {
+fn run(name: &str, policy_at: usize, checkpoint_at: usize) -> ScratchDir {
     let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
     let mut config = Config::from_file(&smoke).unwrap();
     config.discriminator.preset = "md".into();
-    let dir = std::env::temp_dir().join(format!("modskill-transfer-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = ScratchDir::new(&format!("transfer-{name}")).unwrap();
     let mut trainer = robot_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
     let run_dir = RunDir::new(&dir);
     for it in 1..=policy_at.max(checkpoint_at) {

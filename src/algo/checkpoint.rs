@@ -373,8 +373,7 @@ mod tests {
 
     #[test]
     fn files_of_the_format_before_the_lane_checksum_still_read() {
-        let dir = std::env::temp_dir().join(format!("modskill-previous-format-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::scratch::ScratchDir::new("previous-format").unwrap();
         let path = dir.join("policy.bin");
         let payload = bincode::serialize(&snapshot()).unwrap();
         write_atomically(&path, &POLICY_FORMATS[1..], &payload).unwrap();
@@ -393,7 +392,6 @@ mod tests {
             err.contains("older modskill (format 3; this one resumes formats 4 to 5)"),
             "{err}"
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -422,8 +420,7 @@ mod tests {
 
     #[test]
     fn a_damaged_file_is_refused_wherever_the_damage_is() {
-        let dir = std::env::temp_dir().join(format!("modskill-checksum-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::scratch::ScratchDir::new("checksum").unwrap();
         let path = dir.join("policy.bin");
         snapshot().save(&path).unwrap();
         let good = std::fs::read(&path).unwrap();

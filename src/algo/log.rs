@@ -238,8 +238,7 @@ mod tests {
 
     #[test]
     fn resume_drops_rows_past_the_checkpoint() {
-        let dir = std::env::temp_dir().join("modskill-log-test");
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::scratch::ScratchDir::new("log-test").unwrap();
         let path = dir.join("log.csv");
         let header = vec!["iteration".to_string(), "x".to_string()];
         let mut log = MetricsLog::create(&path, &header).unwrap();

@@ -357,10 +357,10 @@ pub fn training_loop(
 
 /// Seconds to write `trainer`'s checkpoint and policy file, as `train` does, into a scratch folder.
 fn time_saving<E: VecEnv>(trainer: &crate::algo::Trainer<E>) -> Result<f64, crate::robot_training::RobotTrainError> {
-    let dir = std::env::temp_dir().join(format!("modskill-bench-saving-{}", std::process::id()));
-    let failed =
-        |e: &dyn std::fmt::Display| crate::robot_training::RobotTrainError::Other(format!("{}: {e}", dir.display()));
-    std::fs::create_dir_all(&dir).map_err(|e| failed(&e))?;
+    let failed = |e: &dyn std::fmt::Display| {
+        crate::robot_training::RobotTrainError::Other(format!("the checkpoint's timing folder: {e}"))
+    };
+    let dir = crate::scratch::ScratchDir::new("bench-saving").map_err(|e| failed(&e))?;
     let run = crate::algo::RunDir::new(&dir);
     let start = Instant::now();
     let saved = trainer
@@ -368,7 +368,6 @@ fn time_saving<E: VecEnv>(trainer: &crate::algo::Trainer<E>) -> Result<f64, crat
         .save(&run.checkpoint())
         .and_then(|_| trainer.policy_snapshot().save(&run.policy()));
     let seconds = start.elapsed().as_secs_f64();
-    let _ = std::fs::remove_dir_all(&dir);
     saved.map_err(|e| failed(&e))?;
     Ok(seconds)
 }

@@ -263,8 +263,7 @@ mod tests {
 
     #[test]
     fn a_robot_file_names_what_is_wrong_in_it() {
-        let dir = std::env::temp_dir().join("modskill-robot-file-test");
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::scratch::ScratchDir::new("robot-file-test").unwrap();
         let good = include_str!("../../robots/a1.toml");
         let path = dir.join("bot.toml");
         std::fs::write(&path, good.replace("kp = 20.0", "kp = 20.0\nstiffness = 3")).unwrap();

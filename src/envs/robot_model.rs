@@ -322,8 +322,7 @@ mod tests {
 
     #[test]
     fn a_model_without_the_robot_files_names_is_refused_by_name() {
-        let dir = std::env::temp_dir().join("modskill-model-test");
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::scratch::ScratchDir::new("model-test").unwrap();
         let path = dir.join("box.xml");
         std::fs::write(
             &path,

@@ -7,17 +7,16 @@ use modskill::config::Config;
 use modskill::envs::{EnvConfig, ResetConfig};
 use modskill::models::PolicyArch;
 use modskill::robot_training::robot_trainer;
-use std::path::{Path, PathBuf};
+use modskill::scratch::ScratchDir;
+use std::path::Path;
 
-/// A run folder named `name` (under the temp dir) holding the policy.bin of the smoke config's
-/// `arch` policy after two iterations, so that its observation normalizer is not the identity.
-pub fn smoke_policy_run(name: &str, arch: PolicyArch) -> PathBuf {
+/// A scratch run folder named after `name` holding the policy.bin of the smoke config's `arch`
+/// policy after two iterations, so that its observation normalizer is not the identity.
+pub fn smoke_policy_run(name: &str, arch: PolicyArch) -> ScratchDir {
     let smoke = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml");
     let mut config = Config::from_file(&smoke).unwrap();
     config.policy.arch = arch;
-    let dir = std::env::temp_dir().join(format!("modskill-{name}-{}-{}", arch.name(), std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = ScratchDir::new(&format!("{name}-{}", arch.name())).unwrap();
     let mut trainer = robot_trainer(&config).unwrap_or_else(|e| panic!("{e}"));
     for _ in 0..2 {
         trainer.train_iteration().unwrap();
