@@ -81,6 +81,12 @@ pub fn gemm(a: Operand, b: Operand) -> Vec<f32> {
     c
 }
 
+/// A threaded product whose C has at most this many rows is computed as two column halves side by
+/// side, each on one thread (the same sums: a column's entries do not depend on the others'). gemm
+/// threads such products poorly: the first layer's weight gradient, 61 × 24 576 ᵀ · 24 576 × 256 at
+/// 4096 envs, ran at a third of the reference product's rate.
+const FEW_ROWS: usize = 64;
+
 fn product(a: Operand, b: Operand) -> Vec<f32> {
     assert_eq!(
         a.cols, b.rows,
@@ -88,29 +94,54 @@ fn product(a: Operand, b: Operand) -> Vec<f32> {
         a.rows, a.cols, b.rows, b.cols
     );
     let (m, k, n) = (a.rows, a.cols, b.cols);
-    let parallelism = if m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
-        gemm::Parallelism::Rayon(0)
-    } else {
-        gemm::Parallelism::None
-    };
-    let ((a_rs, a_cs), (b_rs, b_cs)) = (a.strides(), b.strides());
+    let threaded = m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD;
     let mut c = Vec::<f32>::with_capacity(m * n);
+    let out = Output(c.as_mut_ptr());
+    if threaded && m <= FEW_ROWS && n >= 32 {
+        let half = (n / 2).next_multiple_of(8);
+        rayon::join(
+            || columns(out, a, b, 0..half, gemm::Parallelism::None),
+            || columns(out, a, b, half..n, gemm::Parallelism::None),
+        );
+    } else if threaded {
+        columns(out, a, b, 0..n, gemm::Parallelism::Rayon(0));
+    } else {
+        columns(out, a, b, 0..n, gemm::Parallelism::None);
+    }
+    // SAFETY: the calls above wrote all m × n values of C (each of its columns once).
+    unsafe { c.set_len(m * n) };
+    c
+}
+
+/// The row-major m × n output C's buffer, shared by the calls that write its disjoint columns.
+#[derive(Clone, Copy)]
+struct Output(*mut f32);
+// SAFETY: each thread writes only its own columns of C, and C is read only after all are joined.
+unsafe impl Send for Output {}
+unsafe impl Sync for Output {}
+
+/// Columns `cols` of C = A B into `c`, which has room for A's rows × B's columns.
+fn columns(c: Output, a: Operand, b: Operand, cols: std::ops::Range<usize>, parallelism: gemm::Parallelism) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    assert!(cols.end <= n);
+    let ((a_rs, a_cs), (b_rs, b_cs)) = (a.strides(), b.strides());
     // SAFETY: A and B are m × k and k × n views of their slices (Operand checks the lengths, the
-    // strides are those of the views); C has room for m × n values, which gemm writes, without
-    // reading C first (read_dst = false), before they are exposed.
+    // strides are those of the views), and column j0 of B and of C start j0 column strides in; C has
+    // room for m × n values, of which gemm writes columns `cols` without reading C first
+    // (read_dst = false).
     unsafe {
         gemm::gemm(
             m,
-            n,
+            cols.len(),
             k,
-            c.as_mut_ptr(),
+            c.0.add(cols.start),
             1,
             n as isize,
             false,
             a.data.as_ptr(),
             a_cs,
             a_rs,
-            b.data.as_ptr(),
+            b.data.as_ptr().offset(cols.start as isize * b_cs),
             b_cs,
             b_rs,
             0.0,
@@ -120,9 +151,7 @@ fn product(a: Operand, b: Operand) -> Vec<f32> {
             false,
             parallelism,
         );
-        c.set_len(m * n);
     }
-    c
 }
 
 #[cfg(test)]
@@ -141,6 +170,26 @@ mod tests {
             }
         }
         c
+    }
+
+    #[test]
+    fn a_few_row_product_in_column_halves_is_the_threaded_product_to_the_bit() {
+        let values = |n: usize, seed: f32| (0..n).map(|i| (i as f32 * 0.37 + seed).sin()).collect::<Vec<f32>>();
+        let (m, k, n) = (61, 3000, 250);
+        let (x, dy) = (values(k * m, 0.1), values(k * n, 0.7));
+        let (a, b) = (Operand::transpose_of(&x, k, m), Operand::new(&dy, k, n));
+        let mut whole = Vec::<f32>::with_capacity(m * n);
+        columns(Output(whole.as_mut_ptr()), a, b, 0..n, gemm::Parallelism::Rayon(0));
+        // SAFETY: `columns` wrote all m × n values.
+        unsafe { whole.set_len(m * n) };
+        let halves = gemm(a, b);
+        assert!(m <= FEW_ROWS && m * n * k >= PARALLEL_THRESHOLD, "the product is split");
+        assert!(whole.iter().zip(&halves).all(|(w, h)| w.to_bits() == h.to_bits()));
+        let c = naive(&a, &b);
+        assert!(halves
+            .iter()
+            .zip(&c)
+            .all(|(h, c)| (*h as f64 - c).abs() < 1e-3 * (1.0 + c.abs())));
     }
 
     #[test]
