@@ -81,11 +81,17 @@ pub fn gemm(a: Operand, b: Operand) -> Vec<f32> {
     c
 }
 
-/// A threaded product whose C has at most this many rows is computed as two column halves side by
-/// side, each on one thread (the same sums: a column's entries do not depend on the others'). gemm
-/// threads such products poorly: the first layer's weight gradient, 61 × 24 576 ᵀ · 24 576 × 256 at
-/// 4096 envs, ran at a third of the reference product's rate.
+/// A threaded product whose C has at most this many rows is computed as two halves of its columns
+/// side by side, each on one thread: gemm threads such products poorly (the first layer's weight
+/// gradient, 61 × 24 576 ᵀ · 24 576 × 256 at 4096 envs, ran at a third of the reference product's
+/// rate).
 const FEW_ROWS: usize = 64;
+
+/// A threaded product whose inner dimension is at least this many times C's longer side (a weight
+/// gradient summed over a long minibatch: 256 × 24 576 ᵀ · 24 576 × 256 at 4096 envs) is computed as
+/// two halves of C's rows side by side: gemm threads each of its many blocks along k with a fork
+/// and a join, halves on their own threads run from start to end without one.
+const LONG_INNER: usize = 16;
 
 fn product(a: Operand, b: Operand) -> Vec<f32> {
     assert_eq!(
@@ -97,48 +103,64 @@ fn product(a: Operand, b: Operand) -> Vec<f32> {
     let threaded = m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD;
     let mut c = Vec::<f32>::with_capacity(m * n);
     let out = Output(c.as_mut_ptr());
+    let one_thread = gemm::Parallelism::None;
+    // Halves at a multiple of 8 rows or columns: whole vectors of gemm's kernels.
+    let half = |len: usize| (len / 2).next_multiple_of(8);
     if threaded && m <= FEW_ROWS && n >= 32 {
-        let half = (n / 2).next_multiple_of(8);
         rayon::join(
-            || columns(out, a, b, 0..half, gemm::Parallelism::None),
-            || columns(out, a, b, half..n, gemm::Parallelism::None),
+            || block(out, a, b, 0..m, 0..half(n), one_thread),
+            || block(out, a, b, 0..m, half(n)..n, one_thread),
+        );
+    } else if threaded && k >= LONG_INNER * m.max(n) {
+        rayon::join(
+            || block(out, a, b, 0..half(m), 0..n, one_thread),
+            || block(out, a, b, half(m)..m, 0..n, one_thread),
         );
     } else if threaded {
-        columns(out, a, b, 0..n, gemm::Parallelism::Rayon(0));
+        block(out, a, b, 0..m, 0..n, gemm::Parallelism::Rayon(0));
     } else {
-        columns(out, a, b, 0..n, gemm::Parallelism::None);
+        block(out, a, b, 0..m, 0..n, one_thread);
     }
-    // SAFETY: the calls above wrote all m × n values of C (each of its columns once).
+    // SAFETY: the calls above wrote all m × n values of C (each once).
     unsafe { c.set_len(m * n) };
     c
 }
 
-/// The row-major m × n output C's buffer, shared by the calls that write its disjoint columns.
+/// The row-major m × n output C's buffer, shared by the calls that write its disjoint blocks.
 #[derive(Clone, Copy)]
 struct Output(*mut f32);
-// SAFETY: each thread writes only its own columns of C, and C is read only after all are joined.
+// SAFETY: each thread writes only its own block of C, and C is read only after all are joined.
 unsafe impl Send for Output {}
 unsafe impl Sync for Output {}
 
-/// Columns `cols` of C = A B into `c`, which has room for A's rows × B's columns.
-fn columns(c: Output, a: Operand, b: Operand, cols: std::ops::Range<usize>, parallelism: gemm::Parallelism) {
+/// The block `rows` × `cols` of C = A B into `c`, which has room for A's rows × B's columns. Each
+/// entry of C is the same sum in the same order whatever the block: gemm blocks k by the cache and
+/// k alone.
+fn block(
+    c: Output,
+    a: Operand,
+    b: Operand,
+    rows: std::ops::Range<usize>,
+    cols: std::ops::Range<usize>,
+    parallelism: gemm::Parallelism,
+) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
-    assert!(cols.end <= n);
+    assert!(rows.end <= m && cols.end <= n);
     let ((a_rs, a_cs), (b_rs, b_cs)) = (a.strides(), b.strides());
     // SAFETY: A and B are m × k and k × n views of their slices (Operand checks the lengths, the
-    // strides are those of the views), and column j0 of B and of C start j0 column strides in; C has
-    // room for m × n values, of which gemm writes columns `cols` without reading C first
-    // (read_dst = false).
+    // strides are those of the views), so row i0 of A and column j0 of B start i0 row strides and j0
+    // column strides in; C has room for m × n values, of which gemm writes the block's without
+    // reading C first (read_dst = false).
     unsafe {
         gemm::gemm(
-            m,
+            rows.len(),
             cols.len(),
             k,
-            c.0.add(cols.start),
+            c.0.add(rows.start * n + cols.start),
             1,
             n as isize,
             false,
-            a.data.as_ptr(),
+            a.data.as_ptr().offset(rows.start as isize * a_rs),
             a_cs,
             a_rs,
             b.data.as_ptr().offset(cols.start as isize * b_cs),
@@ -173,23 +195,35 @@ mod tests {
     }
 
     #[test]
-    fn a_few_row_product_in_column_halves_is_the_threaded_product_to_the_bit() {
+    fn products_in_halves_are_the_threaded_product_to_the_bit() {
         let values = |n: usize, seed: f32| (0..n).map(|i| (i as f32 * 0.37 + seed).sin()).collect::<Vec<f32>>();
-        let (m, k, n) = (61, 3000, 250);
-        let (x, dy) = (values(k * m, 0.1), values(k * n, 0.7));
-        let (a, b) = (Operand::transpose_of(&x, k, m), Operand::new(&dy, k, n));
-        let mut whole = Vec::<f32>::with_capacity(m * n);
-        columns(Output(whole.as_mut_ptr()), a, b, 0..n, gemm::Parallelism::Rayon(0));
-        // SAFETY: `columns` wrote all m × n values.
-        unsafe { whole.set_len(m * n) };
-        let halves = gemm(a, b);
-        assert!(m <= FEW_ROWS && m * n * k >= PARALLEL_THRESHOLD, "the product is split");
-        assert!(whole.iter().zip(&halves).all(|(w, h)| w.to_bits() == h.to_bits()));
-        let c = naive(&a, &b);
-        assert!(halves
-            .iter()
-            .zip(&c)
-            .all(|(h, c)| (*h as f64 - c).abs() < 1e-3 * (1.0 + c.abs())));
+        // Few rows (split into column halves), a long inner dimension (row halves).
+        for (m, k, n) in [(61, 3000, 250), (130, 3000, 100)] {
+            assert!(m * n * k >= PARALLEL_THRESHOLD && (m <= FEW_ROWS || k >= LONG_INNER * m.max(n)));
+            let (x, dy) = (values(k * m, 0.1), values(k * n, 0.7));
+            let (a, b) = (Operand::transpose_of(&x, k, m), Operand::new(&dy, k, n));
+            let mut whole = Vec::<f32>::with_capacity(m * n);
+            block(
+                Output(whole.as_mut_ptr()),
+                a,
+                b,
+                0..m,
+                0..n,
+                gemm::Parallelism::Rayon(0),
+            );
+            // SAFETY: `block` wrote all m × n values.
+            unsafe { whole.set_len(m * n) };
+            let halves = gemm(a, b);
+            assert!(
+                whole.iter().zip(&halves).all(|(w, h)| w.to_bits() == h.to_bits()),
+                "{m} × {k} · {k} × {n}"
+            );
+            let c = naive(&a, &b);
+            assert!(halves
+                .iter()
+                .zip(&c)
+                .all(|(h, c)| (*h as f64 - c).abs() < 1e-3 * (1.0 + c.abs())));
+        }
     }
 
     #[test]
