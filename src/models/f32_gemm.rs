@@ -106,12 +106,12 @@ fn product(a: Operand, b: Operand) -> Vec<f32> {
     let one_thread = gemm::Parallelism::None;
     // Halves at a multiple of 8 rows or columns: whole vectors of gemm's kernels.
     let half = |len: usize| (len / 2).next_multiple_of(8);
-    if threaded && m <= FEW_ROWS && n >= 32 {
+    if threaded && m <= FEW_ROWS && blocked_alike(m, n.saturating_sub(half(n))) {
         rayon::join(
             || block(out, a, b, 0..m, 0..half(n), one_thread),
             || block(out, a, b, 0..m, half(n)..n, one_thread),
         );
-    } else if threaded && k >= LONG_INNER * m.max(n) {
+    } else if threaded && k >= LONG_INNER * m.max(n) && blocked_alike(m.saturating_sub(half(m)), n) {
         rayon::join(
             || block(out, a, b, 0..half(m), 0..n, one_thread),
             || block(out, a, b, half(m)..m, 0..n, one_thread),
@@ -124,6 +124,14 @@ fn product(a: Operand, b: Operand) -> Vec<f32> {
     // SAFETY: the calls above wrote all m × n values of C (each once).
     unsafe { c.set_len(m * n) };
     c
+}
+
+/// Whether a block of C `rows` × `cols` (the smaller half of a split) takes the same path through
+/// gemm as the whole product, so that its entries are the same sums: gemm computes a product with
+/// one row or column as a matrix-vector product, and blocks k by its cache model only above
+/// 64 × 64 (below, in blocks of 512).
+fn blocked_alike(rows: usize, cols: usize) -> bool {
+    rows > 1 && cols > 1 && (rows > 64 || cols > 64)
 }
 
 /// The row-major m × n output C's buffer, shared by the calls that write its disjoint blocks.
@@ -197,8 +205,9 @@ mod tests {
     #[test]
     fn products_in_halves_are_the_threaded_product_to_the_bit() {
         let values = |n: usize, seed: f32| (0..n).map(|i| (i as f32 * 0.37 + seed).sin()).collect::<Vec<f32>>();
-        // Few rows (split into column halves), a long inner dimension (row halves).
-        for (m, k, n) in [(61, 3000, 250), (130, 3000, 100)] {
+        // Few rows (split into column halves), a long inner dimension (row halves), and both with
+        // halves that gemm would block differently (not split): k = 6000 is no multiple of 512.
+        for (m, k, n) in [(61, 3000, 250), (130, 3000, 100), (24, 6000, 100), (128, 6000, 12)] {
             assert!(m * n * k >= PARALLEL_THRESHOLD && (m <= FEW_ROWS || k >= LONG_INNER * m.max(n)));
             let (x, dy) = (values(k * m, 0.1), values(k * n, 0.7));
             let (a, b) = (Operand::transpose_of(&x, k, m), Operand::new(&dy, k, n));
