@@ -1,6 +1,7 @@
 //! C = A B in f32 on the `gemm` crate, the kernel burn's flex backend runs its products on, with
-//! the same blocking and threading, so every entry of C is the same sum in the same order. What
-//! differs is C's buffer: flex allocates each product's output zero-filled and then copies it to
+//! the same blocking, so every entry of C is the same sum in the same order. What differs is the
+//! threading of a few shapes that gemm threads poorly (computed as two halves of C side by side,
+//! which changes no sum), and C's buffer: flex allocates each product's output zero-filled and then copies it to
 //! re-align it, two serial passes over every output (a `perf` profile of training at 4096 envs
 //! found them half of the main thread's serial time); here gemm writes C into fresh memory.
 
@@ -142,8 +143,8 @@ unsafe impl Send for Output {}
 unsafe impl Sync for Output {}
 
 /// The block `rows` × `cols` of C = A B into `c`, which has room for A's rows × B's columns. Each
-/// entry of C is the same sum in the same order whatever the block: gemm blocks k by the cache and
-/// k alone.
+/// entry of C is the same sum in the same order as in the whole product when the block takes the
+/// same path through gemm (`blocked_alike`): gemm then blocks k by its cache model and k alone.
 fn block(
     c: Output,
     a: Operand,
