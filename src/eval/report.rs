@@ -358,10 +358,10 @@ mod tests {
             dt: 0.02,
             ..Default::default()
         };
-        let path = std::env::temp_dir().join(format!("modskill-qpos-{}.csv", std::process::id()));
+        let dir = crate::scratch::ScratchDir::new("qpos-test").unwrap();
+        let path = dir.join("qpos.csv");
         write_qpos_csv(&trajectory, &path).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
-        let _ = std::fs::remove_file(&path);
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines,

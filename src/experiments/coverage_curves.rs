@@ -204,7 +204,8 @@ mod tests {
                 row,
             },
         ];
-        let path = std::env::temp_dir().join(format!("modskill-curve-{}.csv", std::process::id()));
+        let dir = crate::scratch::ScratchDir::new("curve-test").unwrap();
+        let path = dir.join("curve.csv");
         let bounds = Bounds {
             lo: std::array::from_fn(|d| -1.0 / (d as f64 + 3.0)),
             hi: std::array::from_fn(|d| 0.1 * d as f64 + 1.0 / 7.0),
@@ -221,7 +222,6 @@ mod tests {
         let mut other = bounds;
         other.hi[4] += 1e-3;
         let refused = read_cache(&path, &other).unwrap_err().to_string();
-        std::fs::remove_file(&path).unwrap();
         assert!(refused.contains("other coverage bounds"), "{refused}");
         assert_eq!(back.len(), 2);
         assert_eq!((back[1].iteration, back[1].env_steps), (50, 307_200.0));

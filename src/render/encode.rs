@@ -131,7 +131,8 @@ mod tests {
             .iter()
             .map(|&c| Frame::filled(16, 8, c))
             .collect();
-        let path = std::env::temp_dir().join(format!("modskill-gif-{}.gif", std::process::id()));
+        let dir = crate::scratch::ScratchDir::new("gif-test").unwrap();
+        let path = dir.join("frames.gif");
         write_gif(&path, &frames, 25.0).unwrap();
         let mut options = gif::DecodeOptions::new();
         options.set_color_output(gif::ColorOutput::RGBA);
@@ -141,7 +142,6 @@ mod tests {
             assert_eq!(frame.delay, 4, "25 fps is 4 hundredths of a second a frame");
             decoded.push(frame.buffer[..3].to_vec());
         }
-        std::fs::remove_file(&path).unwrap();
         assert_eq!(decoded.len(), 3);
         for (got, frame) in decoded.iter().zip(&frames) {
             let want = &frame.rgb[..3];
