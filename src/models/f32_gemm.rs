@@ -89,39 +89,100 @@ pub fn gemm(a: Operand, b: Operand) -> Vec<f32> {
 const FEW_ROWS: usize = 64;
 
 /// A threaded product whose inner dimension is at least this many times C's longer side (a weight
-/// gradient summed over a long minibatch: 256 × 24 576 ᵀ · 24 576 × 256 at 4096 envs) is computed as
-/// two halves of C's rows side by side: gemm threads each of its many blocks along k with a fork
-/// and a join, halves on their own threads run from start to end without one.
-const LONG_INNER: usize = 16;
+/// gradient summed over a minibatch: 256 × 1536 ᵀ · 1536 × 256 at 256 envs, 256 × 24 576 ᵀ ·
+/// 24 576 × 256 at 4096) is computed as two halves of C side by side: gemm threads each of its
+/// many blocks along k with a fork and a join, halves on their own threads run from start to end
+/// without one.
+const LONG_INNER: usize = 4;
+
+/// The halves of a long-inner product are halves of C's columns when each keeps at least this many
+/// (they ran faster than halves of the rows), else halves of the rows.
+const WIDE_HALF: usize = 64;
+
+/// How a product's C is computed: whole on one thread or on gemm's threads, or as two halves side
+/// by side, each on one thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Split {
+    OneThread,
+    Threaded,
+    ColumnHalves,
+    RowHalves,
+}
+
+/// Halves at a multiple of 16 rows or columns: whole vectors of gemm's AVX-512 and AVX2 kernels.
+fn half(len: usize) -> usize {
+    (len / 2).next_multiple_of(16)
+}
+
+impl GemmShape {
+    /// How `gemm` computes a product of this shape.
+    pub fn split(&self) -> Split {
+        split_of(self.m, self.k, self.n)
+    }
+}
+
+impl std::fmt::Display for Split {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(match self {
+            Split::OneThread => "one thread",
+            Split::Threaded => "gemm's threads",
+            Split::ColumnHalves => "column halves",
+            Split::RowHalves => "row halves",
+        })
+    }
+}
+
+fn split_of(m: usize, k: usize, n: usize) -> Split {
+    let threaded = m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD;
+    let long_inner = k >= LONG_INNER.saturating_mul(m.max(n));
+    let (column_half, row_half) = (n.saturating_sub(half(n)), m.saturating_sub(half(m)));
+    if !threaded {
+        Split::OneThread
+    } else if (m <= FEW_ROWS || (long_inner && column_half >= WIDE_HALF)) && blocked_alike(m, column_half) {
+        Split::ColumnHalves
+    } else if long_inner && blocked_alike(row_half, n) {
+        Split::RowHalves
+    } else {
+        Split::Threaded
+    }
+}
+
+/// C = A B whole, threaded by gemm where `gemm` would thread it at all: what a split replaces (the
+/// bench times both).
+pub fn gemm_unsplit(a: Operand, b: Operand) -> Vec<f32> {
+    let split = match split_of(a.rows, a.cols, b.cols) {
+        Split::OneThread => Split::OneThread,
+        _ => Split::Threaded,
+    };
+    product_as(a, b, split)
+}
 
 fn product(a: Operand, b: Operand) -> Vec<f32> {
+    product_as(a, b, split_of(a.rows, a.cols, b.cols))
+}
+
+fn product_as(a: Operand, b: Operand, split: Split) -> Vec<f32> {
     assert_eq!(
         a.cols, b.rows,
         "f32 gemm: A is {} × {} and B {} × {}",
         a.rows, a.cols, b.rows, b.cols
     );
-    let (m, k, n) = (a.rows, a.cols, b.cols);
-    let threaded = m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD;
+    let (m, n) = (a.rows, b.cols);
     let mut c = Vec::<f32>::with_capacity(m * n);
     let out = Output(c.as_mut_ptr());
     let one_thread = gemm::Parallelism::None;
-    // Halves at a multiple of 8 rows or columns: whole vectors of gemm's kernels.
-    let half = |len: usize| (len / 2).next_multiple_of(8);
-    if threaded && m <= FEW_ROWS && blocked_alike(m, n.saturating_sub(half(n))) {
-        rayon::join(
+    match split {
+        Split::ColumnHalves => rayon::join(
             || block(out, a, b, 0..m, 0..half(n), one_thread),
             || block(out, a, b, 0..m, half(n)..n, one_thread),
-        );
-    } else if threaded && k >= LONG_INNER * m.max(n) && blocked_alike(m.saturating_sub(half(m)), n) {
-        rayon::join(
+        ),
+        Split::RowHalves => rayon::join(
             || block(out, a, b, 0..half(m), 0..n, one_thread),
             || block(out, a, b, half(m)..m, 0..n, one_thread),
-        );
-    } else if threaded {
-        block(out, a, b, 0..m, 0..n, gemm::Parallelism::Rayon(0));
-    } else {
-        block(out, a, b, 0..m, 0..n, one_thread);
-    }
+        ),
+        Split::Threaded => (block(out, a, b, 0..m, 0..n, gemm::Parallelism::Rayon(0)), ()),
+        Split::OneThread => (block(out, a, b, 0..m, 0..n, one_thread), ()),
+    };
     // SAFETY: the calls above wrote all m × n values of C (each once).
     unsafe { c.set_len(m * n) };
     c
@@ -206,10 +267,19 @@ mod tests {
     #[test]
     fn products_in_halves_are_the_threaded_product_to_the_bit() {
         let values = |n: usize, seed: f32| (0..n).map(|i| (i as f32 * 0.37 + seed).sin()).collect::<Vec<f32>>();
-        // Few rows (split into column halves), a long inner dimension (row halves), and both with
-        // halves that gemm would block differently (not split): k = 6000 is no multiple of 512.
-        for (m, k, n) in [(61, 3000, 250), (130, 3000, 100), (24, 6000, 100), (128, 6000, 12)] {
-            assert!(m * n * k >= PARALLEL_THRESHOLD && (m <= FEW_ROWS || k >= LONG_INNER * m.max(n)));
+        // Few rows (split into column halves), a long inner dimension with wide halves (column
+        // halves) and with narrow ones (row halves), and two whose column or row halves gemm would
+        // block otherwise (row halves instead, not split): k = 3000 and 6000 are no multiples of 512.
+        let cases = [
+            ((61, 3000, 250), Split::ColumnHalves),
+            ((200, 3000, 256), Split::ColumnHalves),
+            ((256, 1536, 256), Split::ColumnHalves),
+            ((130, 3000, 100), Split::RowHalves),
+            ((24, 6000, 100), Split::RowHalves),
+            ((128, 6000, 12), Split::Threaded),
+        ];
+        for ((m, k, n), split) in cases {
+            assert_eq!(split_of(m, k, n), split, "{m} × {k} · {k} × {n}");
             let (x, dy) = (values(k * m, 0.1), values(k * n, 0.7));
             let (a, b) = (Operand::transpose_of(&x, k, m), Operand::new(&dy, k, n));
             let mut whole = Vec::<f32>::with_capacity(m * n);
@@ -223,11 +293,10 @@ mod tests {
             );
             // SAFETY: `block` wrote all m × n values.
             unsafe { whole.set_len(m * n) };
-            let halves = gemm(a, b);
-            assert!(
-                whole.iter().zip(&halves).all(|(w, h)| w.to_bits() == h.to_bits()),
-                "{m} × {k} · {k} × {n}"
-            );
+            let (halves, unsplit) = (gemm(a, b), gemm_unsplit(a, b));
+            let same_bits = |c: &[f32]| whole.iter().zip(c).all(|(w, h)| w.to_bits() == h.to_bits());
+            assert!(same_bits(&halves), "{m} × {k} · {k} × {n}");
+            assert!(same_bits(&unsplit), "{m} × {k} · {k} × {n} whole on gemm's threads");
             let c = naive(&a, &b);
             assert!(halves
                 .iter()
