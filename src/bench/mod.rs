@@ -261,9 +261,10 @@ pub struct LoopRow {
 
 /// What an iteration would cost if it cost nothing but its physics and its networks'
 /// multiply-adds: its own physics phase (the vec env on every thread) plus its network FLOPs at
-/// the matrix-product rate measured right after it. Both are measured at the iteration's moment:
-/// on a shared machine a rate measured minutes apart differs by ±15–30 %, which a ceiling from
-/// the separate physics and network tables inherits.
+/// the matrix-product rate measured right before and right after it, the faster of the two. Both
+/// are measured at the iteration's moment: on a shared machine a rate measured minutes apart
+/// differs by ±15–30 %, which a ceiling from the separate physics and network tables inherits; and
+/// a rate taken after it alone, at a slow moment of the machine, put a loop above its bound.
 #[derive(Debug, Clone, Copy)]
 pub struct IterationCeiling {
     pub matmul_gflops: f64,
@@ -271,7 +272,8 @@ pub struct IterationCeiling {
     pub steps_per_s: f64,
 }
 
-/// Matrix products timed after each measured iteration, for its ceiling (the fastest counts).
+/// Matrix products timed before and after each measured iteration, for its ceiling (the fastest
+/// counts).
 pub const MATMUL_SAMPLES_PER_ITERATION: usize = 20;
 
 impl IterationCeiling {
@@ -322,8 +324,10 @@ pub fn training_loop(
     trainer.train_iteration()?; // warm-up: allocations, first-touch of buffers
     let mut measured = (0..LOOP_ITERATIONS)
         .map(|_| {
+            let before = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
             let stats = trainer.train_iteration()?;
-            let rate = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
+            let after = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
+            let rate = before.max(after);
             let ceiling = IterationCeiling::of(&stats.phases, samples, flops_per_env_step, rate);
             Ok((ceiling, stats))
         })
@@ -414,7 +418,7 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate right after the iteration (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling |"
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling |"
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let physics_at = |n: usize| {
@@ -451,7 +455,7 @@ pub fn networks_markdown(
     }
     let _ = writeln!(
         md,
-        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right after it, so that a shared machine's changing load moves the loop and its bound together.",
+        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together.",
         networks::MATMUL_SAMPLES
     );
     md.push_str(&phases_markdown(loops));

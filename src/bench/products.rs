@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use super::networks::fastest_ms;
 use super::LoopRow;
 use crate::models::bf16_gemm::Operand;
-use crate::models::f32_gemm::{self, GemmShape};
+use crate::models::f32_gemm::{self, GemmShape, Split};
 
 /// One shape's products in one iteration.
 #[derive(Debug, Clone)]
@@ -19,6 +19,9 @@ pub struct ShapeRow {
     pub loop_s: f64,
     /// GFLOP/s of one such product alone, the fastest of several.
     pub alone_gflops: f64,
+    /// The same, computed whole on gemm's threads where `f32_gemm` splits it in halves (timed in
+    /// the same rounds; the same rate where it does not split).
+    pub unsplit_gflops: f64,
 }
 
 impl ShapeRow {
@@ -28,6 +31,32 @@ impl ShapeRow {
 
     fn alone_s(&self) -> f64 {
         self.gflop() / self.alone_gflops
+    }
+
+    fn unsplit_s(&self) -> f64 {
+        self.gflop() / self.unsplit_gflops
+    }
+}
+
+/// Shapes' rows summed: their calls, GFLOP, and seconds in the loop, alone, and alone unsplit.
+#[derive(Debug, Clone, Copy)]
+struct Totals {
+    calls: usize,
+    gflop: f64,
+    loop_s: f64,
+    alone_s: f64,
+    unsplit_s: f64,
+}
+
+impl Totals {
+    fn of(rows: &[ShapeRow]) -> Self {
+        Self {
+            calls: rows.iter().map(|r| r.calls).sum(),
+            gflop: rows.iter().map(ShapeRow::gflop).sum(),
+            loop_s: rows.iter().map(|r| r.loop_s).sum(),
+            alone_s: rows.iter().map(ShapeRow::alone_s).sum(),
+            unsplit_s: rows.iter().map(ShapeRow::unsplit_s).sum(),
+        }
     }
 }
 
@@ -55,17 +84,18 @@ impl Products {
         shapes.sort();
         shapes.dedup();
         let mut alone = alone_gflops(&[&shapes[..], &[REFERENCE]].concat());
-        let reference_gflops = alone.pop().expect("the reference was timed");
+        let (reference_gflops, _) = alone.pop().expect("the reference was timed");
         let mut rows: Vec<ShapeRow> = shapes
             .into_iter()
             .zip(alone)
-            .map(|(shape, alone_gflops)| {
+            .map(|(shape, (alone_gflops, unsplit_gflops))| {
                 let calls = recorded.iter().filter(|(s, _)| *s == shape);
                 ShapeRow {
                     shape,
                     calls: calls.clone().count(),
                     loop_s: calls.map(|(_, seconds)| seconds).sum(),
                     alone_gflops,
+                    unsplit_gflops,
                 }
             })
             .collect();
@@ -81,24 +111,34 @@ impl Products {
 /// lowers one round of every shape rather than every sample of one.
 const ALONE_ROUNDS: usize = 3;
 
-/// GFLOP/s of each shape's product alone: over `ALONE_ROUNDS` rounds, the fastest of enough runs
-/// to take ~10 ms a round, 3 at least.
-fn alone_gflops(shapes: &[GemmShape]) -> Vec<f64> {
-    let mut fastest_ms = vec![f64::INFINITY; shapes.len()];
+/// GFLOP/s of each shape's product alone, as `f32_gemm` computes it and whole on gemm's threads:
+/// over `ALONE_ROUNDS` rounds, the fastest of enough runs to take ~10 ms a round, 3 at least (the
+/// unsplit product timed again only where it is another computation).
+fn alone_gflops(shapes: &[GemmShape]) -> Vec<(f64, f64)> {
+    let splits = |s: &GemmShape| matches!(s.split(), Split::ColumnHalves | Split::RowHalves);
+    let mut fastest_ms = vec![(f64::INFINITY, f64::INFINITY); shapes.len()];
     for _ in 0..ALONE_ROUNDS {
-        for (shape, best) in shapes.iter().zip(&mut fastest_ms) {
-            *best = best.min(alone_ms(*shape));
+        for (shape, (best, unsplit)) in shapes.iter().zip(&mut fastest_ms) {
+            *best = best.min(alone_ms(*shape, f32_gemm::gemm));
+            if splits(shape) {
+                *unsplit = unsplit.min(alone_ms(*shape, f32_gemm::gemm_unsplit));
+            }
         }
     }
+    let gflops = |s: &GemmShape, ms: f64| s.flops() / (ms * 1e-3) / 1e9;
     shapes
         .iter()
         .zip(fastest_ms)
-        .map(|(s, ms)| s.flops() / (ms * 1e-3) / 1e9)
+        .map(|(s, (ms, unsplit_ms))| {
+            let unsplit_ms = if splits(s) { unsplit_ms } else { ms };
+            (gflops(s, ms), gflops(s, unsplit_ms))
+        })
         .collect()
 }
 
-/// Milliseconds of `shape`'s product on operands of its layout, the fastest of ~10 ms of runs.
-fn alone_ms(shape: GemmShape) -> f64 {
+/// Milliseconds of `shape`'s product by `product` on operands of its layout, the fastest of
+/// ~10 ms of runs.
+fn alone_ms(shape: GemmShape, product: fn(Operand, Operand) -> Vec<f32>) -> f64 {
     let values = |len: usize, phase: f32| (0..len).map(|i| (i as f32 * 0.37 + phase).sin()).collect::<Vec<f32>>();
     let (a, b) = (values(shape.m * shape.k, 0.1), values(shape.k * shape.n, 0.7));
     let operand = |data, rows, cols, transposed| match transposed {
@@ -106,7 +146,7 @@ fn alone_ms(shape: GemmShape) -> f64 {
         false => Operand::new(data, rows, cols),
     };
     let run = || {
-        std::hint::black_box(f32_gemm::gemm(
+        std::hint::black_box(product(
             operand(&a, shape.m, shape.k, shape.a_transposed),
             operand(&b, shape.k, shape.n, shape.b_transposed),
         ));
@@ -132,46 +172,54 @@ pub fn products_markdown(loops: &[LoopRow]) -> String {
         );
         let _ = writeln!(
             md,
-            "| A · B (M × K · K × N; ᵀ: read transposed) | calls | GFLOP | ms in the loop (the calls summed) | GFLOP/s in the loop | GFLOP/s alone | alone / the reference product 4096×256 · 256×256 alone ({reference:.0} GFLOP/s) | share of the products' time alone |"
+            "| A · B (M × K · K × N; ᵀ: read transposed) | computed as | calls | GFLOP | ms in the loop (the calls summed) | GFLOP/s in the loop | GFLOP/s alone | the same whole on gemm's threads | alone / the reference product 4096×256 · 256×256 alone ({reference:.0} GFLOP/s) | share of the products' time alone |"
         );
-        let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
         let rows = &products.shapes;
         let alone_total: f64 = rows.iter().map(ShapeRow::alone_s).sum();
-        let line = |md: &mut String, label: &str, calls: usize, gflop: f64, loop_s: f64, alone_s: f64| {
+        let line = |md: &mut String, label: &str, computed_as: &str, t: Totals| {
             let _ = writeln!(
                 md,
-                "| {label} | {calls} | {gflop:.2} | {:.1} | {:.0} | {:.0} | {:.0}% | {:.1}% |",
-                1e3 * loop_s,
-                gflop / loop_s,
-                gflop / alone_s,
-                100.0 * gflop / alone_s / reference,
-                100.0 * alone_s / alone_total
+                "| {label} | {computed_as} | {} | {:.2} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0}% | {:.1}% |",
+                t.calls,
+                t.gflop,
+                1e3 * t.loop_s,
+                t.gflop / t.loop_s,
+                t.gflop / t.alone_s,
+                t.gflop / t.unsplit_s,
+                100.0 * t.gflop / t.alone_s / reference,
+                100.0 * t.alone_s / alone_total
             );
         };
         for r in rows.iter().take(SHOWN) {
-            line(&mut md, &r.shape.to_string(), r.calls, r.gflop(), r.loop_s, r.alone_s());
+            let computed_as = r.shape.split().to_string();
+            line(
+                &mut md,
+                &r.shape.to_string(),
+                &computed_as,
+                Totals::of(std::slice::from_ref(r)),
+            );
         }
-        let sum = |rows: &[ShapeRow]| {
-            (
-                rows.iter().map(|r| r.calls).sum::<usize>(),
-                rows.iter().map(ShapeRow::gflop).sum::<f64>(),
-                rows.iter().map(|r| r.loop_s).sum::<f64>(),
-                rows.iter().map(ShapeRow::alone_s).sum::<f64>(),
-            )
-        };
         if rows.len() > SHOWN {
-            let (calls, gflop, loop_s, alone_s) = sum(&rows[SHOWN..]);
             let label = format!("the other {} shapes", rows.len() - SHOWN);
-            line(&mut md, &label, calls, gflop, loop_s, alone_s);
+            line(&mut md, &label, "", Totals::of(&rows[SHOWN..]));
         }
-        let (calls, gflop, loop_s, alone_s) = sum(rows);
-        line(&mut md, "**all**", calls, gflop, loop_s, alone_s);
+        let all = Totals::of(rows);
+        line(&mut md, "**all**", "", all);
+        let Totals {
+            gflop,
+            loop_s,
+            alone_s,
+            unsplit_s,
+            ..
+        } = all;
         let counted = l.flops_per_env_step * l.samples as f64 / 1e9;
         let _ = writeln!(
             md,
-            "\nThe iteration's FLOP count (the ceiling's) is {counted:.2} GFLOP; its products ran {gflop:.2}. At the reference product's rate alone they would take {:.0} ms, alone at each shape's own rate {:.0} ms, and their calls in the loop took {:.0} ms summed over the threads.",
+            "\nThe iteration's FLOP count (the ceiling's) is {counted:.2} GFLOP; its products ran {gflop:.2}. At the reference product's rate alone they would take {:.0} ms, alone at each shape's own rate {:.0} ms ({:.0} ms with every product whole on gemm's threads), and their calls in the loop took {:.0} ms summed over the threads.",
             1e3 * gflop / reference,
             1e3 * alone_s,
+            1e3 * unsplit_s,
             1e3 * loop_s
         );
     }
@@ -201,6 +249,9 @@ mod tests {
         assert!((rows[0].loop_s - 0.75).abs() < 1e-12 && (rows[1].loop_s - 0.003).abs() < 1e-12);
         assert!((rows[0].gflop() - 2.0 * 2.0 * 64.0 * 32.0 * 16.0 / 1e9).abs() < 1e-15);
         assert!(rows.iter().all(|r| r.alone_gflops.is_finite() && r.alone_gflops > 0.0));
+        assert!(rows
+            .iter()
+            .all(|r| r.unsplit_gflops.is_finite() && r.unsplit_gflops > 0.0));
         assert!(products.reference_gflops > 0.0);
     }
 
