@@ -27,6 +27,11 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
         "phases {phases} s of an iteration of {iteration} s"
     );
     assert!(row.saving_s > 0.0);
+    // The CPU stolen during the iteration, on Linux, where the kernel counts it.
+    if cfg!(target_os = "linux") {
+        let stolen = row.stolen.expect("/proc/stat's steal time");
+        assert!((0.0..=1.0).contains(&stolen), "{stolen}");
+    }
     // The iteration's ceiling: its own physics phase plus its network FLOPs at the product rate
     // timed after it, so more than the physics alone and less than free networks would allow.
     let samples = (row.num_envs * config.train.steps_per_env) as f64;
@@ -50,7 +55,7 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
     assert!(products
         .shapes
         .iter()
-        .all(|p| p.calls > 0 && p.alone_gflops > 0.0 && p.loop_s > 0.0));
+        .all(|p| p.calls > 0 && p.alone_gflops > 0.0 && p.unsplit_gflops > 0.0 && p.loop_s > 0.0));
     assert!(products.reference_gflops > 0.0);
     let table = products_markdown(std::slice::from_ref(&row));
     assert!(

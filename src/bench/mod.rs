@@ -4,6 +4,7 @@
 pub mod networks;
 pub mod products;
 pub mod report;
+pub mod stolen;
 pub mod torch;
 
 use rand::{Rng, SeedableRng};
@@ -257,6 +258,8 @@ pub struct LoopRow {
     pub samples: usize,
     /// The products of one more iteration by shape, where they run on modskill's f32 op (flex).
     pub products: Option<products::Products>,
+    /// The share of the CPU the hypervisor took during the measured iteration (`stolen`).
+    pub stolen: Option<f64>,
 }
 
 /// What an iteration would cost if it cost nothing but its physics and its networks'
@@ -325,15 +328,16 @@ pub fn training_loop(
     let mut measured = (0..LOOP_ITERATIONS)
         .map(|_| {
             let before = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
-            let stats = trainer.train_iteration()?;
+            let (stats, stolen) = stolen::stolen_during(|| trainer.train_iteration());
+            let stats = stats?;
             let after = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
             let rate = before.max(after);
             let ceiling = IterationCeiling::of(&stats.phases, samples, flops_per_env_step, rate);
-            Ok((ceiling, stats))
+            Ok((ceiling, stats, stolen))
         })
         .collect::<Result<Vec<_>, crate::robot_training::RobotTrainError>>()?;
-    measured.sort_by(|(_, a), (_, b)| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
-    let (ceiling, s) = &measured[LOOP_ITERATIONS / 2];
+    measured.sort_by(|(_, a, _), (_, b, _)| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
+    let (ceiling, s, stolen) = &measured[LOOP_ITERATIONS / 2];
     let saving_s = time_saving(&trainer)?;
     let products = match (backend, precision) {
         (crate::algo::DeviceKind::Flex, Precision::F32) => {
@@ -356,6 +360,7 @@ pub fn training_loop(
         ceiling: *ceiling,
         samples: samples as usize,
         products,
+        stolen: *stolen,
     })
 }
 
@@ -418,9 +423,9 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling |"
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling | CPU stolen by the hypervisor during the iteration |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let physics_at = |n: usize| {
         physics
             .iter()
@@ -429,6 +434,9 @@ pub fn networks_markdown(
             .map(|p| p.physics_all_threads)
     };
     for l in loops {
+        let stolen = l
+            .stolen
+            .map_or("–".to_string(), |share| format!("{:.0}%", 100.0 * share));
         let physics = physics_at(l.num_envs);
         let ratio = physics.map_or("–".to_string(), |p| format!("{:.1}%", 100.0 * l.total / p));
         let matmul = networks
@@ -441,7 +449,7 @@ pub fn networks_markdown(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} | {:.0} | {:.0} | {:.1}% |",
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} | {:.0} | {:.0} | {:.1}% | {stolen} |",
             networks::variant_label(l.backend, l.precision),
             l.num_envs,
             l.rollout,
@@ -455,7 +463,7 @@ pub fn networks_markdown(
     }
     let _ = writeln!(
         md,
-        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together.",
+        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together. A row with CPU stolen by the hypervisor (Linux's steal time) measured a machine shared with others: neither its loop nor its ceiling is this machine's.",
         networks::MATMUL_SAMPLES
     );
     md.push_str(&phases_markdown(loops));
