@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use super::networks::fastest_ms;
 use super::LoopRow;
 use crate::models::bf16_gemm::Operand;
-use crate::models::f32_gemm::{self, GemmShape, Split};
+use crate::models::f32_gemm::{self, GemmShape};
 
 /// One shape's products in one iteration.
 #[derive(Debug, Clone)]
@@ -115,7 +115,7 @@ const ALONE_ROUNDS: usize = 3;
 /// over `ALONE_ROUNDS` rounds, the fastest of enough runs to take ~10 ms a round, 3 at least (the
 /// unsplit product timed again only where it is another computation).
 fn alone_gflops(shapes: &[GemmShape]) -> Vec<(f64, f64)> {
-    let splits = |s: &GemmShape| matches!(s.split(), Split::ColumnHalves | Split::RowHalves);
+    let splits = |s: &GemmShape| s.split().is_halves();
     let mut fastest_ms = vec![(f64::INFINITY, f64::INFINITY); shapes.len()];
     for _ in 0..ALONE_ROUNDS {
         for (shape, (best, unsplit)) in shapes.iter().zip(&mut fastest_ms) {

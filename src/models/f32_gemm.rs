@@ -1,9 +1,10 @@
 //! C = A B in f32 on the `gemm` crate, the kernel burn's flex backend runs its products on, with
 //! the same blocking, so every entry of C is the same sum in the same order. What differs is the
 //! threading of a few shapes that gemm threads poorly (computed as two halves of C side by side,
-//! which changes no sum), and C's buffer: flex allocates each product's output zero-filled and then copies it to
-//! re-align it, two serial passes over every output (a `perf` profile of training at 4096 envs
-//! found them half of the main thread's serial time); here gemm writes C into fresh memory.
+//! which changes no sum), and C's buffer: flex allocates each product's output zero-filled and
+//! then copies it to re-align it, two serial passes over every output (a `perf` profile of
+//! training at 4096 envs found them half of the main thread's serial time); here gemm writes C
+//! into fresh memory.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
@@ -121,6 +122,13 @@ impl GemmShape {
     }
 }
 
+impl Split {
+    /// Whether C is computed as two halves (else whole).
+    pub fn is_halves(self) -> bool {
+        matches!(self, Split::ColumnHalves | Split::RowHalves)
+    }
+}
+
 impl std::fmt::Display for Split {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
         f.write_str(match self {
@@ -150,11 +158,8 @@ fn split_of(m: usize, k: usize, n: usize) -> Split {
 /// C = A B whole, threaded by gemm where `gemm` would thread it at all: what a split replaces (the
 /// bench times both).
 pub fn gemm_unsplit(a: Operand, b: Operand) -> Vec<f32> {
-    let split = match split_of(a.rows, a.cols, b.cols) {
-        Split::OneThread => Split::OneThread,
-        _ => Split::Threaded,
-    };
-    product_as(a, b, split)
+    let split = split_of(a.rows, a.cols, b.cols);
+    product_as(a, b, if split.is_halves() { Split::Threaded } else { split })
 }
 
 fn product(a: Operand, b: Operand) -> Vec<f32> {
@@ -172,17 +177,21 @@ fn product_as(a: Operand, b: Operand, split: Split) -> Vec<f32> {
     let out = Output(c.as_mut_ptr());
     let one_thread = gemm::Parallelism::None;
     match split {
-        Split::ColumnHalves => rayon::join(
-            || block(out, a, b, 0..m, 0..half(n), one_thread),
-            || block(out, a, b, 0..m, half(n)..n, one_thread),
-        ),
-        Split::RowHalves => rayon::join(
-            || block(out, a, b, 0..half(m), 0..n, one_thread),
-            || block(out, a, b, half(m)..m, 0..n, one_thread),
-        ),
-        Split::Threaded => (block(out, a, b, 0..m, 0..n, gemm::Parallelism::Rayon(0)), ()),
-        Split::OneThread => (block(out, a, b, 0..m, 0..n, one_thread), ()),
-    };
+        Split::ColumnHalves => {
+            rayon::join(
+                || block(out, a, b, 0..m, 0..half(n), one_thread),
+                || block(out, a, b, 0..m, half(n)..n, one_thread),
+            );
+        }
+        Split::RowHalves => {
+            rayon::join(
+                || block(out, a, b, 0..half(m), 0..n, one_thread),
+                || block(out, a, b, half(m)..m, 0..n, one_thread),
+            );
+        }
+        Split::Threaded => block(out, a, b, 0..m, 0..n, gemm::Parallelism::Rayon(0)),
+        Split::OneThread => block(out, a, b, 0..m, 0..n, one_thread),
+    }
     // SAFETY: the calls above wrote all m × n values of C (each once).
     unsafe { c.set_len(m * n) };
     c
