@@ -26,7 +26,7 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
         phases <= iteration * 1.001 && phases > 0.8 * iteration,
         "phases {phases} s of an iteration of {iteration} s"
     );
-    assert!(row.saving_s > 0.0);
+    assert!(row.saving.taken_s > 0.0 && row.saving.written_s > 0.0);
     // The CPU stolen during the iteration, on Linux, where the kernel counts it.
     if cfg!(target_os = "linux") {
         let stolen = row.stolen.expect("/proc/stat's steal time");

@@ -6,6 +6,7 @@ mod adam;
 mod algorithm;
 mod balance;
 mod checkpoint;
+mod checkpoint_writer;
 mod config;
 mod device;
 mod diayn;
@@ -34,6 +35,7 @@ pub use adam::adam;
 pub use algorithm::OnPolicyAlgorithm;
 pub use balance::HeadBalance;
 pub use checkpoint::{check_resumable, module_bytes, Checkpoint, CheckpointError, PolicySnapshot};
+pub use checkpoint_writer::CheckpointWriter;
 pub use config::{
     unit_vector, AlgorithmKind, DeviceKind, MetraConfig, ObjectiveKind, PolicyConfig, PpoConfig, SkillPrior,
     SkillsConfig, TrainConfig, PLANAR_POSITION,

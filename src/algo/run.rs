@@ -1,11 +1,12 @@
 //! A run folder trained to its end: resumed from its checkpoint when it has one, one log row per
-//! iteration, the checkpoint (and policy.bin) after each, snapshots where `train.eval_every` asks,
-//! and an interrupt that loses at most the iteration in progress.
-
+//! iteration, the checkpoint (and policy.bin) after each, written beside the next iteration,
+//! snapshots where `train.eval_every` asks, and an interrupt that loses at most the iteration in
+//! progress.
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::checkpoint::Checkpoint;
+use super::checkpoint_writer::CheckpointWriter;
 use super::log::{log_fields, IterationStats, MetricsLog};
 use super::run_dir::{RunDir, TrainingLock};
 use super::trainer::{TrainError, Trainer};
@@ -73,6 +74,7 @@ pub fn train_resumably<E: VecEnv>(
         trainer.config().train.checkpoint_every,
     );
     let snapshot_every = trainer.config().train.eval_every;
+    let mut checkpoints = CheckpointWriter::new(dir);
     while trainer.iteration() < total {
         let last_good = trainer.iteration();
         let stats = trainer.train_iteration()?;
@@ -96,13 +98,12 @@ pub fn train_resumably<E: VecEnv>(
         }
         let stopping = stop.load(Ordering::SeqCst);
         if trainer.iteration().is_multiple_of(every) || trainer.iteration() == total || stopping {
-            dir.keep_previous_checkpoint()?;
-            trainer.checkpoint().save(&dir.checkpoint())?;
-            trainer.policy_snapshot().save(&dir.policy())?;
+            checkpoints.write(trainer.checkpoint(), trainer.policy_snapshot())?;
         }
         if stopping {
             break;
         }
     }
+    checkpoints.finish()?;
     Ok(())
 }

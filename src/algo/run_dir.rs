@@ -6,9 +6,10 @@ use std::fs::File;
 use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 
-use super::checkpoint::{Checkpoint, CheckpointError};
+use super::checkpoint::{Checkpoint, CheckpointError, PolicySnapshot};
 
 /// The files of a run folder.
+#[derive(Debug, Clone)]
 pub struct RunDir {
     pub root: PathBuf,
 }
@@ -89,6 +90,13 @@ impl RunDir {
             std::fs::copy(&last, &previous).map_err(io)?;
         }
         Ok(())
+    }
+
+    /// Writes the checkpoint after an iteration, the last one kept as .prev, then its policy.bin.
+    pub fn save(&self, checkpoint: &Checkpoint, policy: &PolicySnapshot) -> Result<(), CheckpointError> {
+        self.keep_previous_checkpoint()?;
+        checkpoint.save(&self.checkpoint())?;
+        policy.save(&self.policy())
     }
 
     /// The checkpoint a run continues from: its own or, when it is missing (a folder of an older

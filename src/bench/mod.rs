@@ -5,6 +5,7 @@ pub mod ceiling;
 pub mod networks;
 pub mod products;
 pub mod report;
+pub mod saving;
 pub mod stolen;
 pub mod torch;
 
@@ -251,10 +252,10 @@ pub struct LoopRow {
     /// Floating-point operations of the networks per env step: inference, the discriminators'
     /// reward and update, PPO's epochs (see `network_flops_per_env_step`).
     pub flops_per_env_step: f64,
-    /// The measured iteration's phases, and the seconds its checkpoint and policy file take to
-    /// write (what `train` adds after each iteration at checkpoint_every = 1).
+    /// The measured iteration's phases (run beside the write of the checkpoint before it, as in
+    /// `train`), and what one checkpoint costs in each of its parts.
     pub phases: PhaseTimes,
-    pub saving_s: f64,
+    pub saving: saving::Saving,
     /// The bound on `total` at the moment of the measured iteration (`IterationCeiling`).
     pub ceiling: IterationCeiling,
     /// Env steps per iteration.
@@ -289,11 +290,14 @@ pub fn training_loop(
     let flops_per_env_step = network_flops_per_env_step(&config, policy_weights, disc_weights);
     let samples = (config.env.num_envs * config.train.steps_per_env) as f64;
     trainer.train_iteration()?; // warm-up: allocations, first-touch of buffers
+    let mut checkpoints = saving::CheckpointsBeside::new()?;
     let mut measured = (0..LOOP_ITERATIONS)
         .map(|_| {
             let before = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
+            checkpoints.write(&trainer)?;
             let (stats, stolen) = stolen::stolen_during(|| trainer.train_iteration());
             let stats = stats?;
+            checkpoints.finish()?;
             let after = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
             let rate = before.max(after);
             let ceiling = IterationCeiling::of(&stats.phases, samples, flops_per_env_step, rate);
@@ -302,7 +306,7 @@ pub fn training_loop(
         .collect::<Result<Vec<_>, crate::robot_training::RobotTrainError>>()?;
     measured.sort_by(|(_, a, _), (_, b, _)| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
     let (ceiling, s, stolen) = &measured[LOOP_ITERATIONS / 2];
-    let saving_s = time_saving(&trainer)?;
+    let saving = saving::time_saving(&trainer)?;
     let products = match (backend, precision) {
         (crate::algo::DeviceKind::Flex, Precision::F32) => {
             let (stats, recorded) = crate::models::f32_gemm::record_products(|| trainer.train_iteration());
@@ -320,29 +324,12 @@ pub fn training_loop(
         total: s.total_steps_per_s,
         flops_per_env_step,
         phases: s.phases,
-        saving_s,
+        saving,
         ceiling: *ceiling,
         samples: samples as usize,
         products,
         stolen: *stolen,
     })
-}
-
-/// Seconds to write `trainer`'s checkpoint and policy file, as `train` does, into a scratch folder.
-fn time_saving<E: VecEnv>(trainer: &crate::algo::Trainer<E>) -> Result<f64, crate::robot_training::RobotTrainError> {
-    let failed = |e: &dyn std::fmt::Display| {
-        crate::robot_training::RobotTrainError::Other(format!("the checkpoint's timing folder: {e}"))
-    };
-    let dir = crate::scratch::ScratchDir::new("bench-saving").map_err(|e| failed(&e))?;
-    let run = crate::algo::RunDir::new(&dir);
-    let start = Instant::now();
-    let saved = trainer
-        .checkpoint()
-        .save(&run.checkpoint())
-        .and_then(|_| trainer.policy_snapshot().save(&run.policy()));
-    let seconds = start.elapsed().as_secs_f64();
-    saved.map_err(|e| failed(&e))?;
-    Ok(seconds)
 }
 
 /// The networks and training-loop tables in markdown.
@@ -445,8 +432,8 @@ pub fn phases_markdown(loops: &[LoopRow]) -> String {
     for phase in Phase::ALL {
         let _ = write!(md, " {} |", phase.name());
     }
-    md.push_str(" whole iteration | writing checkpoint + policy (ms) |\n|---|---:|");
-    md.push_str(&"---:|".repeat(Phase::ALL.len() + 2));
+    md.push_str(" whole iteration | checkpoint: its state taken on the training thread (ms) | checkpoint and policy.bin written, beside the next iteration (ms) |\n|---|---:|");
+    md.push_str(&"---:|".repeat(Phase::ALL.len() + 3));
     md.push('\n');
     for l in loops {
         let p = &l.phases;
@@ -461,11 +448,13 @@ pub fn phases_markdown(loops: &[LoopRow]) -> String {
         }
         let _ = writeln!(
             md,
-            " {:.0} ({:.2}) | {:.0} |",
+            " {:.0} ({:.2}) | {:.0} | {:.0} |",
             1e3 * p.total_wall(),
             p.total_cores(),
-            1e3 * l.saving_s
+            1e3 * l.saving.taken_s,
+            1e3 * l.saving.written_s
         );
     }
+    md.push_str("\nEach measured iteration ran beside the write of the checkpoint before it, as `train` runs them; the checkpoint's two parts were then timed alone.\n");
     md
 }
