@@ -1,7 +1,7 @@
 //! The run's checkpoint and policy.bin written on a thread of their own while the next iteration
-//! trains. Written in line they held up training: serializing, checksumming, writing and syncing
-//! ~8.6 MB took 39–72 ms after each 630 ms iteration at 256 envs, the cores idle meanwhile
-//! (`modskill bench training`, its checkpoint column, on a Zen 5).
+//! trains. Written in line they held up training with the cores idle: serializing, checksumming,
+//! writing and syncing ~8.6 MB took 32–72 ms beside iterations of 390–630 ms at 256 envs
+//! (`modskill bench training`, its checkpoint columns, on a Zen 5).
 //!
 //! One write at a time, in order: the next waits for the last. The files on disk are always a
 //! whole checkpoint (or, while one is being replaced, the one before it beside it as .prev), so an

@@ -2,6 +2,7 @@
 //! iteration, the checkpoint (and policy.bin) after each, written beside the next iteration,
 //! snapshots where `train.eval_every` asks, and an interrupt that loses at most the iteration in
 //! progress.
+
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
