@@ -70,3 +70,17 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
         "{md}"
     );
 }
+
+#[test]
+fn the_blocks_bench_times_a_large_minibatch_whole_and_in_blocks() {
+    let mut config = Config::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")).unwrap();
+    config.ppo.minibatches = 1;
+    config.ppo.epochs = 1;
+    let envs = (2 * modskill::algo::BLOCK_ROWS).div_ceil(config.train.steps_per_env) + 1;
+    let row = modskill::bench::blocks::ppo_update_in_blocks(&config, envs, 1).unwrap();
+    assert_eq!(row.minibatch_rows, envs * config.train.steps_per_env);
+    assert!(row.minibatch_rows > 2 * row.block_rows, "{row:?}");
+    assert!(row.whole_s > 0.0 && row.in_blocks_s > 0.0, "{row:?}");
+    let md = modskill::bench::blocks::blocks_markdown(&row);
+    assert!(md.contains(&format!("{:.0} |", 1e3 * row.whole_s)), "{md}");
+}

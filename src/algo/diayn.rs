@@ -4,7 +4,7 @@
 //! line 14).
 
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -19,6 +19,7 @@ use super::minibatches::Minibatches;
 use super::normalizer::RunningNorm;
 use super::objective::{SkillObjective, SkillReward, Transitions};
 use super::phases::{timed_apart, Phase};
+use super::row_blocks::{gradients_over_blocks, BLOCK_ROWS};
 use super::tensors::{first_non_finite, gather_rows, skill_tensor, tensor2};
 use crate::config::{check, Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -313,10 +314,11 @@ impl DiscriminatorTrainer {
         minibatches: &Minibatches,
     ) -> DiscriminatorSet {
         for ids in minibatches.iter() {
-            let obs = tensor2(gather_rows(motion, d_motion, ids), ids.len(), d_motion, device);
-            let ks: Vec<usize> = ids.iter().map(|&i| skills[i]).collect();
-            let loss = DiscriminatorSet::cross_entropy(&set.judge(obs, &skill_tensor(&ks, device)));
-            let grads = GradientsParams::from_grads(loss.backward(), &set);
+            let grads = gradients_over_blocks(&set, ids, BLOCK_ROWS, |block, _| {
+                let obs = tensor2(gather_rows(motion, d_motion, block), block.len(), d_motion, device);
+                let ks: Vec<usize> = block.iter().map(|&i| skills[i]).collect();
+                DiscriminatorSet::cross_entropy(&set.judge(obs, &skill_tensor(&ks, device)))
+            });
             set = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, set, grads));
         }
         set

@@ -35,23 +35,28 @@ impl ModuleVisitor for Scale<'_> {
     }
 }
 
-struct Move<'a> {
+struct Add<'a> {
     from: GradientsParams,
     into: &'a mut GradientsParams,
 }
 
-impl ModuleVisitor for Move<'_> {
+impl ModuleVisitor for Add<'_> {
     fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
         if let Some(g) = self.from.remove::<D>(param.id) {
-            self.into.register::<D>(param.id, g);
+            let sum = match self.into.remove::<D>(param.id) {
+                Some(before) => before + g,
+                None => g,
+            };
+            self.into.register::<D>(param.id, sum);
         }
     }
 }
 
-/// Moves the gradients of `module`'s parameters from `from` into `into` (the gradients of a
-/// loss differentiated in parts, one part per set of parameters).
-pub fn move_gradients<M: Module>(module: &M, from: GradientsParams, into: &mut GradientsParams) {
-    module.visit(&mut Move { from, into });
+/// Adds the gradients of `module`'s parameters in `from` to those in `into`, moving in those that
+/// `into` lacks: the gradients of a loss differentiated in parts (one part per set of parameters,
+/// or per block of a minibatch's rows).
+pub fn add_gradients<M: Module>(module: &M, from: GradientsParams, into: &mut GradientsParams) {
+    module.visit(&mut Add { from, into });
 }
 
 /// Scales every gradient of `module` by min(1, max_norm / ‖g‖) where ‖g‖ is the norm of all

@@ -12,7 +12,7 @@
 //! circle (so that each of N_k skills is asked to go its own way, as D3's layout needs).
 
 use burn::module::{Module, Param};
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -26,6 +26,7 @@ use super::log::NamedValues;
 use super::minibatches::Minibatches;
 use super::objective::{SkillObjective, SkillReward, Transitions};
 use super::phases::{timed_apart, Phase};
+use super::row_blocks::{gradients_over_blocks, BLOCK_ROWS};
 use super::tensors::{first_non_finite, gather_rows, tensor2, to_vec};
 use crate::config::{Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -260,18 +261,20 @@ impl SkillObjective for Metra {
         let (d, dims) = (self.d_input(), self.dims);
         let mut nets = self.nets.clone();
         for ids in draws[0].iter() {
-            let b = ids.len();
-            let x = tensor2(gather_rows(before, d, ids), b, d, device);
-            let y = tensor2(gather_rows(after, d, ids), b, d, device);
-            let z = tensor2(gather_rows(z, dims, ids), b, dims, device);
-            let delta = nets.phi.forward(y) - nets.phi.forward(x);
-            let inner = (delta.clone() * z).sum_dim(1).reshape([b]);
-            let constraint = (delta.square().sum_dim(1).reshape([b]).neg() + 1.0).clamp_max(self.config.dual_slack);
-            let log_lambda = nets.log_lambda.val();
-            let lambda = log_lambda.clone().exp().detach();
-            let phi_loss = (inner + constraint.clone() * lambda).mean().neg();
-            let dual_loss = log_lambda * constraint.detach().mean();
-            let grads = GradientsParams::from_grads((phi_loss + dual_loss).backward(), &nets);
+            let grads = gradients_over_blocks(&nets, ids, BLOCK_ROWS, |block, _| {
+                let b = block.len();
+                let x = tensor2(gather_rows(before, d, block), b, d, device);
+                let y = tensor2(gather_rows(after, d, block), b, d, device);
+                let z = tensor2(gather_rows(z, dims, block), b, dims, device);
+                let delta = nets.phi.forward(y) - nets.phi.forward(x);
+                let inner = (delta.clone() * z).sum_dim(1).reshape([b]);
+                let constraint = (delta.square().sum_dim(1).reshape([b]).neg() + 1.0).clamp_max(self.config.dual_slack);
+                let log_lambda = nets.log_lambda.val();
+                let lambda = log_lambda.clone().exp().detach();
+                let phi_loss = (inner + constraint.clone() * lambda).mean().neg();
+                let dual_loss = log_lambda * constraint.detach().mean();
+                phi_loss + dual_loss
+            });
             nets = timed_apart(Phase::Adam, || {
                 self.optimizer.step(self.config.learning_rate, nets, grads)
             });

@@ -24,6 +24,7 @@ mod policy_input;
 mod ppo;
 mod ppo_loss;
 mod registry;
+mod row_blocks;
 mod run;
 mod run_dir;
 mod skills;
@@ -54,6 +55,7 @@ pub use phases::{add_apart, collect_apart, process_cpu_seconds, timed_apart, Pha
 pub use policy_input::PolicyInput;
 pub use ppo::{Ppo, PpoStats};
 pub use registry::value_heads;
+pub use row_blocks::BLOCK_ROWS;
 pub use run::train_resumably;
 pub use run_dir::{RunDir, TrainingLock};
 pub use skills::{RewardMix, Skills};

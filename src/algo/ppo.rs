@@ -18,7 +18,8 @@ use super::grad_clip::clip_global_grad_norm;
 use super::log::NamedValues;
 use super::minibatches::Minibatches;
 use super::phases::{timed_apart, Phase};
-use super::ppo_loss::{minibatch_gradients, ActorLoss, Minibatch};
+use super::ppo_loss::{minibatch_gradients, LossTerms};
+use super::row_blocks::BLOCK_ROWS;
 use super::storage::Rollout;
 use super::tensors::{tensor1, tensor2, to_vec};
 use crate::envs::ActionSpace;
@@ -102,6 +103,9 @@ pub struct Ppo {
     pub learning_rate: f64,
     /// With a critic of several heads: how their rewards and advantages are balanced.
     pub balance: Option<HeadBalance>,
+    /// A larger minibatch goes through the networks in blocks of at most this many rows
+    /// (`BLOCK_ROWS`; the bench also times it whole).
+    pub block_rows: usize,
 }
 
 /// Normalizes the advantages to zero mean and unit std over the whole batch.
@@ -135,6 +139,7 @@ impl Ppo {
             optimizer: adam(config.adam_epsilon as f32),
             learning_rate: config.learning_rate,
             balance: None,
+            block_rows: BLOCK_ROWS,
         }
     }
 
@@ -225,23 +230,23 @@ impl OnPolicyAlgorithm for Ppo {
         let mut sums = PpoStats::default();
         let mut count = 0.0;
         for ids in minibatches.iter() {
-            let batch = Minibatch::gather(rollout, ids, &old_std, device);
-            let (mut grads, actor, value_loss) = minibatch_gradients(&model, batch, self.space, &c);
-            let ActorLoss {
+            let (mut grads, terms) =
+                minibatch_gradients(&model, rollout, ids, &old_std, self.space, &c, self.block_rows);
+            let LossTerms {
                 policy_loss,
                 entropy,
                 kl,
-                ..
-            } = actor;
+                value_loss,
+            } = terms;
             if c.adaptive_lr {
                 self.learning_rate = adapted_learning_rate(self.learning_rate, kl, &c);
             }
             let grad_norm = clip_global_grad_norm(&model, &mut grads, c.max_grad_norm);
             model = timed_apart(Phase::Adam, || self.optimizer.step(self.learning_rate, model, grads));
 
-            sums.policy_loss += policy_loss.into_scalar::<f32>() as f64;
-            sums.value_loss += value_loss.into_scalar::<f32>() as f64;
-            sums.entropy += entropy.into_scalar::<f32>() as f64;
+            sums.policy_loss += policy_loss;
+            sums.value_loss += value_loss;
+            sums.entropy += entropy;
             sums.kl += kl;
             sums.grad_norm += grad_norm;
             count += 1.0;

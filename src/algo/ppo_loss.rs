@@ -1,12 +1,14 @@
 //! PPO's loss on one minibatch, L = L^CLIP + c_v L^V − c_e H, and its gradients. The actor's part
 //! (L^CLIP − c_e H) and the critic's (c_v L^V) share no parameter, so each is differentiated on its
-//! own thread: the same gradients, to the bit, as differentiating their sum.
+//! own thread: the same gradients, to the bit, as differentiating their sum. A minibatch larger
+//! than `BLOCK_ROWS` goes through each network in blocks of rows (`row_blocks`).
 
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 
 use super::config::PpoConfig;
-use super::grad_clip::move_gradients;
+use super::grad_clip::add_gradients;
+use super::row_blocks::gradients_over_blocks;
 use super::storage::Rollout;
 use super::tensors::{gather_rows, tensor1, tensor2};
 use crate::envs::ActionSpace;
@@ -34,9 +36,9 @@ pub fn value_loss(value: Tensor<1>, old_value: Tensor<1>, target: Tensor<1>, cli
     }
 }
 
-/// The rollout's rows `ids`, as the loss reads them.
+/// The rollout's rows `ids`, as the actor's loss reads them.
 #[derive(Clone)]
-pub struct Minibatch {
+pub struct ActorBatch {
     pub inputs: Tensor<2>,
     pub actions: Tensor<2>,
     /// μ (the logits) when acting, for the KL.
@@ -44,26 +46,49 @@ pub struct Minibatch {
     /// The rollout's action std, [1, actions].
     pub old_std: Tensor<2>,
     pub old_log_prob: Tensor<1>,
+    pub advantage: Tensor<1>,
+}
+
+/// The rollout's rows `ids`, as the critic's loss reads them.
+#[derive(Clone)]
+pub struct CriticBatch {
+    pub inputs: Tensor<2>,
     /// V when acting, [rows × heads].
     pub old_value: Tensor<1>,
-    pub advantage: Tensor<1>,
     /// The returns, [rows × heads].
     pub target: Tensor<1>,
 }
 
-impl Minibatch {
+fn input_rows(rollout: &Rollout, ids: &[usize], device: &Device) -> Tensor<2> {
+    tensor2(
+        gather_rows(&rollout.inputs, rollout.d_input, ids),
+        ids.len(),
+        rollout.d_input,
+        device,
+    )
+}
+
+impl ActorBatch {
     pub fn gather(rollout: &Rollout, ids: &[usize], old_std: &Tensor<2>, device: &Device) -> Self {
-        let (b, heads) = (ids.len(), rollout.heads);
         let pick = |data: &[f32]| ids.iter().map(|&i| data[i]).collect::<Vec<f32>>();
-        let rows = |data: &[f32], width| tensor2(gather_rows(data, width, ids), b, width, device);
+        let rows = |data: &[f32], width| tensor2(gather_rows(data, width, ids), ids.len(), width, device);
         Self {
-            inputs: rows(&rollout.inputs, rollout.d_input),
+            inputs: input_rows(rollout, ids, device),
             actions: rows(&rollout.actions, rollout.d_action),
             old_mean: rows(&rollout.means, rollout.d_output),
             old_std: old_std.clone(),
             old_log_prob: tensor1(pick(&rollout.log_probs), device),
-            old_value: tensor1(gather_rows(&rollout.values, heads, ids), device),
             advantage: tensor1(pick(&rollout.advantages), device),
+        }
+    }
+}
+
+impl CriticBatch {
+    pub fn gather(rollout: &Rollout, ids: &[usize], device: &Device) -> Self {
+        let heads = rollout.heads;
+        Self {
+            inputs: input_rows(rollout, ids, device),
+            old_value: tensor1(gather_rows(&rollout.values, heads, ids), device),
             target: tensor1(gather_rows(&rollout.returns, heads, ids), device),
         }
     }
@@ -82,7 +107,7 @@ pub struct ActorLoss {
     pub kl: f64,
 }
 
-pub fn actor_loss(model: &ActorCritic, batch: Minibatch, space: ActionSpace, c: &PpoConfig) -> ActorLoss {
+pub fn actor_loss(model: &ActorCritic, batch: ActorBatch, space: ActionSpace, c: &PpoConfig) -> ActorLoss {
     let mean = model.action_mean(batch.inputs);
     let kl = match space {
         ActionSpace::Continuous(_) => gaussian_kl(
@@ -112,7 +137,7 @@ pub fn actor_loss(model: &ActorCritic, batch: Minibatch, space: ActionSpace, c: 
 
 /// The critic's part of the loss, c_v L^V, and L^V: with several heads the sum of their losses
 /// (each a mean over the minibatch).
-pub fn critic_loss(model: &ActorCritic, batch: Minibatch, c: &PpoConfig) -> (Tensor<1>, Tensor<1>) {
+pub fn critic_loss(model: &ActorCritic, batch: CriticBatch, c: &PpoConfig) -> (Tensor<1>, Tensor<1>) {
     let heads = batch.old_value.dims()[0] / batch.rows();
     let value = model.values(batch.inputs).reshape([batch.old_value.dims()[0]]);
     let clip = c.clip_value_loss.then_some(c.clip);
@@ -125,32 +150,59 @@ pub fn critic_loss(model: &ActorCritic, batch: Minibatch, c: &PpoConfig) -> (Ten
     (value_loss.clone().mul_scalar(c.value_coef), value_loss)
 }
 
-/// ∂L of `batch` for every parameter of `model`, the actor's and the critic's parts side by side,
-/// with the actor's loss terms and L^V.
+/// What one minibatch's loss reports, each a mean over its rows.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LossTerms {
+    pub policy_loss: f64,
+    pub entropy: f64,
+    pub kl: f64,
+    pub value_loss: f64,
+}
+
+/// ∂L of the rollout's rows `ids` (one minibatch) for every parameter of `model`, and the loss
+/// terms: the actor's part and the critic's side by side, each through its network in blocks of at
+/// most `block_rows` rows.
 pub fn minibatch_gradients(
     model: &ActorCritic,
-    batch: Minibatch,
+    rollout: &Rollout,
+    ids: &[usize],
+    old_std: &Tensor<2>,
     space: ActionSpace,
     c: &PpoConfig,
-) -> (GradientsParams, ActorLoss, Tensor<1>) {
-    let critic_batch = batch.clone();
-    let ((mut grads, actor), (critic_grads, value_loss)) = rayon::join(
+    block_rows: usize,
+) -> (GradientsParams, LossTerms) {
+    let device = old_std.device();
+    let ((mut grads, mut terms), (critic_grads, value_loss)) = rayon::join(
         || {
-            let actor = actor_loss(model, batch, space, c);
-            (GradientsParams::from_grads(actor.loss.backward(), model), actor)
+            let mut terms = LossTerms::default();
+            let grads = gradients_over_blocks(model, ids, block_rows, |block, share| {
+                let actor = actor_loss(model, ActorBatch::gather(rollout, block, old_std, &device), space, c);
+                terms.policy_loss += share * actor.policy_loss.into_scalar::<f32>() as f64;
+                terms.entropy += share * actor.entropy.into_scalar::<f32>() as f64;
+                terms.kl += share * actor.kl;
+                actor.loss
+            });
+            (grads, terms)
         },
         || {
-            let (loss, value_loss) = critic_loss(model, critic_batch, c);
-            (GradientsParams::from_grads(loss.backward(), model), value_loss)
+            let mut value_loss = 0.0;
+            let grads = gradients_over_blocks(model, ids, block_rows, |block, share| {
+                let (loss, block_value_loss) = critic_loss(model, CriticBatch::gather(rollout, block, &device), c);
+                value_loss += share * block_value_loss.into_scalar::<f32>() as f64;
+                loss
+            });
+            (grads, value_loss)
         },
     );
-    move_gradients(model, critic_grads, &mut grads);
-    (grads, actor, value_loss)
+    add_gradients(model, critic_grads, &mut grads);
+    terms.value_loss = value_loss;
+    (grads, terms)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::algo::row_blocks::BLOCK_ROWS;
     use crate::models::ActorCriticConfig;
     use burn::module::{ModuleVisitor, Param};
 
@@ -215,14 +267,66 @@ mod tests {
         visitor.bits
     }
 
-    fn values(n: usize, phase: f32, scale: f32) -> Vec<f32> {
-        (0..n).map(|i| scale * (i as f32 * 0.71 + phase).sin()).collect()
+    fn model(d_obs: usize, skills: usize, d_action: usize, heads: usize, device: &Device) -> ActorCritic {
+        ActorCriticConfig::new(d_obs, skills, d_action)
+            .with_actor_hidden(vec![16, 8])
+            .with_critic_hidden(vec![16, 8])
+            .with_value_heads(heads)
+            .init(device)
+    }
+
+    #[test]
+    fn a_minibatch_in_blocks_has_the_gradients_and_losses_of_the_whole_to_rounding() {
+        let device = Device::flex().autodiff();
+        device.seed(7);
+        let (steps, envs, d_obs, skills, d_action) = (3, 1500, 7, 4, 3);
+        let model = model(d_obs, skills, d_action, 1, &device);
+        let space = ActionSpace::Continuous(d_action);
+        let rollout = Rollout::made_up(steps, envs, (d_obs + skills, skills), space, 1);
+        let old_std = tensor1(rollout.std.clone(), &device).unsqueeze_dim::<2>(0);
+        // Every row, shuffled as the minibatches are: three blocks of 1500.
+        let ids: Vec<usize> = (0..steps * envs).map(|i| (i * 7919) % (steps * envs)).collect();
+        assert!(ids.len() > 2 * BLOCK_ROWS);
+        let c = PpoConfig::default();
+        let (blocks, terms) = minibatch_gradients(&model, &rollout, &ids, &old_std, space, &c, BLOCK_ROWS);
+        let (whole, whole_terms) = minibatch_gradients(&model, &rollout, &ids, &old_std, space, &c, usize::MAX);
+        let floats = |grads: &GradientsParams| -> Vec<f32> {
+            bits(&model, grads)
+                .into_iter()
+                .flatten()
+                .flatten()
+                .map(f32::from_bits)
+                .collect()
+        };
+        let (blocks, whole) = (floats(&blocks), floats(&whole));
+        assert_eq!(blocks.len(), whole.len());
+        let largest = whole.iter().fold(0.0f32, |m, g| m.max(g.abs()));
+        let worst = blocks.iter().zip(&whole).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+        assert!(largest > 1e-3, "the gradients are not all zero");
+        assert!(
+            worst <= 1e-5 * largest,
+            "worst difference {worst}, largest gradient {largest}"
+        );
+        assert!(
+            worst > 0.0,
+            "the blocks' sums are taken in another order than the whole's"
+        );
+        let close = |a: f64, b: f64, what: &str| {
+            assert!(
+                (a - b).abs() <= 1e-5 * b.abs().max(1e-3),
+                "{what}: {a} in blocks, {b} whole"
+            )
+        };
+        close(terms.policy_loss, whole_terms.policy_loss, "policy loss");
+        close(terms.entropy, whole_terms.entropy, "entropy");
+        close(terms.kl, whole_terms.kl, "KL");
+        close(terms.value_loss, whole_terms.value_loss, "value loss");
     }
 
     #[test]
     fn the_gradients_differentiated_apart_are_those_of_the_whole_loss_to_the_bit() {
         let device = Device::flex().autodiff();
-        let (rows, d_obs, skills, d_action) = (48, 7, 4, 3);
+        let (envs, d_obs, skills, d_action) = (48, 7, 4, 3);
         let spaces = [
             (1, ActionSpace::Continuous(d_action)),
             (2, ActionSpace::Continuous(d_action)),
@@ -230,30 +334,15 @@ mod tests {
         ];
         for (heads, space) in spaces {
             device.seed(5);
-            let model = ActorCriticConfig::new(d_obs, skills, d_action)
-                .with_actor_hidden(vec![16, 8])
-                .with_critic_hidden(vec![16, 8])
-                .with_value_heads(heads)
-                .init(&device);
-            let d_in = d_obs + skills;
-            let batch = Minibatch {
-                inputs: tensor2(values(rows * d_in, 0.3, 1.0), rows, d_in, &device),
-                actions: match space {
-                    ActionSpace::Continuous(_) => tensor2(values(rows * d_action, 1.1, 0.8), rows, d_action, &device),
-                    ActionSpace::Discrete(n) => tensor2((0..rows).map(|i| (i % n) as f32).collect(), rows, 1, &device),
-                },
-                old_mean: tensor2(values(rows * d_action, 2.0, 0.5), rows, d_action, &device),
-                old_std: tensor2(vec![0.9; d_action], 1, d_action, &device),
-                old_log_prob: tensor1(values(rows, 0.5, 1.5), &device),
-                old_value: tensor1(values(rows * heads, 0.9, 1.0), &device),
-                advantage: tensor1(values(rows, 1.7, 1.0), &device),
-                target: tensor1(values(rows * heads, 2.3, 2.0), &device),
-            };
+            let model = model(d_obs, skills, d_action, heads, &device);
+            let rollout = Rollout::made_up(1, envs, (d_obs + skills, skills), space, heads);
+            let old_std = tensor1(rollout.std.clone(), &device).unsqueeze_dim::<2>(0);
+            let ids: Vec<usize> = (0..envs).rev().collect();
             let c = PpoConfig::default();
-            let (apart, actor, value_loss) = minibatch_gradients(&model, batch.clone(), space, &c);
+            let (apart, terms) = minibatch_gradients(&model, &rollout, &ids, &old_std, space, &c, BLOCK_ROWS);
             let whole = {
-                let actor = actor_loss(&model, batch.clone(), space, &c);
-                let (critic, _) = critic_loss(&model, batch, &c);
+                let actor = actor_loss(&model, ActorBatch::gather(&rollout, &ids, &old_std, &device), space, &c);
+                let (critic, _) = critic_loss(&model, CriticBatch::gather(&rollout, &ids, &device), &c);
                 GradientsParams::from_grads((actor.loss + critic).backward(), &model)
             };
             let (apart, whole) = (bits(&model, &apart), bits(&model, &whole));
@@ -268,7 +357,7 @@ mod tests {
                 "the gradients are not all zero"
             );
             assert_eq!(apart, whole, "{heads} value heads, {space:?}");
-            assert!(scalar(actor.policy_loss).is_finite() && scalar(value_loss) > 0.0);
+            assert!(terms.policy_loss.is_finite() && terms.value_loss > 0.0);
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Rollout storage and generalized advantage estimation.
 
-use crate::envs::StepBuffers;
+use crate::envs::{ActionSpace, StepBuffers};
 
 /// One iteration's experience, T steps × N envs, flat and row-major (step-major: row t·N + i).
 #[derive(Debug, Clone, Default)]
@@ -144,6 +144,36 @@ impl Rollout {
         self.returns = vec![0.0; n * heads];
         self.head_rewards = if heads > 1 { vec![0.0; n * heads] } else { Vec::new() };
         self
+    }
+
+    /// A rollout of smooth made-up values, its actions classes in a discrete space, with a critic
+    /// of `heads` outputs: what PPO's update reads does not change its cost (the bench times it),
+    /// and gradients computed two ways can be compared on it (tests).
+    pub fn made_up(
+        steps: usize,
+        envs: usize,
+        (d_input, skill_width): (usize, usize),
+        space: ActionSpace,
+        heads: usize,
+    ) -> Self {
+        let (d_action, d_output) = match space {
+            ActionSpace::Continuous(n) => (n, n),
+            ActionSpace::Discrete(n) => (1, n),
+        };
+        let mut r = Self::new(steps, envs, (d_input, skill_width), (d_action, d_output), 1, 1).with_value_heads(heads);
+        let wave = |n: usize, phase: f32, scale: f32| (0..n).map(|i| scale * (i as f32 * 0.71 + phase).sin()).collect();
+        r.inputs = wave(r.inputs.len(), 0.3, 1.0);
+        r.actions = match space {
+            ActionSpace::Continuous(_) => wave(r.actions.len(), 1.1, 0.8),
+            ActionSpace::Discrete(n) => (0..r.actions.len()).map(|i| (i % n) as f32).collect(),
+        };
+        r.means = wave(r.means.len(), 2.0, 0.5);
+        r.log_probs = wave(r.log_probs.len(), 0.5, 1.5);
+        r.values = wave(r.values.len(), 0.9, 1.0);
+        r.advantages = wave(r.advantages.len(), 1.7, 1.0);
+        r.returns = wave(r.returns.len(), 2.3, 2.0);
+        r.std = vec![0.9; d_action];
+        r
     }
 
     /// Every env's skill during step `t`: its index k and its code (envs × `skill_width`).

@@ -1,6 +1,7 @@
 //! `modskill bench`: throughput measured on this machine, in one run, as ratios: physics and
 //! the training loop here, the networks in `networks`, the PyTorch reference in `torch`.
 
+pub mod blocks;
 pub mod ceiling;
 pub mod networks;
 pub mod products;

@@ -13,6 +13,9 @@ use crate::envs::RobotEnvError;
 use crate::models::Precision;
 use crate::robot_training::RobotTrainError;
 
+/// Updates timed each way in the blocks' table (each about 4 s at 4096 envs on a 2-core Zen 5).
+const BLOCK_ROUNDS: usize = 4;
+
 #[derive(Debug, thiserror::Error)]
 pub enum BenchError {
     #[error(transparent)]
@@ -98,5 +101,13 @@ pub fn report(s: &BenchSettings) -> Result<String, BenchError> {
         envs,
         &s.config.display().to_string(),
     ));
+    let largest_loop = s.loop_envs.iter().copied().max().unwrap_or(0);
+    if largest_loop * config.train.steps_per_env / config.ppo.minibatches > crate::algo::BLOCK_ROWS {
+        let mut flex_f32 = config.clone();
+        flex_f32.train.device = DeviceKind::Flex;
+        flex_f32.train.precision = Precision::F32;
+        let row = super::blocks::ppo_update_in_blocks(&flex_f32, largest_loop, BLOCK_ROUNDS)?;
+        md.push_str(&super::blocks::blocks_markdown(&row));
+    }
     Ok(md)
 }
