@@ -202,7 +202,7 @@ pub fn minibatch_gradients(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::algo::row_blocks::BLOCK_ROWS;
+    use crate::algo::row_blocks::{assert_same_to_rounding, BLOCK_ROWS};
     use crate::models::ActorCriticConfig;
     use burn::module::{ModuleVisitor, Param};
 
@@ -299,14 +299,7 @@ mod tests {
                 .collect()
         };
         let (blocks, whole) = (floats(&blocks), floats(&whole));
-        assert_eq!(blocks.len(), whole.len());
-        let largest = whole.iter().fold(0.0f32, |m, g| m.max(g.abs()));
-        let worst = blocks.iter().zip(&whole).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-        assert!(largest > 1e-3, "the gradients are not all zero");
-        assert!(
-            worst <= 1e-5 * largest,
-            "worst difference {worst}, largest gradient {largest}"
-        );
+        let worst = assert_same_to_rounding(&blocks, &whole);
         assert!(
             worst > 0.0,
             "the blocks' sums are taken in another order than the whole's"

@@ -53,6 +53,21 @@ pub fn gradients_over_blocks<M: Module>(
     total.expect("a minibatch has at least one row")
 }
 
+/// Asserts that gradients computed in blocks are the whole minibatch's to f32 rounding (relative to
+/// the largest, which must not be 0); returns the worst difference.
+#[cfg(test)]
+pub(crate) fn assert_same_to_rounding(blocks: &[f32], whole: &[f32]) -> f32 {
+    assert_eq!(blocks.len(), whole.len());
+    let largest = whole.iter().fold(0.0f32, |m, g| m.max(g.abs()));
+    let worst = blocks.iter().zip(whole).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+    assert!(largest > 1e-3, "the gradients are not all zero");
+    assert!(
+        worst <= 1e-5 * largest,
+        "worst difference {worst}, largest gradient {largest}"
+    );
+    worst
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,13 +149,7 @@ mod tests {
             by_hand.iter().map(|g| g.to_bits()).collect::<Vec<_>>(),
             "one block is the whole minibatch, to the bit"
         );
-        let largest = whole.iter().fold(0.0f32, |m, g| m.max(g.abs()));
-        let worst = blocks.iter().zip(&whole).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-        assert!(largest > 1e-3, "the gradients are not all zero");
-        assert!(
-            worst <= 1e-5 * largest,
-            "worst difference {worst}, largest gradient {largest}"
-        );
+        assert_same_to_rounding(&blocks, &whole);
         assert!(
             (in_blocks - whole_loss).abs() <= 1e-6 * whole_loss,
             "the blocks' losses weighted by their shares: {in_blocks}, the whole's {whole_loss}"
