@@ -84,3 +84,15 @@ fn the_blocks_bench_times_a_large_minibatch_whole_and_in_blocks() {
     let md = modskill::bench::blocks::blocks_markdown(&row);
     assert!(md.contains(&format!("{:.0} |", 1e3 * row.whole_s)), "{md}");
 }
+
+#[test]
+fn the_blocks_bench_takes_a_critic_of_several_heads() {
+    let mut config = Config::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/smoke.toml")).unwrap();
+    config.skills.balance = true;
+    config.skills.clip_total_at_zero = false;
+    config.ppo.minibatches = 1;
+    config.ppo.epochs = 1;
+    let envs = (2 * modskill::algo::BLOCK_ROWS).div_ceil(config.train.steps_per_env) + 1;
+    let row = modskill::bench::blocks::ppo_update_in_blocks(&config, envs, 1).unwrap();
+    assert!(row.whole_s > 0.0 && row.in_blocks_s > 0.0, "{row:?}");
+}

@@ -37,7 +37,6 @@ pub fn value_loss(value: Tensor<1>, old_value: Tensor<1>, target: Tensor<1>, cli
 }
 
 /// The rollout's rows `ids`, as the actor's loss reads them.
-#[derive(Clone)]
 pub struct ActorBatch {
     pub inputs: Tensor<2>,
     pub actions: Tensor<2>,
@@ -50,7 +49,6 @@ pub struct ActorBatch {
 }
 
 /// The rollout's rows `ids`, as the critic's loss reads them.
-#[derive(Clone)]
 pub struct CriticBatch {
     pub inputs: Tensor<2>,
     /// V when acting, [rows × heads].

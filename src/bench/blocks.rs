@@ -37,7 +37,14 @@ pub fn ppo_update_in_blocks(base: &Config, envs: usize, rounds: usize) -> Result
     let space = trainer.env().action_space();
     let input = trainer.policy_input();
     let steps = config.train.steps_per_env;
-    let rollout = Rollout::made_up(steps, envs, (input.width(), input.width() - input.obs_dims()), space, 1);
+    let heads = crate::algo::value_heads(&config, trainer.env().motion_layout())?;
+    let rollout = Rollout::made_up(
+        steps,
+        envs,
+        (input.width(), input.width() - input.obs_dims()),
+        space,
+        heads,
+    );
     let mut ppo = Ppo::new(&config.ppo, space);
     let block_rows = ppo.block_rows;
     let minibatches = ppo.draw_minibatches(rollout.len(), &mut ChaCha8Rng::seed_from_u64(config.seed));
