@@ -5,7 +5,7 @@ mod common;
 
 use common::quiet_robot;
 use modskill::envs::{
-    built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotVecEnv, VecEnv, REWARD_TERMS,
+    built_in_mjcf, EnvConfig, MotorConfig, MotorKind, ResetConfig, RobotEnvSnapshot, RobotVecEnv, VecEnv, REWARD_TERMS,
 };
 use modskill::scratch::ScratchDir;
 
@@ -469,4 +469,36 @@ fn motor_and_contact_overrides_reach_mujoco() {
     // The damped, elliptic A1 still stands.
     let mut env = RobotVecEnv::new(&config, 1).unwrap();
     assert_stands_for_5s(&mut env);
+}
+
+/// The vec env's snapshot (its envs encoded side by side) is the bincode encoding of the envs'
+/// snapshots as one `Vec`, the format checkpoints have always had, and a vec env of another seed
+/// restored from it steps as the original does.
+#[test]
+fn the_snapshot_is_the_envs_snapshots_as_one_vec_and_restores_them() {
+    let config = EnvConfig {
+        num_envs: 5,
+        num_threads: 2,
+        ..EnvConfig::for_robot("a1").unwrap()
+    };
+    let mut env = RobotVecEnv::new(&config, 3).unwrap();
+    let actions: Vec<f32> = (0..env.num_envs() * env.action_size())
+        .map(|i| (i as f32 * 0.7).sin())
+        .collect();
+    for _ in 0..30 {
+        env.step(&actions).unwrap();
+    }
+    let one_by_one: Vec<RobotEnvSnapshot> = (0..env.num_envs()).map(|i| env.env(i).snapshot()).collect();
+    let bytes = env.snapshot();
+    assert!(
+        bytes == bincode::serialize(&one_by_one).unwrap(),
+        "the snapshot's bytes"
+    );
+
+    let mut other = RobotVecEnv::new(&config, 99).unwrap();
+    other.restore(&bytes).unwrap();
+    for _ in 0..10 {
+        let theirs = other.step(&actions).unwrap().obs_policy.clone();
+        assert_eq!(env.step(&actions).unwrap().obs_policy, theirs);
+    }
 }

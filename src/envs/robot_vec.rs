@@ -249,9 +249,21 @@ impl VecEnv for RobotVecEnv {
         self.envs.iter().map(RobotEnv::divergences).sum()
     }
 
+    /// The bincode encoding of every env's `RobotEnvSnapshot` as one `Vec`, the envs encoded in
+    /// parallel: bincode writes a `Vec` as its length (u64, little-endian) and then each element's
+    /// own encoding, so the parts put together are the same bytes. The checkpoint's state is taken
+    /// on the training thread, between iterations, and at 4096 envs this was most of it.
     fn snapshot(&self) -> Vec<u8> {
-        let snapshots: Vec<RobotEnvSnapshot> = self.envs.iter().map(RobotEnv::snapshot).collect();
-        bincode::serialize(&snapshots).expect("env snapshots serialize")
+        let parts: Vec<Vec<u8>> = self.pool.install(|| {
+            self.envs
+                .par_iter()
+                .map(|env| bincode::serialize(&env.snapshot()).expect("env snapshots serialize"))
+                .collect()
+        });
+        let mut bytes = Vec::with_capacity(8 + parts.iter().map(Vec::len).sum::<usize>());
+        bytes.extend_from_slice(&(parts.len() as u64).to_le_bytes());
+        parts.iter().for_each(|part| bytes.extend_from_slice(part));
+        bytes
     }
 
     fn restore(&mut self, snapshot: &[u8]) -> Result<&StepBuffers, EnvError> {
