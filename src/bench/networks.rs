@@ -11,8 +11,10 @@ use std::time::Instant;
 use crate::algo::{adam, DeviceError, DeviceKind};
 use crate::envs::Robot;
 use crate::models::{
-    Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, MlpConfig, Precision,
+    Activation, ActorCriticConfig, DiscriminatorSet, DiscriminatorSetConfig, DiscriminatorSpec, Mlp, MlpConfig,
+    Precision,
 };
+use burn::optim::ModuleOptimizer;
 
 /// Median of `repeats` timings of `f` after `warmup` calls, in milliseconds.
 pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
@@ -50,22 +52,93 @@ pub fn fastest_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
 const REFERENCE_IN: usize = 45;
 const REFERENCE_OUT: usize = 12;
 
+/// The reference MLP 45 → 256 → 256 → 128 → 12 with Adam, on a batch of inputs and MSE targets.
+struct ReferenceStep {
+    mlp: Mlp,
+    optim: ModuleOptimizer,
+    x: Tensor<2>,
+    y: Tensor<2>,
+}
+
+impl ReferenceStep {
+    fn new(plain: &Device, activation: Activation, batch: usize, precision: Precision) -> Self {
+        let device = plain.clone().autodiff();
+        device.seed(0);
+        let mlp = MlpConfig::new(REFERENCE_IN, REFERENCE_OUT)
+            .with_activation(activation)
+            .with_precision(precision)
+            .init(&device);
+        let x = Tensor::<2>::random([batch, REFERENCE_IN], Distribution::Uniform(-1.0, 1.0), &device);
+        let y = Tensor::<2>::random([batch, REFERENCE_OUT], Distribution::Uniform(-1.0, 1.0), &device);
+        Self {
+            mlp,
+            optim: adam(1e-8),
+            x,
+            y,
+        }
+    }
+
+    /// One training step (MSE, Adam).
+    fn step(&mut self) {
+        let loss = (self.mlp.forward(self.x.clone()) - self.y.clone()).square().mean();
+        let grads = GradientsParams::from_grads(loss.backward(), &self.mlp);
+        self.mlp = self.optim.step(1e-3, self.mlp.clone(), grads);
+        let _ = loss.into_scalar::<f32>();
+    }
+}
+
 /// One training step of the reference MLP 45 → 256 → 256 → 128 → 12 (MSE, Adam) at `batch`.
 pub fn mlp_train_step_ms(plain: &Device, activation: Activation, batch: usize, precision: Precision) -> f64 {
-    let device = plain.clone().autodiff();
-    device.seed(0);
-    let mut mlp = MlpConfig::new(REFERENCE_IN, REFERENCE_OUT)
-        .with_activation(activation)
-        .with_precision(precision)
-        .init(&device);
-    let mut optim = adam(1e-8);
-    let x = Tensor::<2>::random([batch, REFERENCE_IN], Distribution::Uniform(-1.0, 1.0), &device);
-    let y = Tensor::<2>::random([batch, REFERENCE_OUT], Distribution::Uniform(-1.0, 1.0), &device);
-    median_ms(5, 25, || {
-        let loss = (mlp.forward(x.clone()) - y.clone()).square().mean();
-        let grads = GradientsParams::from_grads(loss.backward(), &mlp);
-        mlp = optim.step(1e-3, mlp.clone(), grads);
-        let _ = loss.into_scalar::<f32>();
+    let mut reference = ReferenceStep::new(plain, activation, batch, precision);
+    median_ms(5, 25, || reference.step())
+}
+
+/// Steps of the reference MLP recorded for `StepApart`.
+pub const STEPS_APART: usize = 10;
+
+/// The reference MLP's training step (ELU, f32) taken apart into its matrix products and the rest:
+/// how long its products' calls took in the step, and the same products each alone. The rest
+/// (burn's autodiff graph, the activations, the loss, Adam) is what a training step written
+/// without burn's autodiff could at most save, were its products as fast.
+#[derive(Debug, Clone, Copy)]
+pub struct StepApart {
+    pub batch: usize,
+    /// Per step, ms: the recorded steps' mean.
+    pub step_ms: f64,
+    /// Per step, ms: the products' calls summed (one after another: the step runs one op at a
+    /// time), and the same products alone at each shape's rate alone.
+    pub products_in_step_ms: f64,
+    pub products_alone_ms: f64,
+    pub gflop: f64,
+}
+
+/// `StepApart` of the reference MLP at `batch` rows, where modskill's f32 product op runs (flex):
+/// `None` on another backend, whose products go unrecorded.
+pub fn mlp_step_apart(plain: &Device, batch: usize) -> Option<StepApart> {
+    let mut reference = ReferenceStep::new(plain, Activation::Elu, batch, Precision::F32);
+    for _ in 0..5 {
+        reference.step();
+    }
+    let (times, recorded) = crate::models::f32_gemm::record_products(|| {
+        (0..STEPS_APART)
+            .map(|_| {
+                let start = Instant::now();
+                reference.step();
+                start.elapsed().as_secs_f64() * 1e3
+            })
+            .collect::<Vec<f64>>()
+    });
+    if recorded.is_empty() {
+        return None;
+    }
+    let shapes = super::products::Products::of(&recorded).shapes;
+    let per_step = |total: f64| total / STEPS_APART as f64;
+    Some(StepApart {
+        batch,
+        step_ms: per_step(times.iter().sum::<f64>()),
+        products_in_step_ms: per_step(1e3 * shapes.iter().map(|r| r.loop_s).sum::<f64>()),
+        products_alone_ms: per_step(1e3 * shapes.iter().map(|r| r.alone_s()).sum::<f64>()),
+        gflop: per_step(shapes.iter().map(|r| r.gflop()).sum::<f64>()),
     })
 }
 
@@ -117,6 +190,8 @@ pub struct NetworkRow {
     pub mlp_step_relu_ms: f64,
     /// ms of one ELU forward + backward over 4096 × 256: burn's composition, modskill's, ReLU's.
     pub activation_ms: [f64; 3],
+    /// The ELU step taken apart (f32 on flex only).
+    pub mlp_step_apart: Option<StepApart>,
     /// Policy inference (actor mean + critic value) samples/s at B = envs.
     pub inference: f64,
     /// One PPO minibatch step (forward, backward, Adam) samples/s.
@@ -208,8 +283,41 @@ pub fn networks(
         mlp_step_elu_ms: mlp_train_step_ms(&plain, Activation::Elu, 4096, precision),
         mlp_step_relu_ms: mlp_train_step_ms(&plain, Activation::Relu, 4096, precision),
         activation_ms: activation_ms(&plain),
+        mlp_step_apart: (precision == Precision::F32)
+            .then(|| mlp_step_apart(&plain, 4096))
+            .flatten(),
         inference: envs as f64 / (inference_ms * 1e-3),
         ppo_update: minibatch as f64 / (ppo_ms * 1e-3),
         discriminator_update: minibatch as f64 / (disc_ms * 1e-3),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The recorded products are exactly the step's: the forward's and ∂W's of every layer, ∂x of
+    /// all but the first (the input is no parameter), 2 FLOPs a multiply-add; and they take no
+    /// more time than the steps did.
+    #[test]
+    fn the_step_apart_records_the_steps_products_and_nothing_else() {
+        let batch = 300;
+        let apart = mlp_step_apart(&Device::flex(), batch).expect("flex records its products");
+        let widths = [REFERENCE_IN, 256, 256, 128, REFERENCE_OUT];
+        let weights: usize = widths.windows(2).map(|w| w[0] * w[1]).sum();
+        let multiply_adds = batch * (3 * weights - widths[0] * widths[1]);
+        let expected_gflop = 2.0 * multiply_adds as f64 / 1e9;
+        assert!(
+            (apart.gflop - expected_gflop).abs() < 1e-9,
+            "{} GFLOP recorded per step, {expected_gflop} expected",
+            apart.gflop
+        );
+        assert!(apart.products_in_step_ms > 0.0 && apart.products_alone_ms > 0.0);
+        assert!(
+            apart.products_in_step_ms < 2.0 * apart.step_ms,
+            "products {} ms of a {} ms step",
+            apart.products_in_step_ms,
+            apart.step_ms
+        );
+    }
 }

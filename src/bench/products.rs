@@ -25,11 +25,11 @@ pub struct ShapeRow {
 }
 
 impl ShapeRow {
-    fn gflop(&self) -> f64 {
+    pub(super) fn gflop(&self) -> f64 {
         self.calls as f64 * self.shape.flops() / 1e9
     }
 
-    fn alone_s(&self) -> f64 {
+    pub(super) fn alone_s(&self) -> f64 {
         self.gflop() / self.alone_gflops
     }
 
