@@ -43,6 +43,12 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
         (ceiling_s - (physics + networks)).abs() <= 1e-9 * ceiling_s,
         "ceiling {ceiling_s} s, physics {physics} s + networks {networks} s"
     );
+    // The same bound at the median of those products' rates: never above the fastest's.
+    let typical = row.typical_ceiling;
+    assert!(typical.matmul_gflops > 0.0 && typical.matmul_gflops <= row.ceiling.matmul_gflops);
+    assert!(
+        typical.steps_per_s <= row.ceiling.steps_per_s && typical.steps_per_s > samples / (physics + 1e3 * networks)
+    );
     // One more iteration's products by shape: all of the networks' multiply-adds but the first
     // layers' input gradients, which are never formed (the FLOP count includes them).
     let products = row.products.as_ref().expect("f32 on flex records its products");

@@ -259,6 +259,9 @@ pub struct LoopRow {
     pub saving: saving::Saving,
     /// The bound on `total` at the moment of the measured iteration (`IterationCeiling`).
     pub ceiling: IterationCeiling,
+    /// The same at the median rate of those products: what a shared machine's typical moment
+    /// allows, where the ceiling takes its best.
+    pub typical_ceiling: IterationCeiling,
     /// Env steps per iteration.
     pub samples: usize,
     /// The products of one more iteration by shape, where they run on modskill's f32 op (flex).
@@ -294,19 +297,20 @@ pub fn training_loop(
     let mut checkpoints = saving::CheckpointsBeside::new()?;
     let mut measured = (0..LOOP_ITERATIONS)
         .map(|_| {
-            let before = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
+            let mut rates = networks::matmul_rates(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
             checkpoints.write(&trainer)?;
             let (stats, stolen) = stolen::stolen_during(|| trainer.train_iteration());
             let stats = stats?;
             checkpoints.finish()?;
-            let after = networks::matmul_gflops(&device, precision, MATMUL_SAMPLES_PER_ITERATION);
-            let rate = before.max(after);
-            let ceiling = IterationCeiling::of(&stats.phases, samples, flops_per_env_step, rate);
-            Ok((ceiling, stats, stolen))
+            rates.extend(networks::matmul_rates(&device, precision, MATMUL_SAMPLES_PER_ITERATION));
+            rates.sort_by(f64::total_cmp);
+            let at = |rate| IterationCeiling::of(&stats.phases, samples, flops_per_env_step, rate);
+            let ceilings = [at(rates[rates.len() - 1]), at(rates[rates.len() / 2])];
+            Ok((ceilings, stats, stolen))
         })
         .collect::<Result<Vec<_>, crate::robot_training::RobotTrainError>>()?;
     measured.sort_by(|(_, a, _), (_, b, _)| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
-    let (ceiling, s, stolen) = &measured[LOOP_ITERATIONS / 2];
+    let ([ceiling, typical_ceiling], s, stolen) = &measured[LOOP_ITERATIONS / 2];
     let saving = saving::time_saving(&trainer)?;
     let products = match (backend, precision) {
         (crate::algo::DeviceKind::Flex, Precision::F32) => {
@@ -327,6 +331,7 @@ pub fn training_loop(
         phases: s.phases,
         saving,
         ceiling: *ceiling,
+        typical_ceiling: *typical_ceiling,
         samples: samples as usize,
         products,
         stolen: *stolen,
@@ -413,9 +418,9 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling | CPU stolen by the hypervisor during the iteration |"
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling | the same at the median rate of those products (GFLOP/s, ceiling, total / it) | CPU stolen by the hypervisor during the iteration |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let physics_at = |n: usize| {
         physics
             .iter()
@@ -439,7 +444,7 @@ pub fn networks_markdown(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} | {:.0} | {:.0} | {:.1}% | {stolen} |",
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} | {:.0} | {:.0} | {:.1}% | {:.0}, {:.0}, {:.1}% | {stolen} |",
             networks::variant_label(l.backend, l.precision),
             l.num_envs,
             l.rollout,
@@ -449,11 +454,14 @@ pub fn networks_markdown(
             l.ceiling.matmul_gflops,
             l.ceiling.steps_per_s,
             100.0 * l.total / l.ceiling.steps_per_s,
+            l.typical_ceiling.matmul_gflops,
+            l.typical_ceiling.steps_per_s,
+            100.0 * l.total / l.typical_ceiling.steps_per_s,
         );
     }
     let _ = writeln!(
         md,
-        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together. A row with CPU stolen by the hypervisor (Linux's steal time) measured a machine shared with others: neither its loop nor its ceiling is this machine's.",
+        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together. The fastest of those products is the machine at its best; the next column takes their median instead, the machine at a typical moment of the iteration's minute, as the loop itself is timed (on a quiet machine the two are close). A row with CPU stolen by the hypervisor (Linux's steal time) measured a machine shared with others: neither its loop nor its ceiling is this machine's.",
         networks::MATMUL_SAMPLES
     );
     md.push_str(&phases_markdown(loops));

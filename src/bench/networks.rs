@@ -34,7 +34,12 @@ pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
 
 /// The fastest of `repeats` timings of `f` after `warmup` calls, in milliseconds: what the
 /// machine can do when nothing else takes its cores (a rate to bound others by).
-pub fn fastest_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
+pub fn fastest_ms(warmup: usize, repeats: usize, f: impl FnMut()) -> f64 {
+    timings_ms(warmup, repeats, f).into_iter().fold(f64::INFINITY, f64::min)
+}
+
+/// The milliseconds of each of `repeats` calls of `f` after `warmup` calls.
+pub fn timings_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> Vec<f64> {
     for _ in 0..warmup {
         f();
     }
@@ -44,7 +49,7 @@ pub fn fastest_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
             f();
             start.elapsed().as_secs_f64() * 1e3
         })
-        .fold(f64::INFINITY, f64::min)
+        .collect()
 }
 
 /// The reference MLP's input and output widths (../shared/reference/torch_mlp_step.py: the A1's
@@ -168,13 +173,22 @@ pub const MATMUL_SAMPLES: usize = 100;
 /// GFLOP/s of a [4096, 256] × [256, 256] product, the MLP's largest: the fastest of `samples`,
 /// so that a neighbour's load on a shared machine does not lower the bound.
 pub fn matmul_gflops(device: &Device, precision: Precision, samples: usize) -> f64 {
+    matmul_rates(device, precision, samples).into_iter().fold(0.0, f64::max)
+}
+
+/// GFLOP/s of each of `samples` [4096, 256] × [256, 256] products, after as many warm-ups as a
+/// tenth of them.
+pub fn matmul_rates(device: &Device, precision: Precision, samples: usize) -> Vec<f64> {
     device.seed(0);
     let a = Tensor::<2>::random([4096, 256], Distribution::Normal(0.0, 1.0), device);
     let b = Tensor::<2>::random([256, 256], Distribution::Normal(0.0, 1.0), device);
-    let ms = fastest_ms(samples.div_ceil(10), samples, || {
+    let times = timings_ms(samples.div_ceil(10), samples, || {
         std::hint::black_box(precision.product(a.clone(), b.clone()).into_data());
     });
-    2.0 * 4096.0 * 256.0 * 256.0 / (ms * 1e-3) / 1e9
+    times
+        .into_iter()
+        .map(|ms| 2.0 * 4096.0 * 256.0 * 256.0 / (ms * 1e-3) / 1e9)
+        .collect()
 }
 
 /// The network measurements of one backend.
