@@ -17,18 +17,9 @@ use crate::models::{
 use burn::optim::ModuleOptimizer;
 
 /// Median of `repeats` timings of `f` after `warmup` calls, in milliseconds.
-pub fn median_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> f64 {
-    for _ in 0..warmup {
-        f();
-    }
-    let mut times: Vec<f64> = (0..repeats)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    times.sort_by(|a, b| a.total_cmp(b));
+pub fn median_ms(warmup: usize, repeats: usize, f: impl FnMut()) -> f64 {
+    let mut times = timings_ms(warmup, repeats, f);
+    times.sort_by(f64::total_cmp);
     times[times.len() / 2]
 }
 
