@@ -124,6 +124,12 @@ pub fn mlp_step_apart(plain: &Device, batch: usize) -> Option<StepApart> {
             })
             .collect::<Vec<f64>>()
     });
+    // The step's products, each with the batch as M (x W, ∂Y Wᵀ) or K (Xᵀ ∂Y): a recording takes
+    // every product in the process, and tests run others beside it.
+    let recorded: Vec<_> = recorded
+        .into_iter()
+        .filter(|(s, _)| s.m == batch || s.k == batch)
+        .collect();
     if recorded.is_empty() {
         return None;
     }
@@ -306,7 +312,8 @@ mod tests {
     /// more time than the steps did.
     #[test]
     fn the_step_apart_records_the_steps_products_and_nothing_else() {
-        let batch = 300;
+        // A batch no other test's products have as a dimension.
+        let batch = 333;
         let apart = mlp_step_apart(&Device::flex(), batch).expect("flex records its products");
         let widths = [REFERENCE_IN, 256, 256, 128, REFERENCE_OUT];
         let weights: usize = widths.windows(2).map(|w| w[0] * w[1]).sum();
