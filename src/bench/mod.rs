@@ -345,10 +345,11 @@ fn step_apart_markdown(networks: &[networks::NetworkRow]) -> String {
     for (n, s) in networks.iter().filter_map(|n| Some((n, n.mlp_step_apart?))) {
         let _ = writeln!(
             md,
-            "\n## The MLP train step taken apart ({}, ELU, B = {}: {} steps recorded, per step; their products then timed alone, the fastest of 3 rounds)\n",
+            "\n## The MLP train step taken apart ({}, ELU, B = {}: {} steps recorded, per step; their products then timed alone, the fastest of {} rounds)\n",
             n.label(),
             s.batch,
-            networks::STEPS_APART
+            networks::STEPS_APART,
+            products::ALONE_ROUNDS
         );
         let _ = writeln!(
             md,

@@ -201,7 +201,7 @@ pub struct NetworkRow {
     pub mlp_step_relu_ms: f64,
     /// ms of one ELU forward + backward over 4096 × 256: burn's composition, modskill's, ReLU's.
     pub activation_ms: [f64; 3],
-    /// The ELU step taken apart (f32 on flex only).
+    /// The ELU step taken apart (f32 on flex only: other backends' products go unrecorded).
     pub mlp_step_apart: Option<StepApart>,
     /// Policy inference (actor mean + critic value) samples/s at B = envs.
     pub inference: f64,
@@ -294,7 +294,7 @@ pub fn networks(
         mlp_step_elu_ms: mlp_train_step_ms(&plain, Activation::Elu, 4096, precision),
         mlp_step_relu_ms: mlp_train_step_ms(&plain, Activation::Relu, 4096, precision),
         activation_ms: activation_ms(&plain),
-        mlp_step_apart: (precision == Precision::F32)
+        mlp_step_apart: (kind == DeviceKind::Flex && precision == Precision::F32)
             .then(|| mlp_step_apart(&plain, 4096))
             .flatten(),
         inference: envs as f64 / (inference_ms * 1e-3),

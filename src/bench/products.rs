@@ -109,7 +109,7 @@ impl Products {
 
 /// Rounds over all the shapes when they are timed alone: a slow moment of a shared machine
 /// lowers one round of every shape rather than every sample of one.
-const ALONE_ROUNDS: usize = 3;
+pub(super) const ALONE_ROUNDS: usize = 3;
 
 /// GFLOP/s of each shape's product alone, as `f32_gemm` computes it and whole on gemm's threads:
 /// over `ALONE_ROUNDS` rounds, the fastest of enough runs to take ~10 ms a round, 3 at least (the
