@@ -338,44 +338,6 @@ pub fn training_loop(
     })
 }
 
-/// The MLP train step of the networks table taken apart into its products and the rest, per row
-/// that recorded its products (f32 on flex).
-fn step_apart_markdown(networks: &[networks::NetworkRow]) -> String {
-    let mut md = String::new();
-    for (n, s) in networks.iter().filter_map(|n| Some((n, n.mlp_step_apart?))) {
-        let _ = writeln!(
-            md,
-            "\n## The MLP train step taken apart ({}, ELU, B = {}: {} steps recorded, per step; their products then timed alone, the fastest of {} rounds)\n",
-            n.label(),
-            s.batch,
-            networks::STEPS_APART,
-            products::ALONE_ROUNDS
-        );
-        let _ = writeln!(
-            md,
-            "| step (ms, the mean) | its products' calls in the step (ms, summed) | the same products alone (ms) | the step outside its products (ms) | outside its products / step | GFLOP/s of the products in the step / alone |"
-        );
-        let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|");
-        let outside = s.step_ms - s.products_in_step_ms;
-        let _ = writeln!(
-            md,
-            "| {:.2} | {:.2} | {:.2} | {:.2} | {:.1}% | {:.0} / {:.0} |",
-            s.step_ms,
-            s.products_in_step_ms,
-            s.products_alone_ms,
-            outside,
-            100.0 * outside / s.step_ms,
-            s.gflop / (s.products_in_step_ms * 1e-3),
-            s.gflop / (s.products_alone_ms * 1e-3)
-        );
-        let _ = writeln!(
-            md,
-            "\nThe step runs one op at a time, so its products' calls add up to the time the step spent in products. Outside them are burn's autodiff graph, the activations, the loss and Adam: what a step written without burn's autodiff could at most save, were its products as fast as in the step."
-        );
-    }
-    md
-}
-
 /// The networks and training-loop tables in markdown.
 pub fn networks_markdown(
     networks: &[networks::NetworkRow],
@@ -412,7 +374,7 @@ pub fn networks_markdown(
             n.discriminator_update
         );
     }
-    md.push_str(&step_apart_markdown(networks));
+    md.push_str(&networks::step_apart_markdown(networks));
     let _ = writeln!(
         md,
         "\n## The whole training loop ({config_label}; env-steps/s, the median of {LOOP_ITERATIONS} iterations after one warm-up)\n"
