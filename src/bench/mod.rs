@@ -7,6 +7,7 @@ pub mod networks;
 pub mod products;
 pub mod report;
 pub mod saving;
+pub mod step_apart;
 pub mod stolen;
 pub mod torch;
 
@@ -341,6 +342,7 @@ pub fn training_loop(
 /// The networks and training-loop tables in markdown.
 pub fn networks_markdown(
     networks: &[networks::NetworkRow],
+    step_apart: Option<&step_apart::StepApart>,
     loops: &[LoopRow],
     physics: &[PhysicsRow],
     minibatch: usize,
@@ -374,7 +376,9 @@ pub fn networks_markdown(
             n.discriminator_update
         );
     }
-    md.push_str(&networks::step_apart_markdown(networks));
+    if let Some(s) = step_apart {
+        md.push_str(&step_apart::step_apart_markdown(s));
+    }
     let _ = writeln!(
         md,
         "\n## The whole training loop ({config_label}; env-steps/s, the median of {LOOP_ITERATIONS} iterations after one warm-up)\n"

@@ -6,7 +6,6 @@ use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
-use std::fmt::Write as _;
 use std::time::Instant;
 
 use crate::algo::{adam, DeviceError, DeviceKind};
@@ -46,11 +45,11 @@ pub fn timings_ms(warmup: usize, repeats: usize, mut f: impl FnMut()) -> Vec<f64
 
 /// The reference MLP's input and output widths (../shared/reference/torch_mlp_step.py: the A1's
 /// o^p and actions).
-const REFERENCE_IN: usize = 45;
-const REFERENCE_OUT: usize = 12;
+pub(super) const REFERENCE_IN: usize = 45;
+pub(super) const REFERENCE_OUT: usize = 12;
 
 /// The reference MLP 45 → 256 → 256 → 128 → 12 with Adam, on a batch of inputs and MSE targets.
-struct ReferenceStep {
+pub(super) struct ReferenceStep {
     mlp: Mlp,
     optim: ModuleOptimizer,
     x: Tensor<2>,
@@ -58,7 +57,7 @@ struct ReferenceStep {
 }
 
 impl ReferenceStep {
-    fn new(plain: &Device, activation: Activation, batch: usize, precision: Precision) -> Self {
+    pub(super) fn new(plain: &Device, activation: Activation, batch: usize, precision: Precision) -> Self {
         let device = plain.clone().autodiff();
         device.seed(0);
         let mlp = MlpConfig::new(REFERENCE_IN, REFERENCE_OUT)
@@ -76,7 +75,7 @@ impl ReferenceStep {
     }
 
     /// One training step (MSE, Adam).
-    fn step(&mut self) {
+    pub(super) fn step(&mut self) {
         let loss = (self.mlp.forward(self.x.clone()) - self.y.clone()).square().mean();
         let grads = GradientsParams::from_grads(loss.backward(), &self.mlp);
         self.mlp = self.optim.step(1e-3, self.mlp.clone(), grads);
@@ -88,61 +87,6 @@ impl ReferenceStep {
 pub fn mlp_train_step_ms(plain: &Device, activation: Activation, batch: usize, precision: Precision) -> f64 {
     let mut reference = ReferenceStep::new(plain, activation, batch, precision);
     median_ms(5, 25, || reference.step())
-}
-
-/// Steps of the reference MLP recorded for `StepApart`.
-pub const STEPS_APART: usize = 10;
-
-/// The reference MLP's training step (ELU, f32) taken apart into its matrix products and the rest:
-/// how long its products' calls took in the step, and the same products each alone. The rest
-/// (burn's autodiff graph, the activations, the loss, Adam) is what a training step written
-/// without burn's autodiff could at most save, were its products as fast.
-#[derive(Debug, Clone, Copy)]
-pub struct StepApart {
-    pub batch: usize,
-    /// Per step, ms: the recorded steps' mean.
-    pub step_ms: f64,
-    /// Per step, ms: the products' calls summed (one after another: the step runs one op at a
-    /// time), and the same products alone at each shape's rate alone.
-    pub products_in_step_ms: f64,
-    pub products_alone_ms: f64,
-    pub gflop: f64,
-}
-
-/// `StepApart` of the reference MLP at `batch` rows, where modskill's f32 product op runs (flex):
-/// `None` on another backend, whose products go unrecorded.
-pub fn mlp_step_apart(plain: &Device, batch: usize) -> Option<StepApart> {
-    let mut reference = ReferenceStep::new(plain, Activation::Elu, batch, Precision::F32);
-    for _ in 0..5 {
-        reference.step();
-    }
-    let (times, recorded) = crate::models::f32_gemm::record_products(|| {
-        (0..STEPS_APART)
-            .map(|_| {
-                let start = Instant::now();
-                reference.step();
-                start.elapsed().as_secs_f64() * 1e3
-            })
-            .collect::<Vec<f64>>()
-    });
-    // The step's products, each with the batch as M (x W, ∂Y Wᵀ) or K (Xᵀ ∂Y): a recording takes
-    // every product in the process, and tests run others beside it.
-    let recorded: Vec<_> = recorded
-        .into_iter()
-        .filter(|(s, _)| s.m == batch || s.k == batch)
-        .collect();
-    if recorded.is_empty() {
-        return None;
-    }
-    let shapes = super::products::Products::of(&recorded).shapes;
-    let per_step = |total: f64| total / STEPS_APART as f64;
-    Some(StepApart {
-        batch,
-        step_ms: per_step(times.iter().sum::<f64>()),
-        products_in_step_ms: per_step(1e3 * shapes.iter().map(|r| r.loop_s).sum::<f64>()),
-        products_alone_ms: per_step(1e3 * shapes.iter().map(|r| r.alone_s()).sum::<f64>()),
-        gflop: per_step(shapes.iter().map(|r| r.gflop()).sum::<f64>()),
-    })
 }
 
 /// Forward + backward of σ(z + b) over 4096 × 256 values, in ms: burn's ELU composition,
@@ -202,8 +146,6 @@ pub struct NetworkRow {
     pub mlp_step_relu_ms: f64,
     /// ms of one ELU forward + backward over 4096 × 256: burn's composition, modskill's, ReLU's.
     pub activation_ms: [f64; 3],
-    /// The ELU step taken apart (f32 on flex only: other backends' products go unrecorded).
-    pub mlp_step_apart: Option<StepApart>,
     /// Policy inference (actor mean + critic value) samples/s at B = envs.
     pub inference: f64,
     /// One PPO minibatch step (forward, backward, Adam) samples/s.
@@ -295,80 +237,8 @@ pub fn networks(
         mlp_step_elu_ms: mlp_train_step_ms(&plain, Activation::Elu, 4096, precision),
         mlp_step_relu_ms: mlp_train_step_ms(&plain, Activation::Relu, 4096, precision),
         activation_ms: activation_ms(&plain),
-        mlp_step_apart: (kind == DeviceKind::Flex && precision == Precision::F32)
-            .then(|| mlp_step_apart(&plain, 4096))
-            .flatten(),
         inference: envs as f64 / (inference_ms * 1e-3),
         ppo_update: minibatch as f64 / (ppo_ms * 1e-3),
         discriminator_update: minibatch as f64 / (disc_ms * 1e-3),
     })
-}
-
-/// The MLP train step of the networks table taken apart into its products and the rest, per row
-/// that recorded its products (f32 on flex).
-pub fn step_apart_markdown(networks: &[NetworkRow]) -> String {
-    let mut md = String::new();
-    for (n, s) in networks.iter().filter_map(|n| Some((n, n.mlp_step_apart?))) {
-        let _ = writeln!(
-            md,
-            "\n## The MLP train step taken apart ({}, ELU, B = {}: {} steps recorded, per step; their products then timed alone, the fastest of {} rounds)\n",
-            n.label(),
-            s.batch,
-            STEPS_APART,
-            super::products::ALONE_ROUNDS
-        );
-        let _ = writeln!(
-            md,
-            "| step (ms, the mean) | its products' calls in the step (ms, summed) | the same products alone (ms) | the step outside its products (ms) | outside its products / step | GFLOP/s of the products in the step / alone |"
-        );
-        let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|");
-        let outside = s.step_ms - s.products_in_step_ms;
-        let _ = writeln!(
-            md,
-            "| {:.2} | {:.2} | {:.2} | {:.2} | {:.1}% | {:.0} / {:.0} |",
-            s.step_ms,
-            s.products_in_step_ms,
-            s.products_alone_ms,
-            outside,
-            100.0 * outside / s.step_ms,
-            s.gflop / (s.products_in_step_ms * 1e-3),
-            s.gflop / (s.products_alone_ms * 1e-3)
-        );
-        let _ = writeln!(
-            md,
-            "\nThe step runs one op at a time, so its products' calls add up to the time the step spent in products. Outside them are burn's autodiff graph, the activations, the loss and Adam: what a step written without burn's autodiff could at most save, were its products as fast as in the step."
-        );
-    }
-    md
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The recorded products are exactly the step's: the forward's and ∂W's of every layer, ∂x of
-    /// all but the first (the input is no parameter), 2 FLOPs a multiply-add; and they take no
-    /// more time than the steps did.
-    #[test]
-    fn the_step_apart_records_the_steps_products_and_nothing_else() {
-        // A batch no other test's products have as a dimension.
-        let batch = 333;
-        let apart = mlp_step_apart(&Device::flex(), batch).expect("flex records its products");
-        let widths = [REFERENCE_IN, 256, 256, 128, REFERENCE_OUT];
-        let weights: usize = widths.windows(2).map(|w| w[0] * w[1]).sum();
-        let multiply_adds = batch * (3 * weights - widths[0] * widths[1]);
-        let expected_gflop = 2.0 * multiply_adds as f64 / 1e9;
-        assert!(
-            (apart.gflop - expected_gflop).abs() < 1e-9,
-            "{} GFLOP recorded per step, {expected_gflop} expected",
-            apart.gflop
-        );
-        assert!(apart.products_in_step_ms > 0.0 && apart.products_alone_ms > 0.0);
-        assert!(
-            apart.products_in_step_ms < 2.0 * apart.step_ms,
-            "products {} ms of a {} ms step",
-            apart.products_in_step_ms,
-            apart.step_ms
-        );
-    }
 }

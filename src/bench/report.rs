@@ -84,6 +84,11 @@ pub fn report(s: &BenchSettings) -> Result<String, BenchError> {
         .iter()
         .map(|&(b, p)| networks(b, p, envs, minibatch, config.skills.count, &robot))
         .collect::<Result<_, _>>()?;
+    // The reference step taken apart where its products are recorded: f32 on flex.
+    let step_apart = variants
+        .contains(&(DeviceKind::Flex, Precision::F32))
+        .then(|| super::step_apart::mlp_step_apart(&burn::prelude::Device::flex(), 4096))
+        .flatten();
     let mut loops = Vec::new();
     for &(b, p) in &variants {
         for &n in s.loop_envs {
@@ -95,6 +100,7 @@ pub fn report(s: &BenchSettings) -> Result<String, BenchError> {
     }
     md.push_str(&networks_markdown(
         &network_rows,
+        step_apart.as_ref(),
         &loops,
         &physics_rows,
         minibatch,
