@@ -18,7 +18,7 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Autodiff, Backend, Flex, TensorMetadata};
-use burn::tensor::{DType, Shape};
+use burn::tensor::{DType, Shape, TensorData};
 use rayon::prelude::*;
 
 use super::activation::Activation;
@@ -40,6 +40,15 @@ pub trait ActivationBackward: Backend {
         grad_y: FloatTensor<Self>,
         activation: Activation,
     ) -> FloatTensor<Self>;
+
+    /// ∂z as `activation_backward`, and in the same pass ∂b: for a bias of `groups` rows (z's
+    /// rows split evenly among them), the sum of ∂z over each group's rows, as [groups × C].
+    fn activation_and_bias_backward(
+        y: FloatTensor<Self>,
+        grad_y: FloatTensor<Self>,
+        activation: Activation,
+        groups: usize,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>);
 }
 
 /// eˣ for x ≤ 0, to about 1 ulp: x = n ln 2 + r with |r| ≤ ln 2 / 2, eʳ by its Taylor polynomial
@@ -103,6 +112,18 @@ fn bias_activation_rows(rows: &mut [f32], bias: &[f32], sigma: impl Fn(f32) -> f
 fn backward_values(grad: &mut [f32], y: &[f32], derivative: impl Fn(f32) -> f32) {
     for (g, &y) in grad.iter_mut().zip(y) {
         *g *= derivative(y);
+    }
+}
+
+/// ∂y ← ∂y ⊙ σ'(y) row by row, each row then added to `sums` (one per column): from the first
+/// row on, the order of burn's sum over the rows.
+#[inline(always)]
+fn backward_and_sum_rows(grad: &mut [f32], y: &[f32], sums: &mut [f32], derivative: impl Fn(f32) -> f32) {
+    for (grad, y) in grad.chunks_exact_mut(sums.len()).zip(y.chunks_exact(sums.len())) {
+        for ((g, &y), sum) in grad.iter_mut().zip(y).zip(sums.iter_mut()) {
+            *g *= derivative(y);
+            *sum += *g;
+        }
     }
 }
 
@@ -205,6 +226,43 @@ impl ActivationBackward for Flex {
             });
         grad
     }
+
+    fn activation_and_bias_backward(
+        y: FlexTensor,
+        grad_y: FlexTensor,
+        activation: Activation,
+        groups: usize,
+    ) -> (FlexTensor, FlexTensor) {
+        let cols = *grad_y.shape().last().expect("∂y has a last dimension");
+        let y = contiguous_f32(y);
+        let y = y.as_slice::<f32>().expect("y is f32");
+        let mut grad = owned_f32(grad_y);
+        let values = grad.try_storage_mut::<f32>().expect("owned");
+        assert!(
+            values.len() == y.len() && groups > 0 && values.len().is_multiple_of(groups * cols),
+            "activation and bias backward: ∂y ({}) and y ({}) in {groups} groups of rows of {cols}",
+            values.len(),
+            y.len()
+        );
+        let group_len = values.len() / groups;
+        let mut grad_bias = vec![0.0f32; groups * cols];
+        let elu_prime = |y: f32| y.min(0.0) + 1.0;
+        let relu_prime = |y: f32| if y > 0.0 { 1.0 } else { 0.0 };
+        let tanh_prime = |y: f32| 1.0 - y * y;
+        // One task per group, through its rows in order. The pass is bound by memory: split into
+        // halves of the columns on two threads it ran slower, at 1 536 rows and at 24 576.
+        values
+            .par_chunks_exact_mut(group_len)
+            .zip(grad_bias.par_chunks_exact_mut(cols))
+            .zip(y.par_chunks_exact(group_len))
+            .for_each(|((grad, sums), y)| match activation {
+                Activation::Elu => with_simd(|(g, s), y| backward_and_sum_rows(g, y, s, elu_prime), (grad, sums), y),
+                Activation::Relu => with_simd(|(g, s), y| backward_and_sum_rows(g, y, s, relu_prime), (grad, sums), y),
+                Activation::Tanh => with_simd(|(g, s), y| backward_and_sum_rows(g, y, s, tanh_prime), (grad, sums), y),
+            });
+        let grad_bias = FlexTensor::from_data(TensorData::new(grad_bias, [groups * cols]));
+        (grad, grad_bias)
+    }
 }
 
 #[derive(Debug)]
@@ -217,15 +275,17 @@ impl<B: Backend + ActivationBackward> Backward<B, 2> for BiasActivation {
     fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let [z_node, bias_node] = ops.parents;
         let (y, bias_shape, activation) = ops.state;
-        let grad_z = B::activation_backward(y, grads.consume::<B>(&ops.node), activation);
-        if let Some(node) = bias_node {
-            // ∂b = Σ over the rows that each bias row was added to.
-            let (cols, bias_len) = (*grad_z.shape().last().unwrap(), bias_shape.num_elements());
-            let groups = bias_len / cols;
-            let rows = grad_z.shape().num_elements() / bias_len;
-            let grouped = B::float_reshape(grad_z.clone(), Shape::new([groups, rows, cols]));
-            grads.register::<B>(node.id, B::float_reshape(B::float_sum_dim(grouped, 1), bias_shape));
-        }
+        let grad_y = grads.consume::<B>(&ops.node);
+        let grad_z = match bias_node {
+            Some(node) => {
+                // ∂b = Σ over the rows that each bias row was added to.
+                let groups = bias_shape.num_elements() / *grad_y.shape().last().expect("∂y has columns");
+                let (grad_z, grad_bias) = B::activation_and_bias_backward(y, grad_y, activation, groups);
+                grads.register::<B>(node.id, B::float_reshape(grad_bias, bias_shape));
+                grad_z
+            }
+            None => B::activation_backward(y, grad_y, activation),
+        };
         if let Some(node) = z_node {
             grads.register::<B>(node.id, grad_z);
         }
@@ -252,6 +312,34 @@ impl<B: Backend + BiasActivationOps + ActivationBackward, C: CheckpointStrategy>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// ∂z and ∂b from the one pass equal, to the bit, `activation_backward` followed by burn's sum
+    /// over each group's rows: a hidden layer of PPO's blocks, a width that is no multiple of 16
+    /// (the vector loops' remainders), one bias row per expert (groups side by side), a tiny one.
+    /// Summing the rows in reverse order made it fail.
+    #[test]
+    fn the_bias_gradient_from_the_backward_pass_is_burns_sum_to_the_bit() {
+        use burn::backend::ops::FloatTensorOps;
+        use burn::prelude::{Device, Tensor};
+        use burn::tensor::Distribution;
+        let device = Device::flex();
+        device.seed(11);
+        let flex = |dims: &[usize], std: f64| {
+            let x = Tensor::<3>::random([dims[0], dims[1], dims[2]], Distribution::Normal(0.0, std), &device);
+            FlexTensor::from_data(x.into_data())
+        };
+        let values = |t: FlexTensor| t.into_data().try_into_vec::<f32>().unwrap();
+        for sigma in [Activation::Elu, Activation::Relu, Activation::Tanh] {
+            for dims in [[1, 2048, 256], [1, 1500, 70], [3, 700, 64], [1, 9, 5]] {
+                let (y, grad_y) = (flex(&dims, 1.0), flex(&dims, 0.1));
+                let (grad_z, grad_b) = Flex::activation_and_bias_backward(y.clone(), grad_y.clone(), sigma, dims[0]);
+                let want_z = Flex::activation_backward(y, grad_y, sigma);
+                let want_b = Flex::float_sum_dim(want_z.clone(), 1);
+                assert_eq!(values(grad_z), values(want_z), "{sigma:?} {dims:?}: ∂z");
+                assert_eq!(values(grad_b), values(want_b), "{sigma:?} {dims:?}: ∂b");
+            }
+        }
+    }
 
     #[test]
     fn exp_is_accurate_over_the_negative_range() {
