@@ -97,6 +97,26 @@ fn relu(x: f32) -> f32 {
     x.max(0.0)
 }
 
+/// σ' from σ's output y: ELU min(y, 0) + 1, ReLU [y > 0], tanh 1 − y².
+#[inline(always)]
+fn elu_prime(y: f32) -> f32 {
+    y.min(0.0) + 1.0
+}
+
+#[inline(always)]
+fn relu_prime(y: f32) -> f32 {
+    if y > 0.0 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+#[inline(always)]
+fn tanh_prime(y: f32) -> f32 {
+    1.0 - y * y
+}
+
 /// rows ← σ(rows + b), for each row of `rows`.
 #[inline(always)]
 fn bias_activation_rows(rows: &mut [f32], bias: &[f32], sigma: impl Fn(f32) -> f32) {
@@ -213,9 +233,6 @@ impl ActivationBackward for Flex {
         let mut grad = owned_f32(grad_y);
         let values = grad.try_storage_mut::<f32>().expect("owned");
         assert_eq!(values.len(), y.len(), "activation backward: ∂y and y have one shape");
-        let elu_prime = |y: f32| y.min(0.0) + 1.0;
-        let relu_prime = |y: f32| if y > 0.0 { 1.0 } else { 0.0 };
-        let tanh_prime = |y: f32| 1.0 - y * y;
         values
             .par_chunks_mut(CHUNK)
             .zip(y.par_chunks(CHUNK))
@@ -246,9 +263,6 @@ impl ActivationBackward for Flex {
         );
         let group_len = values.len() / groups;
         let mut grad_bias = vec![0.0f32; groups * cols];
-        let elu_prime = |y: f32| y.min(0.0) + 1.0;
-        let relu_prime = |y: f32| if y > 0.0 { 1.0 } else { 0.0 };
-        let tanh_prime = |y: f32| 1.0 - y * y;
         // One task per group, through its rows in order. The pass is bound by memory: split into
         // halves of the columns on two threads it ran slower, at 1 536 rows and at 24 576.
         values
