@@ -42,7 +42,8 @@ pub trait ActivationBackward: Backend {
     ) -> FloatTensor<Self>;
 
     /// ∂z as `activation_backward`, and in the same pass ∂b: for a bias of `groups` rows (z's
-    /// rows split evenly among them), the sum of ∂z over each group's rows, as [groups × C].
+    /// rows split evenly among them), the sum of ∂z over each group's rows: groups · C values, a
+    /// group's after the one before.
     fn activation_and_bias_backward(
         y: FloatTensor<Self>,
         grad_y: FloatTensor<Self>,
@@ -97,12 +98,13 @@ fn relu(x: f32) -> f32 {
     x.max(0.0)
 }
 
-/// σ' from σ's output y: ELU min(y, 0) + 1, ReLU [y > 0], tanh 1 − y².
+/// ELU's σ' from its output y: min(y, 0) + 1.
 #[inline(always)]
 fn elu_prime(y: f32) -> f32 {
     y.min(0.0) + 1.0
 }
 
+/// ReLU's σ' from its output y: [y > 0].
 #[inline(always)]
 fn relu_prime(y: f32) -> f32 {
     if y > 0.0 {
@@ -112,6 +114,7 @@ fn relu_prime(y: f32) -> f32 {
     }
 }
 
+/// tanh's σ' from its output y: 1 − y².
 #[inline(always)]
 fn tanh_prime(y: f32) -> f32 {
     1.0 - y * y
@@ -265,10 +268,11 @@ impl ActivationBackward for Flex {
         let mut grad_bias = vec![0.0f32; groups * cols];
         // One task per group, through its rows in order. The pass is bound by memory: split into
         // halves of the columns on two threads it ran slower, at 1 536 rows and at 24 576.
+        // (A chunk of at least one value: an empty batch has no rows to sum, and ∂b stays 0.)
         values
-            .par_chunks_exact_mut(group_len)
-            .zip(grad_bias.par_chunks_exact_mut(cols))
-            .zip(y.par_chunks_exact(group_len))
+            .par_chunks_exact_mut(group_len.max(1))
+            .zip(grad_bias.par_chunks_exact_mut(cols.max(1)))
+            .zip(y.par_chunks_exact(group_len.max(1)))
             .for_each(|((grad, sums), y)| match activation {
                 Activation::Elu => with_simd(|(g, s), y| backward_and_sum_rows(g, y, s, elu_prime), (grad, sums), y),
                 Activation::Relu => with_simd(|(g, s), y| backward_and_sum_rows(g, y, s, relu_prime), (grad, sums), y),
@@ -329,8 +333,8 @@ mod tests {
 
     /// ∂z and ∂b from the one pass equal, to the bit, `activation_backward` followed by burn's sum
     /// over each group's rows: a hidden layer of PPO's blocks, a width that is no multiple of 16
-    /// (the vector loops' remainders), one bias row per expert (groups side by side), a tiny one.
-    /// Summing the rows in reverse order made it fail.
+    /// (the vector loops' remainders), one bias row per expert (a group of rows each), one bias
+    /// row over a 3-D z's rows, a tiny layer, an empty batch.
     #[test]
     fn the_bias_gradient_from_the_backward_pass_is_burns_sum_to_the_bit() {
         use burn::backend::ops::FloatTensorOps;
@@ -344,11 +348,20 @@ mod tests {
         };
         let values = |t: FlexTensor| t.into_data().try_into_vec::<f32>().unwrap();
         for sigma in [Activation::Elu, Activation::Relu, Activation::Tanh] {
-            for dims in [[1, 2048, 256], [1, 1500, 70], [3, 700, 64], [1, 9, 5]] {
+            for (dims, groups) in [
+                ([1, 2048, 256], 1),
+                ([1, 1500, 70], 1),
+                ([3, 700, 64], 3),
+                ([4, 300, 48], 1),
+                ([1, 9, 5], 1),
+                ([1, 0, 16], 1),
+            ] {
                 let (y, grad_y) = (flex(&dims, 1.0), flex(&dims, 0.1));
-                let (grad_z, grad_b) = Flex::activation_and_bias_backward(y.clone(), grad_y.clone(), sigma, dims[0]);
+                let (grad_z, grad_b) = Flex::activation_and_bias_backward(y.clone(), grad_y.clone(), sigma, groups);
                 let want_z = Flex::activation_backward(y, grad_y, sigma);
-                let want_b = Flex::float_sum_dim(want_z.clone(), 1);
+                let rows_per_group = dims[0] * dims[1] / groups;
+                let grouped = Flex::float_reshape(want_z.clone(), Shape::new([groups, rows_per_group, dims[2]]));
+                let want_b = Flex::float_sum_dim(grouped, 1);
                 assert_eq!(values(grad_z), values(want_z), "{sigma:?} {dims:?}: ∂z");
                 assert_eq!(values(grad_b), values(want_b), "{sigma:?} {dims:?}: ∂b");
             }
