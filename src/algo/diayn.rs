@@ -19,7 +19,7 @@ use super::minibatches::Minibatches;
 use super::normalizer::RunningNorm;
 use super::objective::{SkillObjective, SkillReward, Transitions};
 use super::phases::{timed_apart, Phase};
-use super::row_blocks::{gradients_over_blocks, BLOCK_ROWS};
+use super::row_blocks::{gradients_over_blocks, score_in_blocks, BLOCK_ROWS};
 use super::tensors::{first_non_finite, gather_rows, skill_tensor, tensor2};
 use crate::config::{check, Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -227,7 +227,7 @@ pub struct DiscriminatorStats {
     pub loss: Vec<f64>,
 }
 
-/// Scores a batch with every discriminator, in chunks to bound memory: log q_i of each
+/// Scores a batch with every discriminator, in blocks of rows (`score_in_blocks`): log q_i of each
 /// sample's own skill, and each discriminator's accuracy and cross-entropy.
 pub fn judge_batch(
     set: &DiscriminatorSet,
@@ -236,41 +236,34 @@ pub fn judge_batch(
     skills: &[usize],
     device: &Device,
 ) -> (Vec<Vec<f32>>, DiscriminatorStats) {
-    const CHUNK: usize = 16_384;
     let n = skills.len();
-    // The chunks side by side (each a fixed set of rows, so the same sums), then in order.
-    let judged: Vec<Vec<(f64, Vec<f32>)>> = (0..n)
-        .into_par_iter()
-        .step_by(CHUNK)
-        .map(|start| {
-            let end = (start + CHUNK).min(n);
-            let obs = tensor2(
-                motion[start * d_motion..end * d_motion].to_vec(),
-                end - start,
-                d_motion,
-                device,
-            );
-            let ks = skill_tensor(&skills[start..end], device);
-            set.judge(obs, &ks)
-                .iter()
-                .map(|verdict| {
-                    let correct = verdict.accuracy(&ks) as f64 * (end - start) as f64;
-                    let log_q = verdict.log_q.clone().into_data().try_into_vec::<f32>();
-                    (correct, log_q.expect("f32 log-probabilities"))
-                })
-                .collect()
-        })
-        .collect();
+    let judged: Vec<Vec<(usize, Vec<f32>)>> = score_in_blocks(n, |rows| {
+        let obs = tensor2(
+            motion[rows.start * d_motion..rows.end * d_motion].to_vec(),
+            rows.len(),
+            d_motion,
+            device,
+        );
+        let ks = skill_tensor(&skills[rows.clone()], device);
+        set.judge(obs, &ks)
+            .iter()
+            .map(|verdict| {
+                let correct = verdict.correct(&ks);
+                let log_q = verdict.log_q.clone().into_data().try_into_vec::<f32>();
+                (correct, log_q.expect("f32 log-probabilities"))
+            })
+            .collect()
+    });
     let mut log_q = vec![Vec::with_capacity(n); set.len()];
-    let mut correct = vec![0.0; set.len()];
-    for chunk in judged {
-        for (i, (right, q)) in chunk.into_iter().enumerate() {
+    let mut correct = vec![0; set.len()];
+    for block in judged {
+        for (i, (right, q)) in block.into_iter().enumerate() {
             correct[i] += right;
             log_q[i].extend(q);
         }
     }
     let stats = DiscriminatorStats {
-        accuracy: correct.iter().map(|c| c / n as f64).collect(),
+        accuracy: correct.iter().map(|&c| c as f64 / n as f64).collect(),
         loss: log_q
             .iter()
             .map(|q| -q.iter().map(|&x| x as f64).sum::<f64>() / n as f64)
@@ -328,6 +321,50 @@ impl DiscriminatorTrainer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rows_scores_are_the_same_to_the_bit_whatever_block_of_rows_holds_it() {
+        let device = Device::flex();
+        device.seed(3);
+        let layout = ObsLayout::a1_motion();
+        let columns = DiscriminatorSpec::preset("md").unwrap().resolve(&layout).unwrap();
+        let set = DiscriminatorSetConfig::new(columns, 16).init(&device);
+        let (d, n) = (layout.len(), 2 * BLOCK_ROWS + 300);
+        let motion: Vec<f32> = (0..n * d).map(|i| 2.0 * (i as f32 * 0.137).sin()).collect();
+        let skills: Vec<usize> = (0..n).map(|i| (i * 7) % 16).collect();
+        let (all, stats) = judge_batch(&set, &motion, d, &skills, &device);
+        // The same rows from row 700 on, each at another place in another block; and BLOCK_ROWS rows
+        // from row 1000, one block whole.
+        let (shift, start) = (700, 1000);
+        let (shifted, _) = judge_batch(&set, &motion[shift * d..], d, &skills[shift..], &device);
+        let one = start..start + BLOCK_ROWS;
+        let (whole, _) = judge_batch(
+            &set,
+            &motion[one.start * d..one.end * d],
+            d,
+            &skills[one.clone()],
+            &device,
+        );
+        let bits = |q: &[f32]| q.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(all.len(), set.len());
+        for i in 0..set.len() {
+            assert_eq!(all[i].len(), n);
+            assert_eq!(
+                bits(&all[i][shift..]),
+                bits(&shifted[i]),
+                "discriminator {i}, rows shifted"
+            );
+            assert_eq!(
+                bits(&all[i][one.clone()]),
+                bits(&whole[i]),
+                "discriminator {i}, one block whole"
+            );
+            let loss = -all[i].iter().map(|&q| q as f64).sum::<f64>() / n as f64;
+            assert_eq!(stats.loss[i], loss);
+            let correct = stats.accuracy[i] * n as f64;
+            assert!((correct - correct.round()).abs() < 1e-9, "a count of rows: {correct}");
+        }
+    }
 
     #[test]
     fn skill_reward_is_equation_6() {

@@ -15,8 +15,8 @@ use burn::module::{Module, Param};
 use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::ops::Range;
 use std::path::Path;
 
 use super::adam::adam;
@@ -26,7 +26,7 @@ use super::log::NamedValues;
 use super::minibatches::Minibatches;
 use super::objective::{SkillObjective, SkillReward, Transitions};
 use super::phases::{timed_apart, Phase};
-use super::row_blocks::{gradients_over_blocks, BLOCK_ROWS};
+use super::row_blocks::{gradients_over_blocks, score_in_blocks, BLOCK_ROWS};
 use super::tensors::{first_non_finite, gather_rows, tensor2, to_vec};
 use crate::config::{Config, ConfigError};
 use crate::envs::ObsLayout;
@@ -169,27 +169,22 @@ impl Metra {
         self.input.width()
     }
 
-    /// φ(s′) − φ(s) of every transition, in chunks, without gradients.
+    /// φ(s′) − φ(s) of every transition, in blocks of rows, without gradients.
     fn displacements(&self, before: &[f32], after: &[f32], device: &Device) -> Vec<f32> {
-        const CHUNK: usize = 16_384;
         let (d, n) = (self.d_input(), before.len() / self.d_input());
         let phi = self.nets.valid().phi;
-        let rows =
-            |data: &[f32], start: usize, end: usize| tensor2(data[start * d..end * d].to_vec(), end - start, d, device);
-        // The chunks, and φ(s′) and φ(s) of each, side by side: each a fixed set of rows.
-        let chunks: Vec<Vec<f32>> = (0..n)
-            .into_par_iter()
-            .step_by(CHUNK)
-            .map(|start| {
-                let end = (start + CHUNK).min(n);
-                let (phi_after, phi_before) = rayon::join(
-                    || phi.forward(rows(after, start, end)),
-                    || phi.forward(rows(before, start, end)),
-                );
-                to_vec(phi_after - phi_before)
-            })
-            .collect();
-        chunks.concat()
+        let rows = |data: &[f32], rows: &Range<usize>| {
+            tensor2(data[rows.start * d..rows.end * d].to_vec(), rows.len(), d, device)
+        };
+        // φ(s′) and φ(s) of each block side by side too.
+        let blocks: Vec<Vec<f32>> = score_in_blocks(n, |block| {
+            let (phi_after, phi_before) = rayon::join(
+                || phi.forward(rows(after, &block)),
+                || phi.forward(rows(before, &block)),
+            );
+            to_vec(phi_after - phi_before)
+        });
+        blocks.concat()
     }
 
     pub fn dual_variable(&self) -> f64 {

@@ -7,6 +7,8 @@
 use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
+use rayon::prelude::*;
+use std::ops::Range;
 
 use super::grad_clip::add_gradients;
 
@@ -29,6 +31,19 @@ pub fn row_blocks(ids: &[usize], block_rows: usize) -> impl Iterator<Item = (&[u
         };
         (block, share)
     })
+}
+
+/// `score` of the rows `0..rows` in consecutive blocks of at most `BLOCK_ROWS`, side by side, the
+/// results in the rows' order: a forward pass without gradients over a whole rollout (98 304 rows
+/// at 4096 envs), each block's activations small enough to stay in the cache, as in the update.
+/// Each row's outputs are the same, to the bit, whatever block holds it: the products block their
+/// inner dimension alone (`f32_gemm`).
+pub fn score_in_blocks<T: Send>(rows: usize, score: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
+    (0..rows)
+        .into_par_iter()
+        .step_by(BLOCK_ROWS)
+        .map(|start| score(start..(start + BLOCK_ROWS).min(rows)))
+        .collect()
 }
 
 /// ∂L for `module`'s parameters, L the mean loss over the rows `ids`, taken block by block:
@@ -116,6 +131,18 @@ mod tests {
             vec![(&ids[..], 1.0)],
             "a minibatch that fits is one block, its share exactly 1"
         );
+    }
+
+    #[test]
+    fn scoring_in_blocks_covers_the_rows_in_order() {
+        let rows = 2 * BLOCK_ROWS + 5;
+        let blocks = score_in_blocks(rows, |block| block);
+        assert_eq!(
+            blocks,
+            vec![0..BLOCK_ROWS, BLOCK_ROWS..2 * BLOCK_ROWS, 2 * BLOCK_ROWS..rows]
+        );
+        assert_eq!(score_in_blocks(7, |block| block), vec![0..7]);
+        assert!(score_in_blocks(0, |block| block).is_empty());
     }
 
     #[test]

@@ -77,9 +77,14 @@ pub struct Verdict {
 impl Verdict {
     /// Fraction of samples whose most likely skill is their own.
     pub fn accuracy(&self, skills: &Tensor<1, Int>) -> f32 {
+        (self.correct(skills) as f64 / self.logits.dims()[0] as f64) as f32
+    }
+
+    /// Number of samples whose most likely skill is their own.
+    pub fn correct(&self, skills: &Tensor<1, Int>) -> usize {
         let [batch, _] = self.logits.dims();
         let predicted = self.logits.clone().argmax(1).reshape([batch]);
-        predicted.equal(skills.clone()).float().mean().into_scalar::<f32>()
+        predicted.equal(skills.clone()).int().sum().into_scalar::<i64>() as usize
     }
 }
 
