@@ -6,7 +6,7 @@ use std::path::Path;
 
 use modskill::algo::{DeviceKind, Phase};
 use modskill::bench::products::products_markdown;
-use modskill::bench::{phases_markdown, training_loop};
+use modskill::bench::{phases_markdown, training_loop, LOOP_ITERATIONS};
 use modskill::config::Config;
 use modskill::models::Precision;
 
@@ -48,6 +48,14 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
     assert!(typical.matmul_gflops > 0.0 && typical.matmul_gflops <= row.ceiling.matmul_gflops);
     assert!(
         typical.steps_per_s <= row.ceiling.steps_per_s && typical.steps_per_s > samples / (physics + 1e3 * networks)
+    );
+    // Every measured iteration's ratio, lowest first, the row's (the median iteration's) among them.
+    assert_eq!(row.ratios.len(), LOOP_ITERATIONS);
+    assert!(row.ratios.windows(2).all(|w| w[0] <= w[1]), "{:?}", row.ratios);
+    assert!(
+        row.ratios.contains(&(row.total / row.ceiling.steps_per_s)),
+        "{:?}",
+        row.ratios
     );
     // One more iteration's products by shape: all of the networks' multiply-adds but the first
     // layers' input gradients, which are never formed (the FLOP count includes them).

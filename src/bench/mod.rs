@@ -265,6 +265,9 @@ pub struct LoopRow {
     pub typical_ceiling: IterationCeiling,
     /// Env steps per iteration.
     pub samples: usize,
+    /// total / the iteration's ceiling of every measured iteration, lowest first: how far a shared
+    /// machine's moments spread the row's ratio.
+    pub ratios: Vec<f64>,
     /// The products of one more iteration by shape, where they run on modskill's f32 op (flex).
     pub products: Option<products::Products>,
     /// The share of the CPU the hypervisor took during the measured iteration (`stolen`).
@@ -274,7 +277,7 @@ pub struct LoopRow {
 /// Env-steps/s of the training loop (the second of two iterations, after warm-up) with
 /// `base`'s settings at `num_envs` envs on `backend`.
 /// Iterations measured per loop row, after one warm-up; the row is the median one.
-pub const LOOP_ITERATIONS: usize = 3;
+pub const LOOP_ITERATIONS: usize = 5;
 
 pub fn training_loop(
     base: &crate::config::Config,
@@ -311,6 +314,11 @@ pub fn training_loop(
         })
         .collect::<Result<Vec<_>, crate::robot_training::RobotTrainError>>()?;
     measured.sort_by(|(_, a, _), (_, b, _)| a.total_steps_per_s.total_cmp(&b.total_steps_per_s));
+    let mut ratios: Vec<f64> = measured
+        .iter()
+        .map(|([ceiling, _], s, _)| s.total_steps_per_s / ceiling.steps_per_s)
+        .collect();
+    ratios.sort_by(f64::total_cmp);
     let ([ceiling, typical_ceiling], s, stolen) = &measured[LOOP_ITERATIONS / 2];
     let saving = saving::time_saving(&trainer)?;
     let products = match (backend, precision) {
@@ -334,6 +342,7 @@ pub fn training_loop(
         ceiling: *ceiling,
         typical_ceiling: *typical_ceiling,
         samples: samples as usize,
+        ratios,
         products,
         stolen: *stolen,
     })
@@ -385,9 +394,12 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling | the same at the median rate of those products (GFLOP/s, ceiling, total / it) | CPU stolen by the hypervisor during the iteration |"
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling | the same in each measured iteration, lowest to highest | the same at the median rate of those products (GFLOP/s, ceiling, total / it) | CPU stolen by the hypervisor during the iteration |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        md,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|"
+    );
     let physics_at = |n: usize| {
         physics
             .iter()
@@ -399,6 +411,12 @@ pub fn networks_markdown(
         let stolen = l
             .stolen
             .map_or("–".to_string(), |share| format!("{:.0}%", 100.0 * share));
+        let spread = l
+            .ratios
+            .iter()
+            .map(|r| format!("{:.1}", 100.0 * r))
+            .collect::<Vec<_>>()
+            .join(", ");
         let physics = physics_at(l.num_envs);
         let ratio = physics.map_or("–".to_string(), |p| format!("{:.1}%", 100.0 * l.total / p));
         let matmul = networks
@@ -411,7 +429,7 @@ pub fn networks_markdown(
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} | {:.0} | {:.0} | {:.1}% | {:.0}, {:.0}, {:.1}% | {stolen} |",
+            "| {} | {} | {:.0} | {:.0} | {:.0} | {ratio} | {:.1} | {ceiling} | {:.0} | {:.0} | {:.1}% | {spread} | {:.0}, {:.0}, {:.1}% | {stolen} |",
             networks::variant_label(l.backend, l.precision),
             l.num_envs,
             l.rollout,
@@ -428,7 +446,7 @@ pub fn networks_markdown(
     }
     let _ = writeln!(
         md,
-        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together. The fastest of those products is the machine at its best; the next column takes their median instead, the machine at a typical moment of the iteration's minute, as the loop itself is timed (on a quiet machine the two are close). A row with CPU stolen by the hypervisor (Linux's steal time) measured a machine shared with others: neither its loop nor its ceiling is this machine's.",
+        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together; the row is the median of {LOOP_ITERATIONS} iterations, and the column after its ratio gives every iteration's, lowest first, the spread of the machine's moments. The fastest of those products is the machine at its best; the column after that takes their median instead, the machine at a typical moment of the iteration's minute, as the loop itself is timed (on a quiet machine the two are close). A row with CPU stolen by the hypervisor (Linux's steal time) measured a machine shared with others: neither its loop nor its ceiling is this machine's.",
         networks::MATMUL_SAMPLES
     );
     md.push_str(&phases_markdown(loops));
