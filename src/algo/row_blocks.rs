@@ -35,9 +35,10 @@ pub fn row_blocks(ids: &[usize], block_rows: usize) -> impl Iterator<Item = (&[u
 
 /// `score` of the rows `0..rows` in consecutive blocks of at most `BLOCK_ROWS`, side by side, the
 /// results in the rows' order: a forward pass without gradients over a whole rollout (98 304 rows
-/// at 4096 envs), each block's activations small enough to stay in the cache, as in the update.
-/// Each row's outputs are the same, to the bit, whatever block holds it: the products block their
-/// inner dimension alone (`f32_gemm`).
+/// at 4096 envs) in blocks whose activations (2 MB a layer of 256) stay in the last-level cache,
+/// as in the update. A row's outputs are the same, to the bit, in any block of more than 64 rows
+/// (gemm's ordinary path, `blocked_alike` in `f32_gemm`): the f32 products then block their inner
+/// dimension by its length alone, the bf16 ones (`bf16_gemm`) by a constant.
 pub fn score_in_blocks<T: Send>(rows: usize, score: impl Fn(Range<usize>) -> T + Sync) -> Vec<T> {
     (0..rows)
         .into_par_iter()
@@ -142,6 +143,11 @@ mod tests {
             vec![0..BLOCK_ROWS, BLOCK_ROWS..2 * BLOCK_ROWS, 2 * BLOCK_ROWS..rows]
         );
         assert_eq!(score_in_blocks(7, |block| block), vec![0..7]);
+        assert_eq!(
+            score_in_blocks(2 * BLOCK_ROWS, |block| block),
+            vec![0..BLOCK_ROWS, BLOCK_ROWS..2 * BLOCK_ROWS],
+            "no empty block after an exact multiple"
+        );
         assert!(score_in_blocks(0, |block| block).is_empty());
     }
 

@@ -274,10 +274,13 @@ pub struct LoopRow {
     pub stolen: Option<f64>,
 }
 
-/// Env-steps/s of the training loop (the second of two iterations, after warm-up) with
-/// `base`'s settings at `num_envs` envs on `backend`.
-/// Iterations measured per loop row, after one warm-up; the row is the median one.
+/// Iterations measured per loop row, after one warm-up; the row is the one of the median total
+/// env-steps/s.
 pub const LOOP_ITERATIONS: usize = 5;
+
+/// The training loop with `base`'s settings at `num_envs` envs on `backend` in `precision`: its
+/// env-steps/s, phases and ceiling in `LOOP_ITERATIONS` iterations after one warm-up, then one more
+/// iteration's products by shape.
 
 pub fn training_loop(
     base: &crate::config::Config,
@@ -394,7 +397,7 @@ pub fn networks_markdown(
     );
     let _ = writeln!(
         md,
-        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling | the same in each measured iteration, lowest to highest | the same at the median rate of those products (GFLOP/s, ceiling, total / it) | CPU stolen by the hypervisor during the iteration |"
+        "| backend | envs | rollout | update | total | total / physics alone (all threads) | network GFLOP per 1000 env steps | ceiling from the physics and network tables | matmul rate around the iteration, the faster of before and after (GFLOP/s) | the iteration's ceiling | total / the iteration's ceiling | total / the iteration's ceiling in each measured iteration, lowest first | at the median rate of those products instead (GFLOP/s, ceiling, total / it) | CPU stolen by the hypervisor during the iteration |"
     );
     let _ = writeln!(
         md,
@@ -414,7 +417,7 @@ pub fn networks_markdown(
         let spread = l
             .ratios
             .iter()
-            .map(|r| format!("{:.1}", 100.0 * r))
+            .map(|r| format!("{:.1}%", 100.0 * r))
             .collect::<Vec<_>>()
             .join(", ");
         let physics = physics_at(l.num_envs);
@@ -446,7 +449,7 @@ pub fn networks_markdown(
     }
     let _ = writeln!(
         md,
-        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together; the row is the median of {LOOP_ITERATIONS} iterations, and the column after its ratio gives every iteration's, lowest first, the spread of the machine's moments. The fastest of those products is the machine at its best; the column after that takes their median instead, the machine at a typical moment of the iteration's minute, as the loop itself is timed (on a quiet machine the two are close). A row with CPU stolen by the hypervisor (Linux's steal time) measured a machine shared with others: neither its loop nor its ceiling is this machine's.",
+        "\nA ceiling is what the loop would reach if it cost nothing but the physics and the networks' multiply-adds at the matrix-product rate: a bound on any implementation on this machine. The tables' ceiling takes the physics rate on all threads and the fastest of {} products from the tables above, measured minutes before the loop; the iteration's ceiling takes the iteration's own physics phase and the faster of the fastest of {MATMUL_SAMPLES_PER_ITERATION} products timed right before it and of {MATMUL_SAMPLES_PER_ITERATION} right after it, so that a shared machine's changing load moves the loop and its bound together. A row is the iteration of the median total of {LOOP_ITERATIONS}; the column after its ratio gives every iteration's ratio, lowest first: the spread of the machine's moments (the row's ratio need not be their median, each iteration having its own ceiling). The fastest of those products is the machine at its best; the column after the spread takes their median instead, the machine at a typical moment of the iteration's minute, as the loop itself is timed (on a quiet machine the two are close). A row with CPU stolen by the hypervisor (Linux's steal time) measured a machine shared with others: neither its loop nor its ceiling is this machine's.",
         networks::MATMUL_SAMPLES
     );
     md.push_str(&phases_markdown(loops));
