@@ -1,10 +1,11 @@
 //! The bench's row of the whole training loop says where an iteration goes: every phase timed,
 //! with the cores it kept busy, what writing the checkpoint costs, the iteration's ceiling, and its
-//! products by shape.
+//! products by shape and by phase.
 
 use std::path::Path;
 
 use modskill::algo::{DeviceKind, Phase};
+use modskill::bench::phase_products::phase_products_markdown;
 use modskill::bench::products::products_markdown;
 use modskill::bench::{phases_markdown, training_loop, LOOP_ITERATIONS};
 use modskill::config::Config;
@@ -71,6 +72,22 @@ fn the_loop_bench_times_every_phase_of_an_iteration() {
         .iter()
         .all(|p| p.calls > 0 && p.alone_gflops > 0.0 && p.unsplit_gflops > 0.0 && p.loop_s > 0.0));
     assert!(products.reference_gflops > 0.0);
+    // The same products by the phase they started in: the rollout's acting, the skill rewards and
+    // the update each run some, and the phases' spans hold the iteration's products.
+    for phase in [Phase::Acting, Phase::Rewards, Phase::Updates] {
+        let p = products.by_phase.iter().find(|p| p.phase == phase).unwrap();
+        assert!(p.gflop > 0.0 && p.wall_s > 0.0, "{p:?}");
+    }
+    let in_phases: f64 = products.by_phase.iter().map(|p| 1e9 * p.gflop).sum();
+    assert!(
+        in_phases <= recorded * (1.0 + 1e-9) && in_phases >= 0.99 * recorded,
+        "{in_phases} FLOPs in the phases of the {recorded} recorded"
+    );
+    let by_phase = phase_products_markdown(std::slice::from_ref(&row));
+    assert!(
+        by_phase.contains("phases against their products") && by_phase.contains("| **these phases** | "),
+        "{by_phase}"
+    );
     let table = products_markdown(std::slice::from_ref(&row));
     assert!(
         table.contains("products by shape") && table.contains("| **all** | "),

@@ -5,7 +5,7 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
-use super::phases::PhaseTimes;
+use super::phases::{PhaseSpan, PhaseTimes};
 
 /// Statistics of one iteration by name, in the order of their log columns.
 pub type NamedValues = Vec<(String, f64)>;
@@ -33,6 +33,8 @@ pub struct IterationStats {
     pub total_steps_per_s: f64,
     /// Where the iteration's time went (not logged: the bench reports it).
     pub phases: PhaseTimes,
+    /// When each of its phases ran, in order (the bench's products by phase).
+    pub phase_spans: Vec<PhaseSpan>,
 }
 
 impl IterationStats {
@@ -108,6 +110,7 @@ pub fn log_columns(reward_terms: &[&str], objective: &[String], algorithm: &[Str
         update_steps_per_s: 0.0,
         total_steps_per_s: 0.0,
         phases: PhaseTimes::default(),
+        phase_spans: Vec::new(),
     };
     log_fields(&template, reward_terms)
         .into_iter()

@@ -51,7 +51,9 @@ pub use metra::Metra;
 pub use minibatches::Minibatches;
 pub use normalizer::RunningNorm;
 pub use objective::{SkillObjective, SkillReward, Transitions};
-pub use phases::{add_apart, collect_apart, process_cpu_seconds, timed_apart, Phase, PhaseClock, PhaseTimes};
+pub use phases::{
+    add_apart, collect_apart, process_cpu_seconds, timed_apart, Phase, PhaseClock, PhaseSpan, PhaseTimes,
+};
 pub use policy_input::PolicyInput;
 pub use ppo::{Ppo, PpoStats};
 pub use registry::value_heads;

@@ -119,11 +119,26 @@ pub fn add_apart(times: PhaseTimes) {
     });
 }
 
+/// When one phase ran, from its start to the next phase's (times apart inside it included).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseSpan {
+    pub phase: Phase,
+    pub start: Instant,
+    pub end: Instant,
+}
+
+impl PhaseSpan {
+    pub fn seconds(&self) -> f64 {
+        (self.end - self.start).as_secs_f64()
+    }
+}
+
 /// Times consecutive phases: `start` ends the running one and starts the next.
 #[derive(Debug, Default)]
 pub struct PhaseClock {
     times: PhaseTimes,
     running: Option<(Phase, Instant, f64)>,
+    spans: Vec<PhaseSpan>,
 }
 
 impl PhaseClock {
@@ -135,6 +150,11 @@ impl PhaseClock {
     pub fn stop(&mut self) {
         let apart = TIMED_APART.take();
         if let Some((phase, wall, cpu)) = self.running.take() {
+            self.spans.push(PhaseSpan {
+                phase,
+                start: wall,
+                end: Instant::now(),
+            });
             let i = phase as usize;
             self.times.wall[i] += wall.elapsed().as_secs_f64() - apart.total_wall();
             self.times.cpu[i] += process_cpu_seconds() - cpu - apart.cpu.iter().sum::<f64>();
@@ -146,6 +166,13 @@ impl PhaseClock {
     pub fn take(&mut self) -> PhaseTimes {
         self.stop();
         std::mem::take(&mut self.times)
+    }
+
+    /// The phases' spans since the last take of them, in order; the running phase (if any) is
+    /// ended.
+    pub fn take_spans(&mut self) -> Vec<PhaseSpan> {
+        self.stop();
+        std::mem::take(&mut self.spans)
     }
 }
 
@@ -204,5 +231,14 @@ mod tests {
             "the other thread's Adam moved out: {times:?}"
         );
         assert_eq!(clock.take(), PhaseTimes::default(), "taken: the clock starts over");
+
+        // Every phase's span, in order, one after the other; Adam's time apart inside the span
+        // of the phase it ran in.
+        let spans = clock.take_spans();
+        let phases: Vec<Phase> = spans.iter().map(|s| s.phase).collect();
+        assert_eq!(phases, [Phase::Physics, Phase::Returns, Phase::Updates]);
+        assert!(spans.windows(2).all(|w| w[0].end <= w[1].start));
+        assert!(spans[1].seconds() >= 0.09, "{spans:?}");
+        assert!(clock.take_spans().is_empty(), "taken: the spans start over");
     }
 }

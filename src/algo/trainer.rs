@@ -262,6 +262,7 @@ impl<E: VecEnv> Trainer<E> {
         self.clock.start(Phase::Updates);
         let algorithm = self.train_objective_beside_policy();
         let phases = self.clock.take();
+        let phase_spans = self.clock.take_spans();
         let update_time = update_start.elapsed().as_secs_f64();
 
         self.iteration += 1;
@@ -285,6 +286,7 @@ impl<E: VecEnv> Trainer<E> {
             update_steps_per_s: samples as f64 / update_time,
             total_steps_per_s: samples as f64 / total_time,
             phases,
+            phase_spans,
         })
     }
 

@@ -4,6 +4,7 @@
 pub mod blocks;
 pub mod ceiling;
 pub mod networks;
+pub mod phase_products;
 pub mod products;
 pub mod report;
 pub mod saving;
@@ -327,8 +328,7 @@ pub fn training_loop(
     let products = match (backend, precision) {
         (crate::algo::DeviceKind::Flex, Precision::F32) => {
             let (stats, recorded) = crate::models::f32_gemm::record_products(|| trainer.train_iteration());
-            stats?;
-            Some(products::Products::of(&recorded))
+            Some(products::Products::of(&recorded, &stats?.phase_spans))
         }
         _ => None,
     };
@@ -454,6 +454,7 @@ pub fn networks_markdown(
     );
     md.push_str(&phases_markdown(loops));
     md.push_str(&products::products_markdown(loops));
+    md.push_str(&phase_products::phase_products_markdown(loops));
     md
 }
 

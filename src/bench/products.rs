@@ -6,9 +6,11 @@
 use std::fmt::Write as _;
 
 use super::networks::fastest_ms;
+use super::phase_products::{by_phase, PhaseProducts};
 use super::LoopRow;
+use crate::algo::PhaseSpan;
 use crate::models::bf16_gemm::Operand;
-use crate::models::f32_gemm::{self, GemmShape};
+use crate::models::f32_gemm::{self, GemmShape, RecordedProduct};
 
 /// One shape's products in one iteration.
 #[derive(Debug, Clone)]
@@ -66,6 +68,8 @@ impl Totals {
 pub struct Products {
     pub shapes: Vec<ShapeRow>,
     pub reference_gflops: f64,
+    /// The same products by the phase they ran in (`phase_products`).
+    pub by_phase: Vec<PhaseProducts>,
 }
 
 /// The product whose rate the ceiling assumes: [4096, 256] × [256, 256] (`networks::matmul_gflops`).
@@ -78,9 +82,10 @@ const REFERENCE: GemmShape = GemmShape {
 };
 
 impl Products {
-    /// The recorded products grouped by shape, each shape then timed alone.
-    pub fn of(recorded: &[(GemmShape, f64)]) -> Self {
-        let mut shapes: Vec<GemmShape> = recorded.iter().map(|(s, _)| *s).collect();
+    /// The recorded products grouped by shape, each shape then timed alone, and by the phase of
+    /// `spans` they started in.
+    pub fn of(recorded: &[RecordedProduct], spans: &[PhaseSpan]) -> Self {
+        let mut shapes: Vec<GemmShape> = recorded.iter().map(|r| r.shape).collect();
         shapes.sort();
         shapes.dedup();
         let mut alone = alone_gflops(&[&shapes[..], &[REFERENCE]].concat());
@@ -89,11 +94,11 @@ impl Products {
             .into_iter()
             .zip(alone)
             .map(|(shape, (alone_gflops, unsplit_gflops))| {
-                let calls = recorded.iter().filter(|(s, _)| *s == shape);
+                let calls = recorded.iter().filter(|r| r.shape == shape);
                 ShapeRow {
                     shape,
                     calls: calls.clone().count(),
-                    loop_s: calls.map(|(_, seconds)| seconds).sum(),
+                    loop_s: calls.map(|r| r.seconds).sum(),
                     alone_gflops,
                     unsplit_gflops,
                 }
@@ -103,6 +108,7 @@ impl Products {
         Self {
             shapes: rows,
             reference_gflops,
+            by_phase: by_phase(spans, recorded),
         }
     }
 }
@@ -240,8 +246,13 @@ mod tests {
             b_transposed: false,
         };
         let (small, large) = (shape(3, 4, 5, false), shape(64, 32, 16, true));
-        let recorded = [(small, 0.001), (large, 0.5), (small, 0.002), (large, 0.25)];
-        let products = Products::of(&recorded);
+        let recorded =
+            [(small, 0.001), (large, 0.5), (small, 0.002), (large, 0.25)].map(|(shape, seconds)| RecordedProduct {
+                shape,
+                started: std::time::Instant::now(),
+                seconds,
+            });
+        let products = Products::of(&recorded, &[]);
         let rows = &products.shapes;
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0].shape, large, "the most time first");
@@ -268,7 +279,7 @@ mod tests {
         };
         let (a, b) = (vec![1.0f32; 15], vec![2.0f32; 33]);
         let product = || f32_gemm::gemm(Operand::new(&a, 5, 3), Operand::transpose_of(&b, 11, 3));
-        let count = |recorded: &[(GemmShape, f64)]| recorded.iter().filter(|(s, _)| *s == ours).count();
+        let count = |recorded: &[RecordedProduct]| recorded.iter().filter(|r| r.shape == ours).count();
         let (c, recorded) = f32_gemm::record_products(|| {
             product();
             product()

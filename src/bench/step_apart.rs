@@ -51,12 +51,12 @@ pub fn mlp_step_apart(plain: &Device, batch: usize) -> Option<StepApart> {
     // every product in the process, and tests run others beside it.
     let recorded: Vec<_> = recorded
         .into_iter()
-        .filter(|(s, _)| s.m == batch || s.k == batch)
+        .filter(|r| r.shape.m == batch || r.shape.k == batch)
         .collect();
     if recorded.is_empty() {
         return None;
     }
-    let shapes = Products::of(&recorded).shapes;
+    let shapes = Products::of(&recorded, &[]).shapes;
     let per_step = |total: f64| total / STEPS_APART as f64;
     Some(StepApart {
         batch,

@@ -47,11 +47,20 @@ impl std::fmt::Display for GemmShape {
 }
 
 static RECORDING: AtomicBool = AtomicBool::new(false);
-static RECORDED: Mutex<Vec<(GemmShape, f64)>> = Mutex::new(Vec::new());
+static RECORDED: Mutex<Vec<RecordedProduct>> = Mutex::new(Vec::new());
 
-/// Runs `run`, and returns with its result every product it ran here, each with its seconds (the
-/// bench's table of the loop's products by shape). One recording at a time: a second one waits.
-pub fn record_products<T>(run: impl FnOnce() -> T) -> (T, Vec<(GemmShape, f64)>) {
+/// One product run during a recording: its shape, when it started and how long it took.
+#[derive(Debug, Clone, Copy)]
+pub struct RecordedProduct {
+    pub shape: GemmShape,
+    pub started: Instant,
+    pub seconds: f64,
+}
+
+/// Runs `run`, and returns with its result every product it ran here, each with its start and
+/// seconds (the bench's tables of the loop's products by shape and by phase). One recording at a
+/// time: a second one waits.
+pub fn record_products<T>(run: impl FnOnce() -> T) -> (T, Vec<RecordedProduct>) {
     static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
     let _only = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     RECORDED.lock().unwrap_or_else(|e| e.into_inner()).clear();
@@ -73,13 +82,17 @@ pub fn gemm(a: Operand, b: Operand) -> Vec<f32> {
         a_transposed: a.transposed,
         b_transposed: b.transposed,
     };
-    let start = Instant::now();
+    let started = Instant::now();
     let c = product(a, b);
-    let seconds = start.elapsed().as_secs_f64();
+    let seconds = started.elapsed().as_secs_f64();
     RECORDED
         .lock()
         .unwrap_or_else(|e| e.into_inner())
-        .push((shape, seconds));
+        .push(RecordedProduct {
+            shape,
+            started,
+            seconds,
+        });
     c
 }
 
