@@ -119,7 +119,8 @@ pub fn add_apart(times: PhaseTimes) {
     });
 }
 
-/// When one phase ran, from its start to the next phase's (times apart inside it included).
+/// When one phase ran: from its `start` to its `stop` (the next phase's start, or the clock's
+/// take), times apart inside it included.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhaseSpan {
     pub phase: Phase,
@@ -150,29 +151,24 @@ impl PhaseClock {
     pub fn stop(&mut self) {
         let apart = TIMED_APART.take();
         if let Some((phase, wall, cpu)) = self.running.take() {
+            let end = Instant::now();
             self.spans.push(PhaseSpan {
                 phase,
                 start: wall,
-                end: Instant::now(),
+                end,
             });
             let i = phase as usize;
-            self.times.wall[i] += wall.elapsed().as_secs_f64() - apart.total_wall();
+            self.times.wall[i] += (end - wall).as_secs_f64() - apart.total_wall();
             self.times.cpu[i] += process_cpu_seconds() - cpu - apart.cpu.iter().sum::<f64>();
             self.times.add(&apart);
         }
     }
 
-    /// The times since the last take; the running phase (if any) is ended.
-    pub fn take(&mut self) -> PhaseTimes {
+    /// The times and the phases' spans (in order) since the last take; the running phase (if
+    /// any) is ended.
+    pub fn take(&mut self) -> (PhaseTimes, Vec<PhaseSpan>) {
         self.stop();
-        std::mem::take(&mut self.times)
-    }
-
-    /// The phases' spans since the last take of them, in order; the running phase (if any) is
-    /// ended.
-    pub fn take_spans(&mut self) -> Vec<PhaseSpan> {
-        self.stop();
-        std::mem::take(&mut self.spans)
+        (std::mem::take(&mut self.times), std::mem::take(&mut self.spans))
     }
 }
 
@@ -204,7 +200,7 @@ mod tests {
         clock.start(Phase::Returns);
         std::thread::sleep(std::time::Duration::from_millis(50));
         timed_apart(Phase::Adam, || std::thread::sleep(std::time::Duration::from_millis(40)));
-        let times = clock.take();
+        let (times, spans) = clock.take();
         assert!(x > 0);
         assert!(times.cpu[Phase::Physics as usize] >= 0.03, "{times:?}");
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
@@ -215,6 +211,12 @@ mod tests {
         let whole = times.wall(Phase::Returns) + times.wall(Phase::Adam);
         assert!(whole >= 0.09, "nothing lost: {times:?}");
         assert_eq!(times.wall(Phase::Updates), 0.0);
+        // Every phase's span, in order, one after the other; Adam's time apart inside the span
+        // of the phase it ran in.
+        let phases: Vec<Phase> = spans.iter().map(|s| s.phase).collect();
+        assert_eq!(phases, [Phase::Physics, Phase::Returns]);
+        assert!(spans[0].end <= spans[1].start);
+        assert!(spans[1].seconds() >= 0.09, "{spans:?}");
 
         // Timed apart on another thread, handed over.
         clock.start(Phase::Updates);
@@ -224,21 +226,17 @@ mod tests {
         .join()
         .unwrap();
         add_apart(apart);
-        let times = clock.take();
+        let (times, spans) = clock.take();
         assert!(times.wall(Phase::Adam) >= 0.03, "{times:?}");
         assert!(
             times.wall(Phase::Updates) < 0.01,
             "the other thread's Adam moved out: {times:?}"
         );
-        assert_eq!(clock.take(), PhaseTimes::default(), "taken: the clock starts over");
-
-        // Every phase's span, in order, one after the other; Adam's time apart inside the span
-        // of the phase it ran in.
-        let spans = clock.take_spans();
-        let phases: Vec<Phase> = spans.iter().map(|s| s.phase).collect();
-        assert_eq!(phases, [Phase::Physics, Phase::Returns, Phase::Updates]);
-        assert!(spans.windows(2).all(|w| w[0].end <= w[1].start));
-        assert!(spans[1].seconds() >= 0.09, "{spans:?}");
-        assert!(clock.take_spans().is_empty(), "taken: the spans start over");
+        assert_eq!(spans.iter().map(|s| s.phase).collect::<Vec<_>>(), [Phase::Updates]);
+        assert_eq!(
+            clock.take(),
+            (PhaseTimes::default(), Vec::new()),
+            "taken: the clock starts over"
+        );
     }
 }

@@ -261,8 +261,7 @@ impl<E: VecEnv> Trainer<E> {
         self.algorithm.compute_returns(&mut self.rollout);
         self.clock.start(Phase::Updates);
         let algorithm = self.train_objective_beside_policy();
-        let phases = self.clock.take();
-        let phase_spans = self.clock.take_spans();
+        let (phases, phase_spans) = self.clock.take();
         let update_time = update_start.elapsed().as_secs_f64();
 
         self.iteration += 1;

@@ -269,7 +269,8 @@ pub struct LoopRow {
     /// total / the iteration's ceiling of every measured iteration, lowest first: how far a shared
     /// machine's moments spread the row's ratio.
     pub ratios: Vec<f64>,
-    /// The products of one more iteration by shape, where they run on modskill's f32 op (flex).
+    /// The products of one more iteration by shape and by phase, where they run on modskill's f32
+    /// op (flex).
     pub products: Option<products::Products>,
     /// The share of the CPU the hypervisor took during the measured iteration (`stolen`).
     pub stolen: Option<f64>,
@@ -281,8 +282,7 @@ pub const LOOP_ITERATIONS: usize = 5;
 
 /// The training loop with `base`'s settings at `num_envs` envs on `backend` in `precision`: its
 /// env-steps/s, phases and ceiling in `LOOP_ITERATIONS` iterations after one warm-up, then one more
-/// iteration's products by shape.
-
+/// iteration's products by shape and by phase.
 pub fn training_loop(
     base: &crate::config::Config,
     backend: crate::algo::DeviceKind,

@@ -1,8 +1,9 @@
 //! The loop's phases against the matrix products run in them: each phase's wall time beside what
-//! its products would take at the reference product's rate, the rate the ceiling assumes for every
-//! FLOP. What a phase takes beyond that is its work outside the products' ceiling (element-wise
-//! passes, losses, autodiff, bookkeeping, products slower than the reference, a waiting core):
-//! where the loop's distance to its ceiling sits, phase by phase.
+//! its products would take at the reference product's rate alone (the shape whose rate the
+//! ceiling assumes for every FLOP, timed with the products by shape). What a phase takes beyond
+//! that is its work outside its products (element-wise passes, losses, autodiff, bookkeeping,
+//! products slower than the reference, a waiting core): the networks' side of the loop's distance
+//! to its ceiling, phase by phase.
 
 use std::fmt::Write as _;
 
@@ -32,11 +33,11 @@ pub fn by_phase(spans: &[PhaseSpan], recorded: &[RecordedProduct]) -> Vec<PhaseP
     Phase::ALL
         .iter()
         .map(|&phase| {
-            let spans: Vec<&PhaseSpan> = spans.iter().filter(|s| s.phase == phase).collect();
-            let within = |p: &&RecordedProduct| spans.iter().any(|s| s.start <= p.started && p.started < s.end);
+            let its_spans: Vec<&PhaseSpan> = spans.iter().filter(|s| s.phase == phase).collect();
+            let within = |p: &&RecordedProduct| its_spans.iter().any(|s| s.start <= p.started && p.started < s.end);
             PhaseProducts {
                 phase,
-                wall_s: spans.iter().map(|s| s.seconds()).sum(),
+                wall_s: its_spans.iter().map(|s| s.seconds()).sum(),
                 gflop: recorded.iter().filter(within).map(|p| p.shape.flops() / 1e9).sum(),
             }
         })
@@ -69,34 +70,28 @@ pub fn phase_products_markdown(loops: &[LoopRow]) -> String {
             "| phase | wall (ms) | its products (GFLOP) | those at the reference rate (ms) | wall / that | wall beyond that (ms) | share of the phases' time beyond |"
         );
         let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|");
-        let rows: Vec<&PhaseProducts> = products.by_phase.iter().filter(|p| p.gflop > 0.0).collect();
-        let beyond = |p: &PhaseProducts| p.wall_s - p.at_rate_s(reference);
-        let all_beyond: f64 = rows.iter().map(|p| beyond(p)).sum();
-        for p in &rows {
+        let rows: Vec<PhaseProducts> = products.by_phase.iter().copied().filter(|p| p.gflop > 0.0).collect();
+        let beyond = |wall_s: f64, gflop: f64| wall_s - gflop / reference;
+        let all_beyond: f64 = rows.iter().map(|p| beyond(p.wall_s, p.gflop)).sum();
+        let line = |md: &mut String, label: &str, wall_s: f64, gflop: f64| {
             let _ = writeln!(
                 md,
-                "| {} | {:.0} | {:.2} | {:.0} | {:.2} | {:.0} | {:.0}% |",
-                label(p.phase),
-                1e3 * p.wall_s,
-                p.gflop,
-                1e3 * p.at_rate_s(reference),
-                p.wall_s / p.at_rate_s(reference),
-                1e3 * beyond(p),
-                100.0 * beyond(p) / all_beyond
+                "| {label} | {:.0} | {gflop:.2} | {:.0} | {:.2} | {:.0} | {:.0}% |",
+                1e3 * wall_s,
+                1e3 * gflop / reference,
+                wall_s * reference / gflop,
+                1e3 * beyond(wall_s, gflop),
+                100.0 * beyond(wall_s, gflop) / all_beyond
             );
+        };
+        for p in &rows {
+            line(&mut md, label(p.phase), p.wall_s, p.gflop);
         }
-        let (wall, gflop): (f64, f64) = (rows.iter().map(|p| p.wall_s).sum(), rows.iter().map(|p| p.gflop).sum());
-        let _ = writeln!(
-            md,
-            "| **these phases** | {:.0} | {gflop:.2} | {:.0} | {:.2} | {:.0} | 100% |",
-            1e3 * wall,
-            1e3 * gflop / reference,
-            wall * reference / gflop,
-            1e3 * all_beyond
-        );
+        let sum = |f: fn(&PhaseProducts) -> f64| rows.iter().map(f).sum::<f64>();
+        line(&mut md, "**these phases**", sum(|p| p.wall_s), sum(|p| p.gflop));
     }
     if !md.is_empty() {
-        md.push_str("\nA product counts in the phase it started in. Beyond its products at the reference rate a phase spends its element-wise passes, losses, autodiff and bookkeeping, its products' shortfall from the reference rate, and any core it leaves waiting: what separates the loop from its ceiling, but for the physics.\n");
+        md.push_str("\nA product counts in the phase it started in. Beyond its products at the reference rate a phase spends its element-wise passes, losses, autodiff and bookkeeping, its products' shortfall from the reference rate, and any core it leaves waiting: the networks' side of what separates the recorded iteration from its ceiling.\n");
     }
     md
 }

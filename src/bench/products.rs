@@ -68,7 +68,7 @@ impl Totals {
 pub struct Products {
     pub shapes: Vec<ShapeRow>,
     pub reference_gflops: f64,
-    /// The same products by the phase they ran in (`phase_products`).
+    /// The same products by the phase they started in (`phase_products`).
     pub by_phase: Vec<PhaseProducts>,
 }
 
