@@ -21,13 +21,6 @@ pub struct PhaseProducts {
     pub gflop: f64,
 }
 
-impl PhaseProducts {
-    /// Seconds its products would take at `gflops`.
-    pub fn at_rate_s(&self, gflops: f64) -> f64 {
-        self.gflop / gflops
-    }
-}
-
 /// Every phase with its spans' wall time and the products that started within one of them.
 pub fn by_phase(spans: &[PhaseSpan], recorded: &[RecordedProduct]) -> Vec<PhaseProducts> {
     Phase::ALL
@@ -151,6 +144,5 @@ mod tests {
         );
         assert!((of(Phase::Acting).wall_s - 0.015).abs() < 1e-9);
         assert!((of(Phase::Updates).wall_s - 0.065).abs() < 1e-9);
-        assert!((of(Phase::Updates).at_rate_s(2.0 * gflop) - 0.5).abs() < 1e-12);
     }
 }
